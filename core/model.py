@@ -1,0 +1,68 @@
+"""Kinematics and the consensus transform (7)-(8), (11), (12).
+
+Arrays are batched over robots on the first axis: a pose is (..., 3) = [x m, y m, theta rad].
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def common_sign(omega_L: float) -> float:
+    """s = sign(omega_L), +1 when omega_L = 0 (NOTES item 8: one sign for every robot)."""
+    return -1.0 if omega_L < 0 else 1.0
+
+
+def transform(pose: np.ndarray, offset: np.ndarray, alpha: float, s: float) -> np.ndarray:
+    """z = [z1, z2, z3] of (7) with |u1| -> s*u1; pose (..., 3), offset (..., 2) -> (..., 3)."""
+    x = pose[..., 0] - offset[..., 0]
+    y = pose[..., 1] - offset[..., 1]
+    th = pose[..., 2]
+    c, sn = np.cos(th), np.sin(th)
+    z3 = x * sn - y * c
+    z2 = x * c + y * sn + alpha * s * z3
+    return np.stack([th, z2, z3], axis=-1)
+
+
+def unicycle_step(pose: np.ndarray, v, omega, T: float) -> np.ndarray:
+    """Exact unicycle over one period with constant (v m/s, omega rad/s): a circular arc."""
+    th = pose[..., 2]
+    half = 0.5 * omega * T
+    arc = v * T * np.sinc(half / np.pi)          # v T sin(half)/half, stable at omega = 0
+    out = np.empty(np.broadcast_shapes(pose.shape, np.shape(arc) + (3,)))
+    out[..., 0] = pose[..., 0] + arc * np.cos(th + half)
+    out[..., 1] = pose[..., 1] + arc * np.sin(th + half)
+    out[..., 2] = th + omega * T
+    return out
+
+
+def unicycle_rhs(pose: np.ndarray, v, omega) -> np.ndarray:
+    """(3): d/dt [x, y, theta]."""
+    return np.stack([v * np.cos(pose[..., 2]), v * np.sin(pose[..., 2]),
+                     np.broadcast_to(omega, pose.shape[:-1])], axis=-1)
+
+
+def xi_rhs(xi: np.ndarray, u1, u2, alpha: float, s: float) -> np.ndarray:
+    """(11) with |u1| -> s*u1: d/dt [z2, z3] for transformed inputs (u1 = omega, u2); xi (..., 2)."""
+    a = alpha * s * u1
+    return np.stack([u2 + a * xi[..., 0], u1 * xi[..., 0] - a * xi[..., 1]], axis=-1)
+
+
+def u2_from_v(v, omega, z3, alpha: float):
+    """(7): u2 = v - (1 + alpha^2) omega z3."""
+    return v - (1.0 + alpha * alpha) * omega * z3
+
+
+def v_from_u2(u2, omega, z3, alpha: float):
+    """(12): v = u2 + (1 + alpha^2) omega z3."""
+    return u2 + (1.0 + alpha * alpha) * omega * z3
+
+
+def propagate_xi_physical(xi0: np.ndarray, v, omega, N: int, T: float, alpha: float, s: float) -> np.ndarray:
+    """Euler prediction of xi over N steps with physical (v, omega) held; xi0 (..., 2) -> (..., N, 2)."""
+    out = np.empty(xi0.shape[:-1] + (N, 2))
+    xi = xi0
+    for p in range(N):
+        u2 = u2_from_v(v, omega, xi[..., 1], alpha)
+        xi = xi + T * xi_rhs(xi, omega, u2, alpha, s)
+        out[..., p, :] = xi
+    return out

@@ -1,0 +1,279 @@
+"""JSON preset schema (pydantic v2): what a user designs, validated, saved and loaded.
+
+Units: metres, radians, seconds. Followers are numbered 1..M (R1..RM) in messages and edge lists.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Literal, Optional
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .limits import MAX_FOLLOWERS, MAX_PRESET_BYTES, MAX_STEPS
+
+SCHEMA_VERSION = 1
+
+
+class PresetError(ValueError):
+    """A preset that cannot be used; ``errors`` lists 'field.path: problem' lines."""
+
+    def __init__(self, errors: list[str]):
+        self.errors = list(errors)
+        super().__init__("; ".join(self.errors))
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
+
+
+Pose = tuple[float, float, float]
+Offset = tuple[float, float]
+
+
+class Leader(_Model):
+    pose: Pose = Field(description="[x m, y m, theta rad]")
+    v: float = Field(description="linear speed, m/s")
+    omega: float = Field(description="angular speed, rad/s")
+
+
+class Follower(_Model):
+    pose: Pose = Field(description="initial [x m, y m, theta rad]")
+    offset: Offset = Field(description="slot (p_x, p_y) in the pattern, m")
+
+
+class Graph(_Model):
+    A: Optional[list[list[float]]] = Field(None, description="A[i][j] >= 0: i receives from j")
+    edges: Optional[list[list[float]]] = Field(
+        None, description="[j, i] or [j, i, w]: follower i receives from j (1-based)")
+    B: list[float] = Field(description="B[i] >= 0 pins follower i to the leader")
+
+    @model_validator(mode="after")
+    def _one_form(self):
+        if (self.A is None) == (self.edges is None):
+            raise ValueError("give exactly one of 'A' (matrix) and 'edges' (list)")
+        return self
+
+
+class Mpc(_Model):
+    T: float = Field(0.1, gt=0, le=10.0, description="sampling period, s")
+    N: int = Field(3, ge=1, le=50, description="prediction horizon, steps")
+    Nu: int = Field(2, ge=1, le=50, description="control horizon, steps")
+    Q: float = Field(1e4, gt=0, le=1e12, description="error weight (times identity)")
+    R: float = Field(10.0, gt=0, le=1e12, description="increment weight (times identity)")
+    alpha: float = Field(1.0, gt=0, le=100.0, description="transform constant alpha")
+
+    @model_validator(mode="after")
+    def _horizons(self):
+        if self.Nu > self.N:
+            raise ValueError(f"Nu ({self.Nu}) must not exceed N ({self.N}): 1 <= N_u <= N")
+        return self
+
+
+class Limits(_Model):
+    v_max: float = Field(10.0, gt=0, le=1e6)
+    v_min: Optional[float] = Field(None, ge=-1e6, description="defaults to -v_max")
+    omega_max: float = Field(5.0, gt=0, le=1e6)
+    dv_max: float = Field(2.0, gt=0, le=1e6, description="bound on the u2 increment per step")
+    domega_max: float = Field(1.0, gt=0, le=1e6, description="bound on the omega increment per step")
+    e_max: float = Field(10.0, gt=0, le=1e6, description="bound on every consensus error")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.v_min is not None and not self.v_min < self.v_max:
+            raise ValueError(f"v_min ({self.v_min}) must be below v_max ({self.v_max})")
+        return self
+
+    @property
+    def v_lower(self) -> float:
+        return -self.v_max if self.v_min is None else self.v_min
+
+
+class Coordination(_Model):
+    scheme: Literal["exchange", "hold", "drop"] = "exchange"
+    max_rounds: int = Field(200, ge=1, le=100000)
+    tol: float = Field(1e-10, gt=0, le=1.0)
+
+
+class Solver(_Model):
+    method: Literal["gpnn", "exact"] = "gpnn"
+    tol: float = Field(1e-10, gt=0, le=1.0)
+    max_iter: int = Field(200000, ge=1, le=10_000_000)
+    warm_start: bool = True
+
+
+class Preset(_Model):
+    schema_version: int
+    name: str = Field(max_length=200)
+    description: str = Field("", max_length=10000)
+    duration: float = Field(gt=0, le=1e6, description="simulated time, s")
+    leader: Leader
+    followers: list[Follower] = Field(min_length=1, max_length=MAX_FOLLOWERS)
+    graph: Graph
+    mpc: Mpc = Field(default_factory=Mpc)
+    limits: Limits = Field(default_factory=Limits)
+    coordination: Coordination = Field(default_factory=Coordination)
+    solver: Solver = Field(default_factory=Solver)
+
+    @field_validator("schema_version")
+    @classmethod
+    def _version(cls, v: int) -> int:
+        if v != SCHEMA_VERSION:
+            raise ValueError(f"unsupported schema_version {v}; this program reads version {SCHEMA_VERSION}")
+        return v
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        errs: list[str] = []
+        M = len(self.followers)
+        g = self.graph
+        if len(g.B) != M:
+            errs.append(f"graph.B: has {len(g.B)} entries, expected {M} (one per follower)")
+        for i, b in enumerate(g.B):
+            if b < 0:
+                errs.append(f"graph.B.{i}: pinning weight {b} is negative; use 0 (not pinned) or > 0")
+        if g.A is not None:
+            if len(g.A) != M:
+                errs.append(f"graph.A: has {len(g.A)} rows, expected {M} (one per follower)")
+            for i, row in enumerate(g.A):
+                if len(row) != M:
+                    errs.append(f"graph.A.{i}: has {len(row)} entries, expected {M}")
+                    continue
+                for j, a in enumerate(row):
+                    if a < 0:
+                        errs.append(f"graph.A.{i}.{j}: weight {a} is negative; use 0 (no edge) or > 0")
+                    if i == j and a != 0:
+                        errs.append(f"graph.A.{i}.{j}: the diagonal must be 0 (a robot does not listen to itself)")
+        else:
+            for n, e in enumerate(g.edges or []):
+                where = f"graph.edges.{n}"
+                if len(e) not in (2, 3):
+                    errs.append(f"{where}: expected [j, i] or [j, i, w], got {len(e)} numbers")
+                    continue
+                j, i = e[0], e[1]
+                if j != int(j) or i != int(i):
+                    errs.append(f"{where}: follower numbers must be integers")
+                    continue
+                if not (1 <= j <= M and 1 <= i <= M):
+                    errs.append(f"{where}: followers are numbered 1..{M}, got [{int(j)}, {int(i)}]")
+                elif i == j:
+                    errs.append(f"{where}: an edge from a follower to itself is not allowed")
+                if len(e) == 3 and not e[2] > 0:
+                    errs.append(f"{where}: weight {e[2]} must be > 0")
+        steps = self.duration / self.mpc.T
+        if steps > MAX_STEPS:
+            errs.append(f"duration: {self.duration} s at T = {self.mpc.T} s is {steps:.0f} steps; "
+                        f"the limit is {MAX_STEPS}")
+        if errs:
+            raise ValueError("\n".join(errs))
+        return self
+
+    def adjacency(self):
+        """The adjacency matrix A (M, M) as nested lists, whichever form the preset uses."""
+        M = len(self.followers)
+        if self.graph.A is not None:
+            return [list(map(float, r)) for r in self.graph.A]
+        A = [[0.0] * M for _ in range(M)]
+        for e in self.graph.edges or []:
+            A[int(e[1]) - 1][int(e[0]) - 1] = float(e[2]) if len(e) == 3 else 1.0
+        return A
+
+    def to_json(self) -> str:
+        """Canonical JSON text; unset optional fields are left out so a reload gives the same preset."""
+        return json.dumps(self.model_dump(mode="json", exclude_none=True), indent=2) + "\n"
+
+
+def _format_validation_error(err: ValidationError) -> list[str]:
+    out = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"])
+        msg = e["msg"]
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key (not part of the preset format)"
+        for line in msg.split("\n"):
+            out.append(f"{loc}: {line}" if loc else line)
+    return out
+
+
+def parse_preset(data) -> Preset:
+    """Validate a preset given as dict, JSON text or bytes; raise PresetError naming each bad field."""
+    if isinstance(data, (bytes, bytearray)):
+        if len(data) > MAX_PRESET_BYTES:
+            raise PresetError([f"file: {len(data)} bytes is larger than the limit of {MAX_PRESET_BYTES} bytes"])
+        try:
+            data = bytes(data).decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise PresetError([f"file: not UTF-8 text (byte {e.start})"]) from None
+    if isinstance(data, str):
+        if len(data) > MAX_PRESET_BYTES:
+            raise PresetError([f"file: {len(data)} characters is larger than the limit of {MAX_PRESET_BYTES}"])
+        try:
+            data = json.loads(data, parse_constant=_reject_constant)
+        except PresetError:
+            raise
+        except RecursionError:
+            raise PresetError(["file: JSON nested too deeply"]) from None
+        except json.JSONDecodeError as e:
+            raise PresetError([f"file: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"]) from None
+    if not isinstance(data, dict):
+        raise PresetError([f"file: the top level must be a JSON object, got {type(data).__name__}"])
+    try:
+        return Preset.model_validate(data)
+    except ValidationError as e:
+        raise PresetError(_format_validation_error(e)) from None
+    except RecursionError:
+        raise PresetError(["file: JSON nested too deeply"]) from None
+
+
+def _reject_constant(name: str):
+    raise PresetError([f"file: {name} is not a number JSON allows (NaN and Infinity are rejected)"])
+
+
+def read_preset(path) -> Preset:
+    """Read and validate a preset file."""
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if size > MAX_PRESET_BYTES:
+            raise PresetError([f"file: {p} is {size} bytes, larger than the limit of {MAX_PRESET_BYTES} bytes"])
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise PresetError([f"file: {p} does not exist"]) from None
+    except IsADirectoryError:
+        raise PresetError([f"file: {p} is a folder, not a preset file"]) from None
+    except PermissionError:
+        raise PresetError([f"file: {p} cannot be read (permission denied)"]) from None
+    return parse_preset(raw)
+
+
+def atomic_write(path, data: bytes | str) -> None:
+    """Write a file atomically: a temporary file in the same folder, then a rename."""
+    p = Path(path)
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def save_preset(preset: Preset, path) -> None:
+    atomic_write(path, preset.to_json())
+
+
+def finite(x: float) -> bool:
+    return math.isfinite(x)

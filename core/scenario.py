@@ -1,0 +1,94 @@
+"""A validated preset turned into arrays: what the engine runs."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .graph import pinned_laplacian
+from .preset import Preset, read_preset
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Arrays are robot-first: poses (M, 3) [m, m, rad], offsets (M, 2) m, A (M, M), B (M,)."""
+    preset: Preset
+    leader_pose: np.ndarray
+    v_L: float
+    omega_L: float
+    poses: np.ndarray
+    offsets: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    T: float
+    N: int
+    Nu: int
+    Q: float
+    R: float
+    alpha: float
+    v_min: float
+    v_max: float
+    omega_max: float
+    dv_max: float
+    domega_max: float
+    e_max: float
+    scheme: str
+    max_rounds: int
+    coord_tol: float
+    method: str
+    solver_tol: float
+    max_iter: int
+    warm_start: bool
+    duration: float
+    F: np.ndarray = field(repr=False)
+
+    @property
+    def M(self) -> int:
+        return len(self.B)
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.T))
+
+    @classmethod
+    def from_preset(cls, p: Preset) -> "Scenario":
+        A = np.array(p.adjacency(), dtype=float).reshape(len(p.followers), len(p.followers))
+        B = np.array(p.graph.B, dtype=float)
+        lim, mpc, co, so = p.limits, p.mpc, p.coordination, p.solver
+        return cls(
+            preset=p,
+            leader_pose=np.array(p.leader.pose, dtype=float),
+            v_L=float(p.leader.v), omega_L=float(p.leader.omega),
+            poses=np.array([f.pose for f in p.followers], dtype=float).reshape(-1, 3),
+            offsets=np.array([f.offset for f in p.followers], dtype=float).reshape(-1, 2),
+            A=A, B=B, T=mpc.T, N=mpc.N, Nu=mpc.Nu, Q=mpc.Q, R=mpc.R, alpha=mpc.alpha,
+            v_min=lim.v_lower, v_max=lim.v_max, omega_max=lim.omega_max, dv_max=lim.dv_max,
+            domega_max=lim.domega_max, e_max=lim.e_max,
+            scheme=co.scheme, max_rounds=co.max_rounds, coord_tol=co.tol,
+            method=so.method, solver_tol=so.tol, max_iter=so.max_iter, warm_start=so.warm_start,
+            duration=p.duration, F=pinned_laplacian(A, B),
+        )
+
+    def with_preset_changes(self, **changes) -> "Scenario":
+        """A new scenario from a nested update of the preset, e.g. mpc={'R': 1000}; validated."""
+        from .preset import parse_preset
+        data = self.preset.model_dump(mode="json", exclude_none=True)
+        for k, v in changes.items():
+            if isinstance(v, dict) and isinstance(data.get(k), dict):
+                data[k] = {**data[k], **v}
+            else:
+                data[k] = v
+        return Scenario.from_preset(parse_preset(data))
+
+
+def load_preset(path) -> Scenario:
+    """Read, validate and convert a preset file (raises PresetError naming each bad field)."""
+    return Scenario.from_preset(read_preset(path))
+
+
+def scenario_from_dict(data) -> Scenario:
+    from .preset import parse_preset
+    return Scenario.from_preset(parse_preset(data))
+
+
+__all__ = ["Scenario", "load_preset", "scenario_from_dict", "replace"]
