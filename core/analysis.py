@@ -1,0 +1,170 @@
+"""What a user needs to know about a design before running it.
+
+- spanning tree rooted at the leader (else F is singular and the group may sit away from the leader);
+- eigenvalues of F;
+- the spectral radius of the linearised, unconstrained heading loop (subsystem 1) under the chosen
+  scheme and weights: >= 1 means the distributed loop diverges;
+- for 'exchange', the spectral radius of the Jacobi plan iteration (< 1: the rounds converge);
+- the lateral decay rate alpha |omega_L| in 1/s (zero: Assumption 1 violated, z3 errors never decay).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .graph import f_eigenvalues, unreachable_followers
+
+DENSE_LIMIT = 300
+
+
+@dataclass
+class Analysis:
+    spanning_tree: bool
+    unreachable: list[int]              # followers 1..M the leader cannot reach
+    f_eigenvalues: list[complex] | None
+    heading_loop_spectral_radius: float | None
+    exchange_iteration_radius: float | None
+    lateral_decay_rate: float           # alpha |omega_L|, 1/s
+
+    def as_dict(self) -> dict:
+        return {
+            "spanning_tree": self.spanning_tree,
+            "unreachable_followers": self.unreachable,
+            "f_eigenvalues": None if self.f_eigenvalues is None else
+            [[float(np.real(e)), float(np.imag(e))] for e in self.f_eigenvalues],
+            "heading_loop_spectral_radius": self.heading_loop_spectral_radius,
+            "exchange_iteration_radius": self.exchange_iteration_radius,
+            "lateral_decay_rate": self.lateral_decay_rate,
+        }
+
+    def sentences(self, scheme: str) -> list[str]:
+        """The analysis in words a student understands."""
+        out = []
+        if self.spanning_tree:
+            out.append("Spanning tree: yes. The leader's information reaches every follower, so F is "
+                       "invertible and zero consensus error means the formation is where it should be.")
+        else:
+            names = ", ".join(f"R{i}" for i in self.unreachable)
+            out.append(f"Spanning tree: NO. The leader cannot reach {names}: no path of arrows leads from the "
+                       "leader to them. F is singular, so their consensus errors can vanish while they sit "
+                       "away from the leader. Pin one of them to the leader (B) or add an edge from a "
+                       "reachable follower.")
+        rho = self.heading_loop_spectral_radius
+        if rho is None:
+            out.append("Heading loop: not analysed (formation too large for the dense analysis).")
+        elif rho >= 1:
+            out.append(f"Heading loop: spectral radius {rho:.3f} >= 1 under '{scheme}'. This design DIVERGES: "
+                       "each robot's guess of its neighbours' turning is wrong enough to amplify errors. "
+                       "Use 'exchange', or raise R (smoother increments).")
+        else:
+            out.append(f"Heading loop: spectral radius {rho:.3f} < 1 under '{scheme}': the headings converge "
+                       f"(errors shrink by about {rho:.3f} per step near the goal).")
+        if self.exchange_iteration_radius is not None and scheme == "exchange":
+            j = self.exchange_iteration_radius
+            out.append(f"Plan exchange: iteration radius {j:.3f} ({'converges' if j < 1 else 'may not settle'}"
+                       " within a period).")
+        if self.lateral_decay_rate == 0:
+            out.append("Lateral errors: the leader does not turn (omega_L = 0, Assumption 1 violated). The z3 "
+                       "errors are not controllable and never change: the formation cannot form sideways.")
+        else:
+            out.append(f"Lateral errors: they decay at about {self.lateral_decay_rate:.3g} 1/s (alpha |omega_L|), "
+                       f"a time constant of {1 / self.lateral_decay_rate:.3g} s; the MPC does not speed this up.")
+        return out
+
+
+def _heading_gains(sc):
+    N, Nu, T = sc.N, sc.Nu, sc.T
+    m = np.arange(N)[:, None]
+    l = np.arange(Nu)[None, :]
+    Lam = np.maximum(m - l + 1, 0).astype(float)
+    f = np.diag(sc.F)
+    S = T * f[:, None, None] * Lam[None]                               # (M, N, Nu)
+    Hh = sc.Q * np.einsum("bni,bnj->bij", S, S) + sc.R * np.eye(Nu)
+    K = np.linalg.solve(Hh, sc.Q * np.transpose(S, (0, 2, 1)))         # (M, Nu, N): du = -K e_free
+    mv = np.arange(1, N + 1, dtype=float)
+    g1 = K.sum(axis=2)                                                 # K 1
+    g2 = T * K @ mv                                                    # T K m
+    KL = T * K @ Lam                                                   # (M, Nu, Nu)
+    return g1, g2, KL
+
+
+def heading_loop(sc) -> tuple[float | None, float | None]:
+    """(closed-loop spectral radius, exchange Jacobi radius) of the linearised heading loop."""
+    M, Nu, T = sc.M, sc.Nu, sc.T
+    g1, g2, KL = _heading_gains(sc)
+    G = np.diag(np.diag(sc.F)) if sc.scheme == "drop" else sc.F
+    Fs = sp.csr_matrix(sc.F)
+    Gs = sp.csr_matrix(G)
+    # Stack du as (M*Nu,): D1 e1 + D2 (G w) enter, E picks du_i[0].
+    rows = np.arange(M * Nu)
+    D1 = sp.csr_matrix((g1.ravel(), (rows, np.repeat(np.arange(M), Nu))), shape=(M * Nu, M))
+    D2 = sp.csr_matrix((g2.ravel(), (rows, np.repeat(np.arange(M), Nu))), shape=(M * Nu, M))
+    E = sp.csr_matrix((np.ones(M), (np.arange(M), np.arange(M) * Nu)), shape=(M, M * Nu))
+    jac = None
+    if sc.scheme == "exchange":
+        J = sp.block_diag(list(KL), format="csr") @ sp.kron(sp.csr_matrix(sc.A), sp.eye(Nu), format="csr")
+        jac = _radius(J)
+        IJ = (sp.eye(M * Nu) - J).tocsc()
+        solve = spla.factorized(IJ)
+        Gth = np.column_stack([solve(c) for c in (D1 @ Fs).toarray().T]) if M <= DENSE_LIMIT else None
+        if Gth is None:
+            return _sparse_closed_loop(sc, E, D1, D2, Fs, Gs, solve, T), jac
+        Gth = E @ Gth
+        Gw = E @ np.column_stack([solve(c) for c in (D2 @ Gs).toarray().T])
+    else:
+        Gth = (E @ D1 @ Fs).toarray()
+        Gw = (E @ D2 @ Gs).toarray()
+        if M > DENSE_LIMIT:
+            return _sparse_closed_loop(sc, E, D1, D2, Fs, Gs, None, T), None
+    I = np.eye(M)
+    Acl = np.block([[I - T * Gth, T * (I - Gw)], [-Gth, I - Gw]])
+    return float(np.abs(np.linalg.eigvals(Acl)).max()), jac
+
+
+def _radius(Msp) -> float:
+    n = Msp.shape[0]
+    if n <= 2 * DENSE_LIMIT:
+        return float(np.abs(np.linalg.eigvals(Msp.toarray())).max()) if n else 0.0
+    try:
+        ev = spla.eigs(Msp, k=1, which="LM", return_eigenvectors=False, maxiter=20000, tol=1e-8)
+        return float(np.abs(ev).max())
+    except Exception:
+        return float("nan")
+
+
+def _sparse_closed_loop(sc, E, D1, D2, Fs, Gs, solve, T):
+    M = sc.M
+
+    def gain(D, X, v):
+        u = D @ (X @ v)
+        if solve is not None:
+            u = solve(u)
+        return E @ u
+
+    def mv(x):
+        th, w = x[:M], x[M:]
+        dw = -gain(D1, Fs, th) - gain(D2, Gs, w)
+        wn = w + dw
+        return np.concatenate([th + T * wn, wn])
+
+    op = spla.LinearOperator((2 * M, 2 * M), matvec=mv, dtype=float)
+    try:
+        ev = spla.eigs(op, k=1, which="LM", return_eigenvectors=False, maxiter=20000, tol=1e-8)
+        return float(np.abs(ev).max())
+    except Exception:
+        return None
+
+
+def analyze(sc) -> Analysis:
+    unreach = unreachable_followers(sc.A, sc.B)
+    ev = f_eigenvalues(sc.F)
+    rho, jac = heading_loop(sc)
+    return Analysis(
+        spanning_tree=not unreach, unreachable=unreach,
+        f_eigenvalues=None if ev is None else list(ev),
+        heading_loop_spectral_radius=rho, exchange_iteration_radius=jac,
+        lateral_decay_rate=float(sc.alpha * abs(sc.omega_L)),
+    )

@@ -1,0 +1,146 @@
+"""Metrics of a run: shape, centroid and heading errors, settling times, limits, the summary."""
+from __future__ import annotations
+
+import numpy as np
+
+VIOLATION_TOL = 1e-9
+CONVERGED_TOL = 1e-2
+
+
+def shape_error(poses: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """max_ij ||(p_i - p_j) - (P_i - P_j)||_inf, m; poses (..., M, 3), offsets (M, 2) -> (...)."""
+    d = poses[..., :2] - offsets
+    return (d.max(axis=-2) - d.min(axis=-2)).max(axis=-1)
+
+
+def centroid_error(poses: np.ndarray, leader: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Distance of the followers' centroid from leader + mean offset, m; -> (...)."""
+    c = poses[..., :2].mean(axis=-2) - leader[..., :2] - offsets.mean(axis=0)
+    return np.hypot(c[..., 0], c[..., 1])
+
+
+def heading_error(poses: np.ndarray, leader: np.ndarray) -> np.ndarray:
+    """max_i |theta_i - theta_L| wrapped to [-pi, pi], rad."""
+    d = poses[..., 2] - leader[..., None, 2]
+    return np.abs((d + np.pi) % (2 * np.pi) - np.pi).max(axis=-1)
+
+
+def consensus_error(result) -> np.ndarray:
+    """Largest |e1|, |e2| component over followers at each time, (K+1,)."""
+    return np.maximum(np.abs(result.e1).max(axis=1), np.abs(result.e2).max(axis=(1, 2)))
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float | None:
+    """First time after which err stays below tol for the rest of the run, or None."""
+    bad = np.flatnonzero(~(err < tol))
+    if not len(bad):
+        return float(t[0])
+    if bad[-1] + 1 >= len(t):
+        return None
+    return float(t[bad[-1] + 1])
+
+
+def limit_violations(result) -> dict:
+    """Per limit that the method enforces: the number of steps exceeding it by more than 1e-9."""
+    sc = result.scenario
+    v, w = result.v, result.omega
+    if not len(v):
+        return {"v": 0, "omega": 0, "domega": 0, "du2": 0, "total_steps": 0}
+    w_prev = np.vstack([np.zeros((1, sc.M)), w[:-1]])
+    z3 = result.z[:-1, :, 2]
+    k2 = 1 + sc.alpha ** 2
+    u2 = v - k2 * w * z3
+    u2_prev = np.vstack([np.zeros((1, sc.M)), u2[:-1]])
+    tol = VIOLATION_TOL
+    with np.errstate(invalid="ignore"):
+        bad = {
+            "v": ((v > sc.v_max + tol) | (v < sc.v_min - tol)).any(axis=1),
+            "omega": (np.abs(w) > sc.omega_max + tol).any(axis=1),
+            "domega": (np.abs(w - w_prev) > sc.domega_max + tol).any(axis=1),
+            "du2": (np.abs(u2 - u2_prev) > sc.dv_max + tol).any(axis=1),
+        }
+    out = {k: int(b.sum()) for k, b in bad.items()}
+    out["total_steps"] = int(np.logical_or.reduce(list(bad.values())).sum())
+    return out
+
+
+def diverged(result) -> tuple[bool, str | None]:
+    """Errors ran away: non-finite values, a consensus error beyond e_max, or errors that grew."""
+    sc = result.scenario
+    if result.stopped:
+        return True, result.stopped
+    err = consensus_error(result)
+    if not np.isfinite(err).all():
+        return True, "non-finite consensus errors"
+    if err.max() > sc.e_max:
+        k = int(np.argmax(err > sc.e_max))
+        return True, f"a consensus error exceeded e_max = {sc.e_max:g} at t = {result.t[k]:.2f} s"
+    n_tail = max(1, len(err) // 10)
+    start = max(err[0], CONVERGED_TOL)
+    if err[-n_tail:].max() > 2 * start:
+        return True, (f"the consensus errors grew from {err[0]:.3g} to {err[-n_tail:].max():.3g} "
+                      "instead of decaying")
+    return False, None
+
+
+def summarize(result, analysis=None) -> dict:
+    """The summary.json content (see README)."""
+    sc = result.scenario
+    offs = sc.offsets
+    err = consensus_error(result)
+    fin = {
+        "e1_max": float(np.abs(result.e1[-1]).max()),
+        "e2_max": float(np.abs(result.e2[-1]).max()),
+        "shape_error": float(shape_error(result.poses[-1], offs)),
+        "centroid_error": float(centroid_error(result.poses[-1], result.leader[-1], offs)),
+        "heading_error": float(heading_error(result.poses[-1], result.leader[-1])),
+    }
+    viol = limit_violations(result)
+    div, why = diverged(result)
+    v, w = result.v, result.omega
+    if len(v):
+        w_prev = np.vstack([np.zeros((1, sc.M)), w[:-1]])
+        v_prev = np.vstack([np.zeros((1, sc.M)), v[:-1]])
+        mx = {"v": float(np.abs(v).max()), "omega": float(np.abs(w).max()),
+              "dv": float(np.abs(v - v_prev).max()), "domega": float(np.abs(w - w_prev).max())}
+    else:
+        mx = {"v": 0.0, "omega": 0.0, "dv": 0.0, "domega": 0.0}
+    converged = (not div and viol["total_steps"] == 0 and fin["e1_max"] < CONVERGED_TOL
+                 and fin["e2_max"] < CONVERGED_TOL and fin["shape_error"] < CONVERGED_TOL
+                 and fin["centroid_error"] < CONVERGED_TOL)
+    K = max(result.steps, 1)
+    out = {
+        "name": sc.preset.name,
+        "followers": sc.M,
+        "steps": result.steps,
+        "duration_s": float(result.t[-1]),
+        "scheme": sc.scheme,
+        "spanning_tree": None if analysis is None else analysis.spanning_tree,
+        "converged": bool(converged),
+        "diverged": bool(div),
+        "diverged_reason": why,
+        "final": fin,
+        "settling_time": {"1e-2": settling_time(result.t, err, 1e-2), "1e-3": settling_time(result.t, err, 1e-3)},
+        "max": mx,
+        "violations": viol["total_steps"],
+        "violations_by_limit": {k: viol[k] for k in ("v", "omega", "domega", "du2")},
+        "solver": {
+            "method": sc.method,
+            "iterations": int(result.iterations.sum()),
+            "iterations_per_step": [float(x) for x in result.iterations.sum(axis=0) / K],
+            "max_iterations_one_qp": int(result.max_iterations.max()) if result.steps else 0,
+            "rounds": int(result.rounds.sum()),
+            "rounds_per_step": [float(x) for x in result.rounds.sum(axis=0) / K],
+            "relaxed_qps": int(result.relaxed.sum()),
+            "unsolved_qps": int(result.unsolved.sum()),
+            "max_residual": float(result.residual.max()) if result.steps else 0.0,
+        },
+        "analysis": None if analysis is None else {
+            "heading_loop_spectral_radius": analysis.heading_loop_spectral_radius,
+            "exchange_iteration_radius": analysis.exchange_iteration_radius,
+            "lateral_decay_rate": analysis.lateral_decay_rate,
+            "unreachable_followers": analysis.unreachable,
+        },
+        "wall_time_s": float(result.wall_time_s),
+    }
+    return out
