@@ -5,7 +5,12 @@ subsystem 2 (xi = [z2, z3]). Neighbours' future inputs or states come from the c
 'hold' (Remark 2: previous physical inputs held), 'exchange' (plans broadcast and re-solved, Jacobi,
 until consistent) or 'drop' (literal (19): neighbours' inputs ignored).
 
-Per robot: decision variable du (N_u,), constraint rows [cumsum(du) (N_u); S du (m N); du (N_u)].
+Each robot's QP (37), as NOTES items 4-6 read it: decision du (N_u,) = input increments,
+    min ||e_free + S du||^2_Q + ||du||^2_R
+    s.t. u_min - u(k-1) <= cumsum(du) <= u_max - u(k-1)     (N_u rows)
+         e_min - e_free <= S du <= e_max - e_free            (m N rows)
+         du_min <= du <= du_max                              (N_u rows)
+Between exchange rounds only e_free changes, so everything else is factored once per step.
 Arrays are robot-first (M, ...).
 """
 from __future__ import annotations
@@ -16,12 +21,13 @@ import numpy as np
 
 from .model import common_sign, propagate_xi_physical, transform, v_from_u2
 from .qp import QP, relax_chain
-from .solvers import gpnn_factor, gpnn_solve, solve_exact
+from .solvers import gpnn_factor, gpnn_iterate, solve_exact
+from . import kernels
 
 
 @dataclass
 class StepInfo:
-    """What one period cost: per subsystem [heading, lateral]."""
+    """What one period cost, per subsystem [heading, lateral]."""
     rounds: list = field(default_factory=lambda: [0, 0])
     iterations: list = field(default_factory=lambda: [0, 0])      # summed over robots and rounds
     max_iterations: list = field(default_factory=lambda: [0, 0])  # of one robot's QP
@@ -31,10 +37,110 @@ class StepInfo:
     unsolved: list = field(default_factory=lambda: [0, 0])        # QPs not solved to tolerance
 
 
+@dataclass
+class SubQP:
+    """One subsystem's QP batch for a step, affine in the free response e_free (M, q)."""
+    S: np.ndarray     # (M, q, n) sensitivity of the predicted errors to du
+    H: np.ndarray     # (M, n, n) = 2 (Q S'S + R I)
+    A: np.ndarray     # (M, m, n) rows [cumsum; S; I]
+    l0: np.ndarray    # (M, m) bounds for e_free = 0
+    h0: np.ndarray
+    Q: float
+
+    @property
+    def erows(self) -> slice:
+        n = self.H.shape[1]
+        return slice(n, n + self.S.shape[1])
+
+    def qp(self, efree: np.ndarray) -> QP:
+        """The explicit QP for a given free response (for the exact solver and for tests)."""
+        l, h = self.l0.copy(), self.h0.copy()
+        l[:, self.erows] -= efree
+        h[:, self.erows] -= efree
+        r = 2.0 * self.Q * (np.swapaxes(self.S, 1, 2) @ efree[:, :, None])[:, :, 0]
+        return QP(self.H, r, self.A, l, h)
+
+
+class SubSolver:
+    """Solves a SubQP for successive free responses (exchange rounds), warm-started."""
+
+    def __init__(self, sub: SubQP, sc, y0, factors=None):
+        self.sub, self.sc = sub, sc
+        self.gpnn = sc.method == "gpnn"
+        if self.gpnn:
+            f, self.Z, self.Pt = factors if factors is not None else self.factor(sub)
+            self.f = f
+            self.ls, self.hs = sub.l0 * f.d, sub.h0 * f.d
+            self.y = np.zeros_like(self.ls) if y0 is None else y0 / f.d
+        else:
+            self.y = None
+        self.iterations = 0
+        self.max_iterations = 0
+        self.residual = 0.0
+        self.unsolved = 0
+
+    @staticmethod
+    def factor(sub: SubQP):
+        """GPNN factors, du = Z e_free + theta y, and Pt: rho plus the e-row bound shift (M, m, q)."""
+        f = gpnn_factor(sub.H, sub.A)
+        Z = -2.0 * sub.Q * (f.Hinv @ np.swapaxes(sub.S, 1, 2))
+        Pt = f.As @ Z
+        er = sub.erows
+        Pt[:, er, :] += f.d[:, er, None] * np.eye(sub.S.shape[1])
+        return f, Z, Pt
+
+    def solve(self, efree: np.ndarray) -> np.ndarray:
+        sc = self.sc
+        if self.gpnn:
+            ef = efree[:, :, None]
+            rho = (self.Pt @ ef)[:, :, 0]
+            y, it, res = gpnn_iterate(self.f.phi, self.f.step, rho, self.ls, self.hs, self.y,
+                                      sc.solver_tol, sc.max_iter)
+            self.y = y
+            du = (self.Z @ ef)[:, :, 0] + (self.f.theta @ y[:, :, None])[:, :, 0]
+            ok = res <= sc.solver_tol
+        else:
+            sol = solve_exact(self.sub.qp(efree))
+            du, it, res, ok = sol.x, sol.iterations, sol.residual, sol.ok
+            self.y = sol.y
+        self.iterations += int(it.sum())
+        self.max_iterations = max(self.max_iterations, int(it.max()))
+        self.residual = float(res.max())
+        self.unsolved = int((~ok).sum())
+        return du
+
+    def coordinate(self, csr, c, G, Y0, Wd, Y, rounds: int, exchange: bool):
+        """All rounds in the compiled kernel (GPNN only); returns du, last broadcast, rounds, change."""
+        sc = self.sc
+        f = self.f
+        c_ = np.ascontiguousarray
+        du, Ynew, nr, change, it_sum, it_max, res, uns = kernels.coordinate(
+            csr[0], csr[1], csr[2], c_(c), c_(G), c_(self.Pt), c_(self.Z), c_(f.theta), c_(f.phi),
+            c_(f.step[:, 0]), c_(self.ls), c_(self.hs), self.y, c_(Y0), c_(Wd), Y.copy(),
+            rounds, exchange, sc.coord_tol, sc.solver_tol, sc.max_iter)
+        self.iterations += int(it_sum)
+        self.max_iterations = max(self.max_iterations, int(it_max))
+        self.residual = float(res)
+        self.unsolved = int(uns)
+        return du, Ynew, int(nr), float(change)
+
+    def duals(self):
+        """Multipliers in unscaled units (the warm start of the next step)."""
+        return self.y * self.f.d if self.gpnn else self.y
+
+
 class Controller:
     """Holds the controller's memory: previous inputs omega(k-1), u2(k-1), v(k-1) and warm starts."""
 
-    def __init__(self, sc):
+    def __init__(self, sc, backend: str = "auto"):
+        """backend: 'numba' (compiled coordination loop), 'numpy' (the reference) or 'auto'."""
+        if backend not in ("auto", "numba", "numpy"):
+            raise ValueError(f"backend must be auto, numba or numpy, not {backend!r}")
+        if backend == "numba" and not kernels.HAVE_NUMBA:
+            raise RuntimeError("numba is not installed")
+        self.backend = "numba" if backend == "auto" and kernels.HAVE_NUMBA else backend
+        if self.backend == "auto":
+            self.backend = "numpy"
         M = sc.M
         self.omega_prev = np.zeros(M)
         self.u2_prev = np.zeros(M)
@@ -51,15 +157,19 @@ class Controller:
         self.Lam = np.maximum(m - l + 1, 0).astype(float)      # (N, Nu): steps du_l acts until e(k+m+1)
         self.C = (l <= m).astype(float)                        # (N, Nu): u(k+p) = u(k-1) + C du
         self.Ct = np.tril(np.ones((Nu, Nu)))
+        self.U = np.triu(np.ones((N, N)))                      # X @ U = cumsum along the horizon
         self.f = np.diag(sc.F).copy()
-        M = sc.M
-        S1 = T * self.f[:, None, None] * self.Lam[None]
-        self.S1 = S1
-        self.H1 = 2.0 * (sc.Q * np.einsum("bni,bnj->bij", S1, S1) + sc.R * np.eye(Nu))
-        self.A1 = self._rows(S1)
-        self.fac1 = gpnn_factor(self.H1, self.A1) if sc.method == "gpnn" else None
+        self.S1 = T * self.f[:, None, None] * self.Lam[None]
+        self.H1 = self._hessian(self.S1)
+        self.A1 = self._rows(self.S1)
         self.s = common_sign(sc.omega_L)
         self.has_edges = bool(sc.A.any())
+        self.csr = kernels.csr(sc.A)
+        self.fac1 = None          # heading GPNN factors never change during a run: made once
+
+    def _hessian(self, S):
+        sc = self.sc
+        return 2.0 * (sc.Q * (np.swapaxes(S, 1, 2) @ S) + sc.R * np.eye(S.shape[2]))
 
     def _rows(self, S):
         M, _, Nu = S.shape
@@ -67,35 +177,18 @@ class Controller:
                                np.broadcast_to(np.eye(Nu), (M, Nu, Nu))], axis=1)
 
     def _neigh(self, X):
-        """sum_j a_ij X_j for X (M, ...)."""
-        if not self.has_edges:
-            return np.zeros_like(X)
-        return np.tensordot(self.sc.A, X, axes=(1, 0))
+        """sum_j a_ij X_j for X (M, q)."""
+        return self.sc.A @ X if self.has_edges else np.zeros_like(X)
 
-    def _solve(self, sub, fac, H, A, r, l, h, info):
-        sc = self.sc
-        y0 = self.y[sub] if sc.warm_start else None
-        if sc.method == "gpnn":
-            x, y, it, res = gpnn_solve(fac, r, l, h, y0, sc.solver_tol, sc.max_iter)
-            ok = res <= sc.solver_tol
-        else:
-            sol = solve_exact(QP(H, r, A, l, h))
-            x, y, it, res, ok = sol.x, sol.y, sol.iterations, sol.residual, sol.ok
-        self.y[sub] = y
-        info.iterations[sub] += int(it.sum())
-        info.max_iterations[sub] = max(info.max_iterations[sub], int(it.max()))
-        info.residual[sub] = float(res.max())
-        info.unsolved[sub] = int((~ok).sum())
-        return x
-
-    def _bounds(self, lo_abs, hi_abs, u_prev, dmax, efree, erows_on, sub, info):
+    def _sub(self, S, H, A, lo_abs, hi_abs, u_prev, dmax, erows_on, info, which) -> SubQP:
         lo_abs, hi_abs, relaxed = relax_chain(lo_abs, hi_abs, u_prev, -dmax, dmax)
-        info.relaxed[sub] = int(relaxed.sum())
+        info.relaxed[which] = int(relaxed.sum())
+        M, q, Nu = S.shape
         emax = np.where(erows_on, self.sc.e_max, np.inf)[:, None]
-        Nu = lo_abs.shape[1]
-        l = np.concatenate([lo_abs - u_prev[:, None], -emax - efree, np.full((len(u_prev), Nu), -dmax)], axis=1)
-        h = np.concatenate([hi_abs - u_prev[:, None], emax - efree, np.full((len(u_prev), Nu), dmax)], axis=1)
-        return l, h
+        dm = np.full((M, Nu), dmax)
+        l0 = np.concatenate([lo_abs - u_prev[:, None], np.broadcast_to(-emax, (M, q)), -dm], axis=1)
+        h0 = np.concatenate([hi_abs - u_prev[:, None], np.broadcast_to(emax, (M, q)), dm], axis=1)
+        return SubQP(S, H, A, l0, h0, self.sc.Q)
 
     def measure(self, poses, leader_pose):
         """Transformed states and consensus errors: z (M, 3), zL (3,), e1 (M,), e2 (M, 2)."""
@@ -106,29 +199,96 @@ class Controller:
         e2 = sc.F @ (z[:, 1:] - zL[1:])
         return z, zL, e1, e2
 
-    def step(self, poses: np.ndarray, leader_pose: np.ndarray):
-        """One period: returns v (M,) m/s, omega (M,) rad/s, StepInfo."""
+    # -- subsystem 1 ------------------------------------------------------------------------------
+    def heading_problem(self, e1, info):
+        """SubQP of the heading subsystem and the free-response map e_free(Om_hat) (M, N)."""
         sc = self.sc
-        N, Nu, T, Q = sc.N, sc.Nu, sc.T, sc.Q
+        M, N, Nu, T = sc.M, sc.N, sc.Nu, sc.T
+        wp = self.omega_prev
+        c1 = e1[:, None] + T * (self.f * wp - sc.B * sc.omega_L)[:, None] * np.arange(1, N + 1)
+        lo = np.full((M, Nu), -sc.omega_max)
+        sub = self._sub(self.S1, self.H1, self.A1, lo, -lo, wp, sc.domega_max, np.abs(e1) < sc.e_max, info, 0)
+        TU = T * self.U
+
+        def efree(Om_hat):
+            return c1 - self._neigh(Om_hat) @ TU
+        return sub, efree
+
+    # -- subsystem 2 ------------------------------------------------------------------------------
+    def lateral_model(self, z, plan):
+        """Own xi prediction, exactly affine in du2 given the planned omega (M, N):
+        xi(k+p+1) = Xi_free[:, p] + X[:, p] @ du2; also z3 at k..k+N-1 with du2 = 0."""
+        sc = self.sc
+        M, N, Nu, T = sc.M, sc.N, sc.Nu, sc.T
+        a = sc.alpha * self.s * plan
+        x2, x3 = z[:, 1].copy(), z[:, 2].copy()
+        Tu2 = T * self.u2_prev
+        Xi_free = np.empty((M, N, 2))
+        X = np.empty((M, N, 2, Nu))
+        z3_now = np.empty((M, N))
+        s2 = np.zeros((M, Nu))
+        s3 = np.zeros((M, Nu))
+        TC = T * self.C
+        for p in range(N):
+            z3_now[:, p] = x3
+            ap, op = (T * a[:, p])[:, None], (T * plan[:, p])[:, None]
+            s2, s3 = s2 + ap * s2 + TC[p], s3 + op * s2 - ap * s3
+            ap, op = ap[:, 0], op[:, 0]
+            x2, x3 = x2 + Tu2 + ap * x2, x3 + op * x2 - ap * x3
+            Xi_free[:, p, 0], Xi_free[:, p, 1] = x2, x3
+            X[:, p, 0], X[:, p, 1] = s2, s3
+        return Xi_free, X, z3_now
+
+    def lateral_problem(self, z, zL, e2, plan, omega, info):
+        sc = self.sc
+        M, N, Nu, T = sc.M, sc.N, sc.Nu, sc.T
+        Xi_free, X, z3_now = self.lateral_model(z, plan)
+        S2 = self.f[:, None, None] * X.reshape(M, 2 * N, Nu)
+        k2 = 1.0 + sc.alpha ** 2
+        lo = sc.v_min - k2 * plan[:, :Nu] * z3_now[:, :Nu]
+        hi = sc.v_max - k2 * plan[:, :Nu] * z3_now[:, :Nu]
+        sub = self._sub(S2, self._hessian(S2), self._rows(S2), lo, hi, self.u2_prev, sc.dv_max,
+                        np.abs(e2).max(axis=1) < sc.e_max, info, 1)
+        XiL = propagate_xi_physical(zL[1:], sc.v_L, sc.omega_L, N, T, sc.alpha, self.s)    # (N, 2)
+        if sc.scheme == "drop":
+            Xi_hat = np.repeat(z[:, None, 1:], N, axis=1)
+        else:
+            Xi_hat = propagate_xi_physical(z[:, 1:], self.v_prev, omega, N, T, sc.alpha, self.s)
+        own = (self.f[:, None, None] * Xi_free - sc.B[:, None, None] * XiL[None]).reshape(M, 2 * N)
+
+        def efree(Xi_hat_flat):
+            return own - self._neigh(Xi_hat_flat)
+        return sub, efree, Xi_free.reshape(M, 2 * N), X.reshape(M, 2 * N, Nu), Xi_hat.reshape(M, 2 * N)
+
+    def step(self, poses: np.ndarray, leader_pose: np.ndarray, measured=None):
+        """One period: returns v (M,) m/s, omega (M,) rad/s, StepInfo.
+
+        measured: this state's measure(poses, leader_pose), if the caller has it already."""
+        sc = self.sc
+        N = sc.N
         info = StepInfo()
-        z, zL, e1, e2 = self.measure(poses, leader_pose)
+        z, zL, e1, e2 = self.measure(poses, leader_pose) if measured is None else measured
         exchange = sc.scheme == "exchange"
         rounds = sc.max_rounds if exchange else 1
-        M = sc.M
+        warm = sc.warm_start
 
-        # ---- subsystem 1: heading -------------------------------------------------------------
+        # subsystem 1: heading
         wp = self.omega_prev
-        base = T * (self.f * wp - sc.B * sc.omega_L)                     # (M,)
-        Om_hat = np.zeros((M, N)) if sc.scheme == "drop" else np.repeat(wp[:, None], N, axis=1)
-        lo = np.full((M, Nu), -sc.omega_max)
-        hi = np.full((M, Nu), sc.omega_max)
-        on1 = np.abs(e1) < sc.e_max
-        for rnd in range(rounds):
-            efree = e1[:, None] + np.cumsum(base[:, None] - T * self._neigh(Om_hat), axis=1)
-            r = 2.0 * Q * np.einsum("bnl,bn->bl", self.S1, efree)
-            l, h = self._bounds(lo, hi, wp, sc.domega_max, efree, on1, 0, info)
-            du = self._solve(0, self.fac1, self.H1, self.A1, r, l, h, info)
-            plan = wp[:, None] + du @ self.C.T                              # (M, N)
+        sub1, efree1 = self.heading_problem(e1, info)
+        if sc.method == "gpnn" and self.fac1 is None:
+            self.fac1 = SubSolver.factor(sub1)
+        solver = SubSolver(sub1, sc, self.y[0] if warm else None, self.fac1)
+        Om_hat = np.zeros((sc.M, N)) if sc.scheme == "drop" else np.repeat(wp[:, None], N, axis=1)
+        Ct = self.C.T
+        fast = self.backend == "numba" and solver.gpnn
+        if fast:
+            Y0 = np.repeat(wp[:, None], N, axis=1)
+            Wd = np.broadcast_to(self.C, (sc.M,) + self.C.shape)
+            du, plan, info.rounds[0], info.plan_change[0] = solver.coordinate(
+                self.csr, efree1(np.zeros_like(Om_hat)), sc.T * self.U, Y0, Wd, Om_hat, rounds, exchange)
+        for rnd in range(0 if fast else rounds):
+            du = solver.solve(efree1(Om_hat))
+            plan = wp[:, None] + du @ Ct
             info.rounds[0] = rnd + 1
             if exchange:
                 change = float(np.abs(plan - Om_hat).max())
@@ -136,53 +296,34 @@ class Controller:
                 Om_hat = plan
                 if change < sc.coord_tol:
                     break
+        self._collect(solver, 0, info)
         omega = plan[:, 0].copy()
 
-        # ---- subsystem 2: xi = [z2, z3] with the planned omega -----------------------------------
-        a = sc.alpha * self.s * plan                                         # (M, N)
-        xi = z[:, 1:].copy()
-        u2p = self.u2_prev
-        Xi_free = np.empty((M, N, 2))
-        X = np.empty((M, N, 2, Nu))
-        z3_now = np.empty((M, N))
-        Xs = np.zeros((M, 2, Nu))
-        for p in range(N):
-            z3_now[:, p] = xi[:, 1]
-            ap, op = a[:, p], plan[:, p]
-            xi = np.stack([xi[:, 0] + T * (u2p + ap * xi[:, 0]),
-                           xi[:, 1] + T * (op * xi[:, 0] - ap * xi[:, 1])], axis=1)
-            Xs = np.stack([Xs[:, 0] + T * (ap[:, None] * Xs[:, 0] + self.C[p]),
-                           Xs[:, 1] + T * (op[:, None] * Xs[:, 0] - ap[:, None] * Xs[:, 1])], axis=1)
-            Xi_free[:, p] = xi
-            X[:, p] = Xs
-        S2 = self.f[:, None, None] * X.reshape(M, 2 * N, Nu)
-        H2 = 2.0 * (Q * np.einsum("bni,bnj->bij", S2, S2) + sc.R * np.eye(Nu))
-        A2 = self._rows(S2)
-        fac2 = gpnn_factor(H2, A2) if sc.method == "gpnn" else None
-        XiL = propagate_xi_physical(zL[1:], sc.v_L, sc.omega_L, N, T, sc.alpha, self.s)    # (N, 2)
-        if sc.scheme == "drop":
-            Xi_hat = np.repeat(z[:, None, 1:], N, axis=1)
-        else:
-            Xi_hat = propagate_xi_physical(z[:, 1:], self.v_prev, omega, N, T, sc.alpha, self.s)
-        k2 = 1.0 + sc.alpha ** 2
-        lo = sc.v_min - k2 * plan[:, :Nu] * z3_now[:, :Nu]
-        hi = sc.v_max - k2 * plan[:, :Nu] * z3_now[:, :Nu]
-        on2 = np.abs(e2).max(axis=1) < sc.e_max
-        own = self.f[:, None, None] * Xi_free - sc.B[:, None, None] * XiL[None]
-        for rnd in range(rounds):
-            efree = (own - self._neigh(Xi_hat)).reshape(M, 2 * N)
-            r = 2.0 * Q * np.einsum("bnl,bn->bl", S2, efree)
-            l, h = self._bounds(lo, hi, u2p, sc.dv_max, efree, on2, 1, info)
-            du2 = self._solve(1, fac2, H2, A2, r, l, h, info)
+        # subsystem 2: xi = [z2, z3] with the planned omega
+        sub2, efree2, Xi_free, X, Xi_hat = self.lateral_problem(z, zL, e2, plan, omega, info)
+        solver = SubSolver(sub2, sc, self.y[1] if warm else None)
+        if fast:
+            du2, _, info.rounds[1], info.plan_change[1] = solver.coordinate(
+                self.csr, efree2(np.zeros_like(Xi_hat)), np.eye(2 * N), Xi_free, X, Xi_hat, rounds, exchange)
+        for rnd in range(0 if fast else rounds):
+            du2 = solver.solve(efree2(Xi_hat))
             info.rounds[1] = rnd + 1
             if exchange:
-                pred = Xi_free + np.einsum("bncl,bl->bnc", X, du2)
+                pred = Xi_free + (X @ du2[:, :, None])[:, :, 0]
                 change = float(np.abs(pred - Xi_hat).max())
                 info.plan_change[1] = change
                 Xi_hat = pred
                 if change < sc.coord_tol:
                     break
-        u2 = u2p + du2[:, 0]
+        self._collect(solver, 1, info)
+        u2 = self.u2_prev + du2[:, 0]
         v = v_from_u2(u2, omega, z[:, 2], sc.alpha)
         self.omega_prev, self.u2_prev, self.v_prev = omega, u2, v
         return v, omega, info
+
+    def _collect(self, solver, which, info):
+        self.y[which] = solver.duals()
+        info.iterations[which] = solver.iterations
+        info.max_iterations[which] = solver.max_iterations
+        info.residual[which] = solver.residual
+        info.unsolved[which] = solver.unsolved

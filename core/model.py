@@ -18,9 +18,11 @@ def transform(pose: np.ndarray, offset: np.ndarray, alpha: float, s: float) -> n
     y = pose[..., 1] - offset[..., 1]
     th = pose[..., 2]
     c, sn = np.cos(th), np.sin(th)
-    z3 = x * sn - y * c
-    z2 = x * c + y * sn + alpha * s * z3
-    return np.stack([th, z2, z3], axis=-1)
+    out = np.empty(np.shape(th) + (3,))
+    out[..., 0] = th
+    out[..., 2] = z3 = x * sn - y * c
+    out[..., 1] = x * c + y * sn + alpha * s * z3
+    return out
 
 
 def unicycle_step(pose: np.ndarray, v, omega, T: float) -> np.ndarray:
@@ -60,9 +62,10 @@ def v_from_u2(u2, omega, z3, alpha: float):
 def propagate_xi_physical(xi0: np.ndarray, v, omega, N: int, T: float, alpha: float, s: float) -> np.ndarray:
     """Euler prediction of xi over N steps with physical (v, omega) held; xi0 (..., 2) -> (..., N, 2)."""
     out = np.empty(xi0.shape[:-1] + (N, 2))
-    xi = xi0
-    for p in range(N):
-        u2 = u2_from_v(v, omega, xi[..., 1], alpha)
-        xi = xi + T * xi_rhs(xi, omega, u2, alpha, s)
-        out[..., p, :] = xi
+    x2, x3 = xi0[..., 0], xi0[..., 1]
+    Tv, Tw = T * v, T * omega
+    Ta, k2 = alpha * s * Tw, (1.0 + alpha * alpha) * Tw
+    for p in range(N):      # (11) with u2 = v - (1 + alpha^2) omega z3 substituted
+        x2, x3 = x2 + Tv - k2 * x3 + Ta * x2, x3 + Tw * x2 - Ta * x3
+        out[..., p, 0], out[..., p, 1] = x2, x3
     return out

@@ -84,11 +84,17 @@ class Simulation:
         self.controller.configure(scenario)
         if scenario.method != old.method:
             self.controller.y = [None, None]
+        self._measured = self.controller.measure(self.poses, self.leader)   # offsets may have changed
 
     def _record_state(self):
-        z, zL, e1, e2 = self.controller.measure(self.poses, self.leader)
-        for k, val in (("poses", self.poses), ("leader", self.leader), ("z", z), ("zL", zL), ("e1", e1), ("e2", e2)):
-            self._rec[k].append(np.array(val, copy=True))
+        self._measured = m = self.controller.measure(self.poses, self.leader)
+        rec = self._rec
+        rec["poses"].append(self.poses)      # the engine never modifies these arrays in place
+        rec["leader"].append(self.leader)
+        rec["z"].append(m[0])
+        rec["zL"].append(m[1])
+        rec["e1"].append(m[2])
+        rec["e2"].append(m[3])
         self._t.append(self.t)
 
     def step(self) -> StepInfo | None:
@@ -97,20 +103,25 @@ class Simulation:
             return None
         sc = self.scenario
         t0 = time.perf_counter()
-        with np.errstate(all="ignore"):
-            v, omega, info = self.controller.step(self.poses, self.leader)
+        old = np.seterr(all="ignore")
+        try:
+            v, omega, info = self.controller.step(self.poses, self.leader, self._measured)
             self.poses = unicycle_step(self.poses, v, omega, sc.T)
             self.leader = unicycle_step(self.leader, sc.v_L, sc.omega_L, sc.T)
+            self.k += 1
+            rec = self._rec
+            rec["v"].append(v)
+            rec["omega"].append(omega)
+            for f in _STAT_FIELDS:
+                rec[f].append(getattr(info, f))
+            self._record_state()
+        finally:
+            np.seterr(**old)
         self.wall_time += time.perf_counter() - t0
-        self.k += 1
-        self._rec["v"].append(v)
-        self._rec["omega"].append(omega)
-        for f in _STAT_FIELDS:
-            self._rec[f].append(np.array(getattr(info, f)))
-        self._record_state()
-        if not (np.isfinite(self.poses).all() and np.isfinite(v).all() and np.isfinite(omega).all()):
+        spread = float(np.abs(self.poses - self.leader).max())     # NaN propagates into the test below
+        if not np.isfinite(spread) or not np.isfinite(v).all():
             self.stopped = f"non-finite state at t = {self.t:.2f} s: the design diverged"
-        elif np.abs(self.poses - self.leader).max() > self.RUNAWAY:
+        elif spread > self.RUNAWAY:
             self.stopped = f"a robot ran away beyond {self.RUNAWAY:g} m at t = {self.t:.2f} s: the design diverged"
         return info
 

@@ -4,7 +4,7 @@ The GPNN follows NOTES item 10: the network state is the dual variable y (one ne
 row), integrated with explicit Euler,
     gamma dy/dt = K((phi - I) y + rho) - (phi y + rho),   x = zeta + theta y,
 with theta = H^-1 A', phi = A H^-1 A', zeta = -H^-1 r, rho = A zeta and K the projection onto [l, h].
-Rows are pre-scaled so that diag(phi) = 1 and the Euler step is 1 / lambda_max(phi).
+Rows are pre-scaled so that diag(phi) = 1, and the Euler step (gamma = 1) is 1 / lambda_max(phi).
 """
 from __future__ import annotations
 
@@ -23,71 +23,107 @@ class GpnnFactors:
     phi: np.ndarray     # (M, m, m) scaled A H^-1 A'
     theta: np.ndarray   # (M, n, m) H^-1 A_s'
     As: np.ndarray      # (M, m, n)
-    step: np.ndarray    # (M,) Euler step
+    step: np.ndarray    # (M, 1) Euler step
+
+
+def _inv(H: np.ndarray) -> np.ndarray:
+    if H.shape[1] == 2:       # the paper's N_u = 2: closed form, much cheaper than a batched LAPACK call
+        out = np.empty_like(H)
+        out[:, 0, 0], out[:, 1, 1] = H[:, 1, 1], H[:, 0, 0]
+        out[:, 0, 1], out[:, 1, 0] = -H[:, 0, 1], -H[:, 1, 0]
+        out /= (H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] * H[:, 1, 0])[:, None, None]
+        return out
+    return np.linalg.inv(H)
+
+
+def _lam_max(S: np.ndarray) -> np.ndarray:
+    """Largest eigenvalue of a batch of n x n matrices similar to symmetric PSD ones (real spectrum)."""
+    n = S.shape[1]
+    if n == 1:
+        return S[:, 0, 0].copy()
+    if n == 2:
+        half = 0.5 * (S[:, 0, 0] + S[:, 1, 1])
+        det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+        return half + np.sqrt(np.maximum(half * half - det, 0.0))
+    return np.linalg.eigvals(S).real.max(axis=1)
 
 
 def gpnn_factor(H: np.ndarray, A: np.ndarray) -> GpnnFactors:
-    Hinv = np.linalg.inv(H)
-    HA = np.einsum("bij,bmj->bim", Hinv, A)            # H^-1 A'  (M, n, m)
+    Hinv = _inv(H)
+    HA = Hinv @ np.swapaxes(A, 1, 2)                    # H^-1 A'  (M, n, m)
     diag = np.einsum("bmi,bim->bm", A, HA)
     d = 1.0 / np.sqrt(np.maximum(diag, 1e-300))
     As = A * d[:, :, None]
     theta = HA * d[:, None, :]
-    phi = np.einsum("bmi,bik->bmk", As, theta)
-    lam = np.linalg.eigvalsh(phi)[:, -1]
-    return GpnnFactors(Hinv, d, phi, theta, As, 1.0 / lam)
+    phi = As @ theta
+    lam = _lam_max(theta @ As)      # lambda_max(phi) = lambda_max(theta As): an n x n problem
+    return GpnnFactors(Hinv, d, phi, theta, As, (1.0 / lam)[:, None])
 
 
-def gpnn_solve(f: GpnnFactors, r: np.ndarray, l: np.ndarray, h: np.ndarray, y0: np.ndarray | None,
-               tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Integrate the dual network of each robot until its own residual is below tol.
+def gpnn_iterate(phi, step, rho, ls, hs, y, tol: float, max_iter: int):
+    """Euler-integrate the scaled dual networks until each robot's residual max|K(w - y) - w| <= tol.
 
-    Returns x (M, n), y (M, m) in unscaled units, iterations (M,), residual (M,), where the residual is
-    max |K(w - y) - w| in scaled constraint units (zero exactly at a KKT point).
+    phi (M, m, m), step (M, 1), rho/ls/hs/y (M, m) scaled. Robots that have converged stop (their
+    network is frozen) while the others go on. Returns y, iterations (M,), residual (M,).
     """
-    zeta = -np.einsum("bij,bj->bi", f.Hinv, r)
-    rho = np.einsum("bmn,bn->bm", f.As, zeta)
-    ls, hs = l * f.d, h * f.d
-    y = np.zeros_like(rho) if y0 is None else y0 / f.d
     M = rho.shape[0]
+    y = y.copy()
     iters = np.zeros(M, dtype=np.int64)
-    res = np.full(M, np.inf)
-    idx = np.arange(M)
-    phi, step, rho_a, l_a, h_a, y_a = f.phi, f.step[:, None], rho, ls, hs, y.copy()
+    res = np.empty(M)
+    w = (phi @ y[:, :, None])[:, :, 0] + rho
+    g = np.clip(w - y, ls, hs) - w
+    r = np.abs(g).max(axis=1)
+    todo = r > tol
+    res[:] = r
+    if not todo.any() or max_iter <= 0:
+        return y, iters, res
+    idx = np.flatnonzero(todo)
+    P, st, rh, lo, hi, ya, ga = phi[idx], step[idx], rho[idx], ls[idx], hs[idx], y[idx], g[idx]
     k = 0
-    while idx.size:
-        w = np.einsum("bmk,bk->bm", phi, y_a) + rho_a
-        g = np.clip(w - y_a, l_a, h_a) - w
-        r_a = np.abs(g).max(axis=1)
-        done = r_a <= tol
+    while True:
+        ya = ya + st * ga
+        k += 1
+        w = (P @ ya[:, :, None])[:, :, 0] + rh
+        ga = np.clip(w - ya, lo, hi) - w
+        ra = np.abs(ga).max(axis=1)
+        done = ra <= tol
         if k >= max_iter:
             done[:] = True
         if done.any():
             fin = idx[done]
-            y[fin] = y_a[done]
-            res[fin] = r_a[done]
+            y[fin] = ya[done]
+            res[fin] = ra[done]
             iters[fin] = k
             keep = ~done
-            idx = idx[keep]
-            if not idx.size:
+            if not keep.any():
                 break
-            phi, step, rho_a, l_a, h_a = phi[keep], step[keep], rho_a[keep], l_a[keep], h_a[keep]
-            y_a, g = y_a[keep], g[keep]
-        y_a = y_a + step * g
-        k += 1
-    x = zeta + np.einsum("bnm,bm->bn", f.theta, y)
-    return x, y * f.d, iters, res
+            idx = idx[keep]
+            P, st, rh, lo, hi, ya, ga = P[keep], st[keep], rh[keep], lo[keep], hi[keep], ya[keep], ga[keep]
+    return y, iters, res
+
+
+def gpnn_solve(f: GpnnFactors, r, l, h, y0, tol: float, max_iter: int):
+    """Solve min 1/2 x'Hx + r'x, l <= Ax <= h for a batch; y0/y in unscaled units.
+
+    Returns x (M, n), y (M, m), iterations (M,), residual (M,) (scaled projection residual).
+    """
+    zeta = -(f.Hinv @ r[:, :, None])[:, :, 0]
+    rho = (f.As @ zeta[:, :, None])[:, :, 0]
+    y = np.zeros_like(rho) if y0 is None else y0 / f.d
+    y, it, res = gpnn_iterate(f.phi, f.step, rho, l * f.d, h * f.d, y, tol, max_iter)
+    x = zeta + (f.theta @ y[:, :, None])[:, :, 0]
+    return x, y * f.d, it, res
 
 
 def solve_gpnn(qp: QP, y0=None, tol: float = 1e-10, max_iter: int = 200000) -> Solution:
-    """Convenience: factor and solve a batch with the GPNN; residual is the full KKT residual."""
+    """Factor and solve a batch with the GPNN; the Solution's residual is the full KKT residual."""
     f = gpnn_factor(qp.H, qp.A)
     x, y, it, res = gpnn_solve(f, qp.r, qp.l, qp.h, y0, tol, max_iter)
     return Solution(x, y, it, kkt_residual(qp, x, y), res <= tol)
 
 
 def solve_exact(qp: QP) -> Solution:
-    """Exact reference: DAQP (dual active-set) called once per QP."""
+    """Exact reference: DAQP (dual active-set, a maintained library) called once per QP."""
     import daqp
 
     M, m, n = qp.A.shape
@@ -96,14 +132,12 @@ def solve_exact(qp: QP) -> Solution:
     it = np.zeros(M, dtype=np.int64)
     ok = np.zeros(M, dtype=bool)
     big = 1e30
+    sense = np.zeros(m, dtype=np.int32)
     for b in range(M):
-        H = np.ascontiguousarray(qp.H[b])
-        A = np.ascontiguousarray(qp.A[b])
-        hi = np.ascontiguousarray(np.minimum(qp.h[b], big))
-        lo = np.ascontiguousarray(np.maximum(qp.l[b], -big))
-        sense = np.zeros(m, dtype=np.int32)
-        xs, _, flag, info = daqp.solve(H, np.ascontiguousarray(qp.r[b]), A, hi, lo, sense,
-                                       primal_tol=1e-12, dual_tol=1e-14)
+        xs, _, flag, info = daqp.solve(
+            np.ascontiguousarray(qp.H[b]), np.ascontiguousarray(qp.r[b]), np.ascontiguousarray(qp.A[b]),
+            np.ascontiguousarray(np.minimum(qp.h[b], big)), np.ascontiguousarray(np.maximum(qp.l[b], -big)),
+            sense.copy(), primal_tol=1e-12, dual_tol=1e-14)
         x[b] = xs
         y[b] = -np.asarray(info["lam"])
         it[b] = info.get("iterations", 0)
