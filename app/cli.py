@@ -1,0 +1,362 @@
+"""Formation Designer's command line.
+
+    formation-designer run PRESET [--out DIR] [--solver gpnn|exact] [--duration S] [--force]
+    formation-designer check PRESET
+    formation-designer serve [PRESET] [--host H] [--port P]      (also: formation-designer, no arguments)
+    formation-designer bench [--json FILE] [--quick]
+
+Exit codes: 0 success, 2 bad input (a message on stderr names the problem; nothing is written),
+1 an unexpected internal error, 130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from pathlib import Path
+
+from core.preset import PresetError
+
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8080
+# Result arrays + CSV grow with robots x steps; beyond this a run would need gigabytes.
+MAX_ROBOT_STEPS = 20_000_000
+
+PROG = "formation-designer"
+
+
+class BadInput(Exception):
+    """Bad input from the user: each line is printed on stderr, exit code 2."""
+
+    def __init__(self, *lines: str):
+        self.lines = [ln for ln in lines if ln]
+        super().__init__("\n".join(self.lines))
+
+
+# ---------------------------------------------------------------- argument parsing
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own errors: usage + message, exit 2 (no traceback)
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _duration(text: str) -> float:
+    try:
+        d = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
+    if not math.isfinite(d) or d <= 0:
+        raise argparse.ArgumentTypeError(f"'{text}' must be a finite number of seconds > 0")
+    return d
+
+
+def _port(text: str) -> int:
+    try:
+        p = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a port number") from None
+    if not 0 <= p <= 65535:
+        raise argparse.ArgumentTypeError(f"{p} is not a port number (0..65535)")
+    return p
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="Design and simulate leader-follower formations of unicycle robots "
+                "(distributed NMPC with a GPNN QP solver, Xiao & Chen 2019). Without a command: the browser "
+                "interface.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    r = sub.add_parser("run", help="simulate a preset and write summary, trajectory and figures",
+                       description="Simulate a preset; write summary.json, trajectory.csv and PNG figures.")
+    r.add_argument("preset", metavar="PRESET", help="preset JSON file")
+    r.add_argument("--out", metavar="DIR", help="output folder (default: ./out/<preset file name>)")
+    r.add_argument("--solver", choices=("gpnn", "exact"), help="QP solver (default: the preset's)")
+    r.add_argument("--duration", type=_duration, metavar="S", help="simulated time in s (default: the preset's)")
+    r.add_argument("--force", action="store_true", help="overwrite files of an earlier run in the output folder")
+
+    c = sub.add_parser("check", help="validate a preset and explain the design",
+                       description="Validate a preset and explain what the design will do.")
+    c.add_argument("preset", metavar="PRESET", help="preset JSON file")
+
+    s = sub.add_parser("serve", help="start the browser interface",
+                       description="Start the browser interface (optionally with a preset loaded).")
+    s.add_argument("preset", metavar="PRESET", nargs="?", help="preset JSON file to open")
+    s.add_argument("--host", default=DEFAULT_HOST, help=f"address to listen on (default {DEFAULT_HOST})")
+    s.add_argument("--port", type=_port, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT})")
+
+    b = sub.add_parser("bench", help="benchmark the solvers", add_help=False,
+                       description="Benchmark (arguments are passed to app.bench).")
+    b.add_argument("args", nargs=argparse.REMAINDER)
+    return p
+
+
+# ---------------------------------------------------------------- shared helpers
+
+def _load(path: str):
+    """Read + validate a preset; raise BadInput naming the file and each bad field."""
+    from core.preset import read_preset
+    from core.scenario import Scenario
+    try:
+        preset = read_preset(path)
+        return Scenario.from_preset(preset)
+    except PresetError as e:
+        raise BadInput(f"{path}: invalid preset", *(f"  {ln}" for ln in e.errors)) from None
+    except OSError as e:
+        raise BadInput(f"{path}: cannot be read ({e.strerror or e})") from None
+
+
+def _check_size(sc, where: str) -> None:
+    work = sc.M * sc.steps
+    if work > MAX_ROBOT_STEPS:
+        raise BadInput(f"{where}: {sc.M} followers x {sc.steps} steps = {work} robot-steps is more than the "
+                       f"limit of {MAX_ROBOT_STEPS} for one command-line run (the results would need "
+                       "gigabytes); shorten the duration")
+
+
+def _fmt(x, spec=".3g", unit="") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    return f"{x:{spec}}{unit}"
+
+
+def _eig_text(ev) -> list[str]:
+    if ev is None:
+        return ["Eigenvalues of F: not computed (formation too large)."]
+    ev = list(ev)
+    re_min = min(e.real for e in ev)
+    head = (f"Eigenvalues of F = L + B ({len(ev)}; smallest real part {re_min:.3g}; "
+            + ("all have positive real part, F is invertible" if re_min > 1e-12 else
+               "one is 0, F is singular") + "):")
+
+    def one(e):
+        return f"{e.real:.4g}" if abs(e.imag) < 1e-12 else f"{e.real:.4g}{e.imag:+.4g}j"
+    if len(ev) <= 30:
+        return [head, "  " + ", ".join(one(e) for e in ev)]
+    return [head, "  " + ", ".join(one(e) for e in ev[:10]) + f", ... ({len(ev) - 20} more) ..., "
+            + ", ".join(one(e) for e in ev[-10:])]
+
+
+def _design_lines(sc) -> list[str]:
+    p = sc.preset
+    graph = "adjacency matrix A" if p.graph.A is not None else f"edge list ({len(p.graph.edges or [])} edges)"
+    pinned = [i + 1 for i, b in enumerate(sc.B) if b > 0]
+    pins = ", ".join(f"R{i}" for i in pinned[:10]) + (" ..." if len(pinned) > 10 else "")
+    return [
+        f"Preset: {p.name}",
+        f"  {sc.M} followers, graph given as {graph}; the leader pins {pins or 'nobody'}",
+        f"  leader: v_L = {sc.v_L:g} m/s, omega_L = {sc.omega_L:g} rad/s; "
+        f"duration {sc.duration:g} s = {sc.steps} steps of T = {sc.T:g} s",
+        f"  MPC: N = {sc.N}, N_u = {sc.Nu}, Q = {sc.Q:g}, R = {sc.R:g}, alpha = {sc.alpha:g}",
+        f"  coordination: '{sc.scheme}'" + (f" (up to {sc.max_rounds} rounds, tolerance {sc.coord_tol:g})"
+                                            if sc.scheme == "exchange" else "")
+        + f"; QP solver: {sc.method}",
+        f"  limits: v in [{sc.v_min:g}, {sc.v_max:g}] m/s, |omega| <= {sc.omega_max:g} rad/s, "
+        f"|du2| <= {sc.dv_max:g} m/s, |domega| <= {sc.domega_max:g} rad/s per step, |e| <= {sc.e_max:g}",
+    ]
+
+
+def _analysis(sc):
+    from core.analysis import analyze
+    return analyze(sc)
+
+
+# ---------------------------------------------------------------- check
+
+def cmd_check(args) -> int:
+    sc = _load(args.preset)
+    an = _analysis(sc)
+    out = [f"{args.preset}: valid preset.", *_design_lines(sc), "", "What to expect:"]
+    out += [f"  - {s}" for s in an.sentences(sc.scheme)]
+    out += ["", *_eig_text(an.f_eigenvalues)]
+    print("\n".join(out))
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- run
+
+def _output_files() -> list[str]:
+    from .figures import FIGURE_NAMES
+    from .outputs import SUMMARY_NAME, TRAJECTORY_NAME
+    return [SUMMARY_NAME, TRAJECTORY_NAME, *FIGURE_NAMES]
+
+
+def _check_out_dir(out: Path, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--out: {out} exists and is not a folder")
+    if out.is_dir() and not force:
+        existing = [n for n in _output_files() if (out / n).exists()]
+        if existing:
+            raise BadInput(f"--out: the folder {out} already holds the results of a run "
+                           f"({', '.join(existing)}); nothing was overwritten. Use --force to overwrite, "
+                           "or choose another folder with --out.")
+
+
+def _progress(total: int, label: str):
+    from tqdm import tqdm
+    bar = tqdm(total=total, desc=label, unit="step", file=sys.stderr, dynamic_ncols=True,
+               disable=not sys.stderr.isatty(), leave=True)
+
+    def cb(k, steps):
+        bar.update(k - bar.n)
+    return bar, cb
+
+
+def _human_summary(s: dict, sc, sentences: list[str], out: Path, files: list[str]) -> str:
+    fin, st, mx = s["final"], s["settling_time"], s["max"]
+    lines = [f"{s['name']}: {s['followers']} followers, {s['steps']} steps ({_fmt(s['duration_s'], 'g')} s), "
+             f"scheme '{s['scheme']}', solver {s['solver']['method']}"]
+    if s["diverged"]:
+        lines.append(f"Result: DIVERGED: {s['diverged_reason']}.")
+    elif s["converged"]:
+        lines.append("Result: CONVERGED: the formation reached its shape around the leader.")
+    else:
+        why = []
+        if fin["e1_max"] is not None and not fin["e1_max"] < 1e-2 or fin["e2_max"] is not None \
+                and not fin["e2_max"] < 1e-2:
+            why.append(f"final consensus errors e1 {_fmt(fin['e1_max'])}, e2 {_fmt(fin['e2_max'])} (need < 0.01)")
+        if not (fin["shape_error"] or 0) < 1e-2:
+            why.append(f"shape error {_fmt(fin['shape_error'])} m (need < 0.01 m)")
+        if not (fin["centroid_error"] or 0) < 1e-2:
+            why.append(f"centroid {_fmt(fin['centroid_error'])} m away from the leader (need < 0.01 m)")
+        if s["violations"]:
+            why.append(f"{s['violations']} steps broke a limit")
+        lines.append("Result: NOT CONVERGED" + (": " + "; ".join(why) if why else "") + ".")
+    lines.append(f"  shape error {_fmt(fin['shape_error'])} m, centroid error {_fmt(fin['centroid_error'])} m, "
+                 f"heading error {_fmt(fin['heading_error'])} rad (at t = {_fmt(s['duration_s'], 'g')} s)")
+
+    def settle(key):
+        v = st[key]
+        return f"from {v:.3g} s" if v is not None else "never (within the run)"
+    lines.append(f"  consensus errors below 1e-2 {settle('1e-2')}; below 1e-3 {settle('1e-3')}")
+    lines.append(f"  peak |v| {_fmt(mx['v'])} m/s (limit {sc.v_max:g}), peak |omega| {_fmt(mx['omega'])} rad/s "
+                 f"(limit {sc.omega_max:g})")
+    if s["violations"]:
+        by = ", ".join(f"{k}: {n}" for k, n in s["violations_by_limit"].items() if n)
+        lines.append(f"  limit violations: {s['violations']} steps ({by})")
+    else:
+        lines.append("  limit violations: none")
+    so = s["solver"]
+    rps = " / ".join(f"{x:.1f}" for x in so["rounds_per_step"])
+    lines.append(f"  solver: {so['iterations']} {so['method']} iterations, {rps} rounds per step "
+                 f"(heading / lateral), {so['relaxed_qps']} relaxed and {so['unsolved_qps']} unsolved QPs; "
+                 f"{s['wall_time_s']:.1f} s of compute")
+    lines.append("Design analysis:")
+    lines += [f"  - {x}" for x in sentences]
+    lines.append(f"Wrote {out}{os.sep}: {', '.join(files)}")
+    return "\n".join(lines)
+
+
+def cmd_run(args) -> int:
+    sc = _load(args.preset)
+    changes = {}
+    if args.duration is not None:
+        changes["duration"] = args.duration
+    if args.solver is not None:
+        changes["solver"] = {"method": args.solver}
+    if changes:
+        try:
+            sc = sc.with_preset_changes(**changes)
+        except PresetError as e:
+            lines = [("--duration" + ln[len("duration"):]) if ln.startswith("duration") else ln for ln in e.errors]
+            raise BadInput(*lines) from None
+    _check_size(sc, "--duration" if args.duration is not None else f"{args.preset}: duration")
+    out = Path(args.out) if args.out else Path("out") / Path(args.preset).stem
+    _check_out_dir(out, args.force)
+
+    # Validated: from here on, bad designs are simulated and explained, not rejected.
+    from core.metrics import summarize
+    from core.simulate import Simulation
+
+    from . import figures, outputs
+    an = _analysis(sc)
+    bar, cb = _progress(sc.steps, Path(args.preset).stem)
+    try:
+        result = Simulation(sc).run(progress=cb)
+    finally:
+        bar.close()
+    summary = summarize(result, an)
+
+    _check_out_dir(out, args.force)     # the folder may have appeared while we simulated
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise BadInput(f"--out: cannot create the folder {out} ({e.strerror or e})") from None
+    outputs.write_summary(out / outputs.SUMMARY_NAME, summary)
+    outputs.write_trajectory(out / outputs.TRAJECTORY_NAME, result)
+    for name, png in figures.all_figures(result).items():
+        outputs.write_file(out / name, png)
+    print(_human_summary(outputs.json_safe(summary), sc, an.sentences(sc.scheme), out, _output_files()))
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- serve, bench
+
+def cmd_serve(preset: str | None, host: str, port: int) -> int:
+    if preset is not None:
+        sc = _load(preset)
+        from core.limits import GUI_MAX_FOLLOWERS
+        if sc.M > GUI_MAX_FOLLOWERS:
+            raise BadInput(f"{preset}: {sc.M} followers is more than the browser interface's limit of "
+                           f"{GUI_MAX_FOLLOWERS}; use 'formation-designer run' for large formations")
+    try:
+        from . import gui
+    except ImportError as e:
+        print(f"{PROG}: the browser interface is not available ({e})", file=sys.stderr)
+        return EXIT_INTERNAL
+    rc = gui.serve(preset, host=host, port=port)
+    return rc if isinstance(rc, int) else EXIT_OK
+
+
+def cmd_bench(argv: list[str]) -> int:
+    try:
+        from . import bench
+    except ImportError as e:
+        print(f"{PROG}: the benchmark is not available ({e})", file=sys.stderr)
+        return EXIT_INTERNAL
+    rc = bench.main(list(argv))
+    return rc if isinstance(rc, int) else EXIT_OK
+
+
+# ---------------------------------------------------------------- main
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        if argv and argv[0] == "bench":       # everything after 'bench' belongs to app.bench
+            return cmd_bench(argv[1:])
+        args = build_parser().parse_args(argv)
+        if args.command is None:
+            return cmd_serve(None, DEFAULT_HOST, DEFAULT_PORT)
+        if args.command == "run":
+            return cmd_run(args)
+        if args.command == "check":
+            return cmd_check(args)
+        if args.command == "serve":
+            return cmd_serve(args.preset, args.host, args.port)
+        return EXIT_BAD_INPUT
+    except BadInput as e:
+        for ln in e.lines:
+            print(f"{PROG}: {ln}" if not ln.startswith("  ") else ln, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"\n{PROG}: interrupted.", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return EXIT_OK
+    except Exception as e:  # noqa: BLE001 - never show a traceback; say it is a bug instead
+        if os.environ.get("FORMATION_DESIGNER_DEBUG"):
+            raise
+        print(f"{PROG}: internal error ({type(e).__name__}: {e}). This is a bug, not a problem with your "
+              "input; set FORMATION_DESIGNER_DEBUG=1 to see the details.", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())
