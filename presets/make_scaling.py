@@ -1,0 +1,176 @@
+"""Generate the bundled presets derived from the paper's case (deterministic; run from anywhere):
+
+    python presets/make_scaling.py
+
+- scaling presets for the benchmark: swarm-tree-{20,100,1000}.json, swarm-chain-{20,100,1000}.json;
+- large-16.json (16 followers on a 4x4 grid, binary tree);
+- teaching variants of paper-section-vi.json: paper-hold.json, paper-hold-r1000.json,
+  no-spanning-tree.json, leader-straight.json.
+
+Grid presets: slots on a square grid 0.3 m apart centred on the leader, robots started near their
+slots with small deterministic offsets (at most 5 cm, 0.1 rad), the paper's weights, 'exchange'.
+Graphs are edge lists [j, i] (follower i receives from j): binary tree (the leader pins R1, Rk listens
+to R(k // 2)) or directed chain (the leader pins R1, Rk listens to R(k-1)).
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+PAPER = HERE / "paper-section-vi.json"
+SPACING = 0.3
+SIZES = (20, 100, 1000)
+
+
+def _r(x: float) -> float:
+    return round(x, 6)
+
+
+def grid_offsets(M: int, spacing: float = SPACING) -> list[list[float]]:
+    """M slots, row by row, on a ceil(sqrt(M))-column grid centred on the leader."""
+    cols = math.ceil(math.sqrt(M))
+    rows = math.ceil(M / cols)
+    out = []
+    for k in range(M):
+        r, c = divmod(k, cols)
+        out.append([_r((c - (cols - 1) / 2) * spacing), _r(((rows - 1) / 2 - r) * spacing)])
+    return out
+
+
+def start_poses(leader_pose, offsets) -> list[list[float]]:
+    """Near each slot: deterministic offsets up to 5 cm in x, y and 0.1 rad in heading."""
+    x0, y0, th0 = leader_pose
+    poses = []
+    for k, (px, py) in enumerate(offsets, start=1):
+        poses.append([_r(x0 + px + 0.05 * math.sin(1.7 * k)),
+                      _r(y0 + py + 0.05 * math.cos(2.3 * k)),
+                      _r(th0 + 0.1 * math.sin(0.9 * k))])
+    return poses
+
+
+def tree_edges(M: int) -> list[list[int]]:
+    return [[k // 2, k] for k in range(2, M + 1)]
+
+
+def chain_edges(M: int) -> list[list[int]]:
+    return [[k - 1, k] for k in range(2, M + 1)]
+
+
+def paper() -> dict:
+    return json.loads(PAPER.read_text(encoding="utf-8"))
+
+
+def grid_preset(M: int, graph: str, name: str, description: str, duration: float = 30.0) -> dict:
+    base = paper()
+    offsets = grid_offsets(M)
+    poses = start_poses(base["leader"]["pose"], offsets)
+    edges = tree_edges(M) if graph == "tree" else chain_edges(M)
+    return {
+        "schema_version": 1,
+        "name": name,
+        "description": description,
+        "duration": duration,
+        "leader": copy.deepcopy(base["leader"]),
+        "followers": [{"pose": p, "offset": o} for p, o in zip(poses, offsets)],
+        "graph": {"edges": edges, "B": [1] + [0] * (M - 1)},
+        "mpc": copy.deepcopy(base["mpc"]),
+        "limits": copy.deepcopy(base["limits"]),
+        "coordination": copy.deepcopy(base["coordination"]),
+        "solver": copy.deepcopy(base["solver"]),
+    }
+
+
+def scaling_presets() -> dict[str, dict]:
+    out = {}
+    for M in SIZES:
+        out[f"swarm-tree-{M}.json"] = grid_preset(
+            M, "tree", f"Swarm of {M}, binary tree",
+            f"Scaling case for the benchmark: {M} followers on a square grid of slots 0.3 m apart centred on "
+            "the leader, started a few centimetres from their slots. Binary-tree graph: the leader tells R1, "
+            "and every other robot Rk listens to R(k/2 rounded down), so information needs only about "
+            f"log2({M}) hops. Paper weights (Q = 1e4, R = 10), plans exchanged between neighbours.")
+        out[f"swarm-chain-{M}.json"] = grid_preset(
+            M, "chain", f"Swarm of {M}, directed chain",
+            f"Scaling case for the benchmark: {M} followers on a square grid of slots 0.3 m apart centred on "
+            "the leader, started a few centimetres from their slots. Chain graph: the leader tells R1, R2 "
+            f"listens to R1, R3 to R2 and so on, so the leader's information needs {M} hops to reach the "
+            "last robot. Paper weights (Q = 1e4, R = 10), plans exchanged between neighbours.")
+    return out
+
+
+def large_16() -> dict:
+    return grid_preset(
+        16, "tree", "16 robots on a 4x4 grid (binary tree)",
+        "Sixteen followers keep a 4x4 grid of slots 0.3 m apart around the leader, which drives a circle "
+        "(v_L = 0.4 m/s, omega_L = 0.2 rad/s). They start a few centimetres from their slots. Graph: the "
+        "leader tells R1; every other robot Rk listens to R(k/2 rounded down), a binary tree of depth 4. "
+        "Paper weights, plans exchanged between neighbours: the formation converges.",
+        duration=30.0)
+
+
+def paper_variants() -> dict[str, dict]:
+    out = {}
+    p = paper()
+    p["name"] = "Paper case with 'hold' (diverges)"
+    p["description"] = (
+        "The paper's Section VI case, but each robot guesses its neighbours' future turning by holding "
+        "their last inputs ('hold', the paper's Remark 2) instead of exchanging plans. With Q = 1e4, R = 10 "
+        "the guess is wrong enough to amplify errors: the heading loop's spectral radius is 1.65 > 1 and "
+        "the formation diverges (speeds of tens of m/s). A teaching case: compare with paper-hold-r1000.")
+    p["coordination"]["scheme"] = "hold"
+    out["paper-hold.json"] = p
+
+    p = paper()
+    p["name"] = "Paper case with 'hold' and R = 1000 (converges)"
+    p["description"] = (
+        "The paper's Section VI case with 'hold' (neighbours' last inputs held) and a larger increment "
+        "weight R = 1000. Smoother input changes make the wrong guesses harmless: the heading loop is "
+        "stable (spectral radius 0.94) and the formation converges (shape error about 2.3e-3 m at 30 s), "
+        "more slowly than with plan exchange.")
+    p["coordination"]["scheme"] = "hold"
+    p["mpc"]["R"] = 1000.0
+    out["paper-hold-r1000.json"] = p
+
+    p = paper()
+    p["name"] = "No spanning tree (R2 and R5 cut off)"
+    p["description"] = (
+        "The paper's case with a broken graph: the leader pins R1, and R1, R3, R4 still pass its "
+        "information around, but R2 and R5 listen only to each other. No path leads from the leader to R2 "
+        "or R5, so F is singular: those two can agree with each other while sitting away from their slots. "
+        "The run works, the design does not.")
+    A = p["graph"]["A"]
+    A[1] = [0, 0, 0, 0, 1]     # R2 receives only from R5
+    A[4] = [0, 1, 0, 0, 0]     # R5 receives only from R2
+    out["no-spanning-tree.json"] = p
+
+    p = paper()
+    p["name"] = "Leader drives straight (omega_L = 0)"
+    p["description"] = (
+        "The paper's case with a leader that does not turn (omega_L = 0). This breaks the paper's "
+        "Assumption 1: the sideways (z3) errors are not controllable and never change, so the followers "
+        "line up in heading and along the path but cannot reach their slots sideways.")
+    p["leader"]["omega"] = 0.0
+    out["leader-straight.json"] = p
+    return out
+
+
+def all_presets() -> dict[str, dict]:
+    return {**paper_variants(), "large-16.json": large_16(), **scaling_presets()}
+
+
+def main(argv=None) -> int:
+    sys.path.insert(0, str(HERE.parent))
+    from core.preset import parse_preset, save_preset
+    for name, data in all_presets().items():
+        preset = parse_preset(data)            # validate before writing
+        save_preset(preset, HERE / name)
+        print(f"wrote presets/{name} ({len(preset.followers)} followers)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
