@@ -137,10 +137,18 @@ def _eig_text(ev) -> list[str]:
 
     def one(e):
         return f"{e.real:.4g}" if abs(e.imag) < 1e-12 else f"{e.real:.4g}{e.imag:+.4g}j"
-    if len(ev) <= 30:
-        return [head, "  " + ", ".join(one(e) for e in ev)]
-    return [head, "  " + ", ".join(one(e) for e in ev[:10]) + f", ... ({len(ev) - 20} more) ..., "
-            + ", ".join(one(e) for e in ev[-10:])]
+    # Repeated eigenvalues (trees, chains: all 1) are listed once with their count.
+    groups: list[list] = []
+    for e in ev:
+        txt = one(e)
+        if groups and groups[-1][0] == txt:
+            groups[-1][1] += 1
+        else:
+            groups.append([txt, 1])
+    items = [t if n == 1 else f"{t} (x{n})" for t, n in groups]
+    if len(items) <= 30:
+        return [head, "  " + ", ".join(items)]
+    return [head, "  " + ", ".join(items[:10]) + f", ... ({len(items) - 20} more) ..., " + ", ".join(items[-10:])]
 
 
 def _design_lines(sc) -> list[str]:

@@ -39,6 +39,10 @@ def _colors(M: int):
     return [cmap(i % cmap.N) for i in range(M)]
 
 
+def _ncol(M: int) -> int:
+    return 1 if M <= 5 else 2 if M <= 10 else 4 if M <= MAX_LINES else 2
+
+
 def _png(fig) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
@@ -105,10 +109,10 @@ def trajectories_png(result) -> bytes:
     fig, ax = plt.subplots(figsize=(8, 7), layout="constrained")
     ax.plot(L[:, 0], L[:, 1], "--", color=LEADER_COLOR, lw=1.5, label="leader path", zorder=3)
     for c, i in zip(cols, show):
-        lab = f"R{i + 1}" if M <= 10 else None
-        ax.plot(P[:, i, 0], P[:, i, 1], "-", color=c, lw=1.0, label=lab)
-    if M > MAX_LINES:
-        ax.plot([], [], "-", color="gray", lw=1.0, label=f"{len(show)} of {M} follower paths")
+        ax.plot(P[:, i, 0], P[:, i, 1], "-", color=c, lw=1.0, label=f"R{i + 1}" if M <= 10 else None)
+    if M > 10:
+        ax.plot([], [], "-", color="gray", lw=1.0,
+                label=f"{len(show)} of {M} follower paths" if M > MAX_LINES else f"follower paths (R1..R{M})")
     cen = P[:, :, :2].mean(axis=1)
     ax.plot(cen[:, 0], cen[:, 1], ":", color="tab:red", lw=1.5, label="followers' centroid", zorder=3)
     snaps = _snapshot_indices(K1)
@@ -149,7 +153,7 @@ def _series_panel(ax, t, Y, leader=None, steps=False, unit="", name=""):
         ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.2, lw=0, step="post" if steps else None,
                         label=f"range over all {M} followers")
     for c, i in zip(cols, show):
-        ax.plot(t, Y[:, i], color=c, lw=1.0, drawstyle=ds, label=f"R{i + 1}" if M <= 10 or M > MAX_LINES else None)
+        ax.plot(t, Y[:, i], color=c, lw=1.0, drawstyle=ds, label=f"R{i + 1}")
     if leader is not None:
         ax.plot(t, leader, "--", color=LEADER_COLOR, lw=1.5, drawstyle=ds, label="leader")
     ax.set_ylabel(f"{name} ({unit})" if unit else name)
@@ -200,7 +204,7 @@ def _input_png(result, which: str) -> bytes:
     ax.set_xlabel("t (s)")
     ax.set_xlim(t[0], t[-1])
     ax.set_title(f"{title}\n" + _title(result), fontsize=10)
-    ax.legend(fontsize=8, loc="upper right", ncol=2 if sc.M > 5 else 1, framealpha=0.85)
+    ax.legend(fontsize=8, loc="upper right", ncol=_ncol(sc.M), framealpha=0.85)
     return _png(fig)
 
 
@@ -218,7 +222,7 @@ def errors_png(result) -> bytes:
     _series_panel(axes[0], t, result.e1, unit="rad", name="e1 (heading)")
     _series_panel(axes[1], t, result.e2[:, :, 0], unit="m", name="e2, z2 component")
     _series_panel(axes[2], t, result.e2[:, :, 1], unit="m", name="e2, z3 component")
-    axes[0].legend(fontsize=8, loc="upper right", ncol=2 if result.scenario.M > 5 else 1, framealpha=0.85)
+    axes[0].legend(fontsize=8, loc="upper right", ncol=_ncol(result.scenario.M), framealpha=0.85)
     err = metrics.consensus_error(result)
     ax = axes[3]
     with np.errstate(all="ignore"):
