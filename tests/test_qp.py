@@ -1,0 +1,162 @@
+"""The per-robot QPs (37) against a brute-force prediction, and the GPNN against an exact solver."""
+import numpy as np
+import pytest
+
+import core
+from core.controller import Controller, StepInfo
+from core.model import propagate_xi_physical, u2_from_v, xi_rhs
+from core.qp import QP, kkt_residual, objective, relax_chain
+from core.solvers import solve_exact, solve_gpnn
+
+
+def _mid_run(sc, steps=7):
+    sim = core.Simulation(sc)
+    for _ in range(steps):
+        sim.step()
+    return sim
+
+
+def _explicit_cost_heading(sc, ctrl, e1, i, du, Om_hat):
+    """Brute force: Euler-predict e1_i over N steps (NOTES item 4) and sum (30)."""
+    w_prev = ctrl.omega_prev
+    e = e1[i]
+    cost = 0.0
+    preds = []
+    for p in range(sc.N):
+        w_i = w_prev[i] + du[: min(p, sc.Nu - 1) + 1].sum()
+        nb = sum(sc.A[i, j] * Om_hat[j, p] for j in range(sc.M))
+        e = e + sc.T * (sc.F[i, i] * w_i - nb - sc.B[i] * sc.omega_L)
+        preds.append(e)
+        cost += sc.Q * e * e
+    return cost + sc.R * float(du @ du), np.array(preds)
+
+
+def _explicit_cost_lateral(sc, ctrl, z, zL, i, du, plan, omega):
+    """Brute force: Euler-predict xi_i with its planned omega, neighbours with held physical inputs."""
+    s = ctrl.s
+    xi = z[i, 1:].copy()
+    nbs = propagate_xi_physical(z[:, 1:], ctrl.v_prev, omega, sc.N, sc.T, sc.alpha, s)
+    lead = propagate_xi_physical(zL[1:], sc.v_L, sc.omega_L, sc.N, sc.T, sc.alpha, s)
+    cost = 0.0
+    preds = []
+    for p in range(sc.N):
+        u2 = ctrl.u2_prev[i] + du[: min(p, sc.Nu - 1) + 1].sum()
+        xi = xi + sc.T * xi_rhs(xi, plan[i, p], u2, sc.alpha, s)
+        e = sc.F[i, i] * xi - sum(sc.A[i, j] * nbs[j, p] for j in range(sc.M)) - sc.B[i] * lead[p]
+        preds.append(e)
+        cost += sc.Q * float(e @ e)
+    return cost + sc.R * float(du @ du), np.concatenate(preds)
+
+
+@pytest.mark.parametrize("scheme", ["hold", "exchange"])
+def test_heading_qp_matches_brute_force(paper, scheme):
+    sc = paper.with_preset_changes(coordination={"scheme": scheme})
+    sim = _mid_run(sc)
+    ctrl = sim.controller
+    z, zL, e1, e2 = ctrl.measure(sim.poses, sim.leader)
+    sub, efree = ctrl.heading_problem(e1, StepInfo())
+    rng = np.random.default_rng(1)
+    Om_hat = ctrl.omega_prev[:, None] + rng.normal(0, 0.1, (sc.M, sc.N))   # any neighbour plans
+    qp = sub.qp(efree(Om_hat))
+    for i in range(sc.M):
+        consts = []
+        for _ in range(6):
+            du = rng.normal(0, 0.3, sc.Nu)
+            J, preds = _explicit_cost_heading(sc, ctrl, e1, i, du, Om_hat)
+            consts.append(J - objective(qp.take([i]), du[None])[0] * 1.0)
+            # the e rows of A du + e_free are the predicted errors
+            rows = qp.A[i] @ du
+            assert np.allclose(rows[sc.Nu:sc.Nu + sc.N], preds - efree(Om_hat)[i], atol=1e-12)
+            assert np.allclose(rows[:sc.Nu], np.cumsum(du)) and np.allclose(rows[-sc.Nu:], du)
+        assert np.ptp(consts) < 1e-8 * max(1.0, abs(consts[0]))
+
+
+def test_lateral_qp_matches_brute_force(paper):
+    sc = paper.with_preset_changes(coordination={"scheme": "hold"})
+    sim = _mid_run(sc, 12)
+    ctrl = sim.controller
+    z, zL, e1, e2 = ctrl.measure(sim.poses, sim.leader)
+    rng = np.random.default_rng(2)
+    plan = ctrl.omega_prev[:, None] + rng.normal(0, 0.2, (sc.M, sc.N))
+    omega = plan[:, 0]
+    sub, efree, Xi_free, X, Xi_hat = ctrl.lateral_problem(z, zL, e2, plan, omega, StepInfo())
+    ef = efree(Xi_hat)
+    qp = sub.qp(ef)
+    for i in range(sc.M):
+        consts = []
+        for _ in range(6):
+            du = rng.normal(0, 0.5, sc.Nu)
+            J, preds = _explicit_cost_lateral(sc, ctrl, z, zL, i, du, plan, omega)
+            consts.append(J - objective(qp.take([i]), du[None])[0])
+            rows = qp.A[i] @ du
+            assert np.allclose(rows[sc.Nu:sc.Nu + 2 * sc.N] + ef[i], preds, atol=1e-10)
+        assert np.ptp(consts) < 1e-8 * max(1.0, abs(consts[0]))
+    # the u2 bounds map the v limits exactly at the first step (NOTES item 6)
+    k2 = 1 + sc.alpha ** 2
+    v_lo = sc.v_min - 0 * z[:, 2]
+    lo_u2 = qp.l[:, 0] + ctrl.u2_prev
+    assert np.allclose(lo_u2 + k2 * omega * z[:, 2], np.maximum(v_lo, lo_u2 + k2 * omega * z[:, 2]))
+
+
+def random_paper_qps(n_qp, seed=0):
+    """QPs with the paper's shapes (N = 3, N_u = 2, lateral: 10 rows) and bounds tight enough that
+    constraints are active at the optimum in most of them."""
+    rng = np.random.default_rng(seed)
+    N, Nu, T, Q, R = 3, 2, 0.1, 1e4, 10.0
+    Lam = np.maximum(np.arange(N)[:, None] - np.arange(Nu)[None, :] + 1, 0)
+    f = rng.choice([1.0, 2.0], n_qp)
+    # lateral-like sensitivities: T f Lam in the z2 rows plus small couplings in the z3 rows
+    S = np.zeros((n_qp, 2 * N, Nu))
+    S[:, 0::2] = T * f[:, None, None] * Lam * (1 + rng.normal(0, 0.05, (n_qp, N, Nu)))
+    S[:, 1::2] = T * T * f[:, None, None] * Lam * rng.normal(0, 0.3, (n_qp, N, Nu))
+    H = 2 * (Q * np.swapaxes(S, 1, 2) @ S + R * np.eye(Nu))
+    A = np.concatenate([np.broadcast_to(np.tril(np.ones((Nu, Nu))), (n_qp, Nu, Nu)), S,
+                        np.broadcast_to(np.eye(Nu), (n_qp, Nu, Nu))], axis=1)
+    efree = rng.normal(0, 1.0, (n_qp, 2 * N))
+    r = 2 * Q * (np.swapaxes(S, 1, 2) @ efree[:, :, None])[:, :, 0]
+    u_prev = rng.uniform(-1.0, 1.0, n_qp)
+    lo_u, hi_u = -2.0 + 0 * u_prev, 2.0 + 0 * u_prev
+    dmax = rng.uniform(0.05, 0.5, n_qp)
+    # feasible by construction: x_f satisfies every row, the error bounds sit just outside it
+    x_f = rng.uniform(-1, 1, (n_qp, Nu)) * dmax[:, None]
+    e_f = np.abs(efree + (S @ x_f[:, :, None])[:, :, 0]).max(axis=1)
+    emax = e_f + rng.uniform(0.01, 0.5, n_qp)
+    l = np.concatenate([(lo_u - u_prev)[:, None].repeat(Nu, 1), -emax[:, None] - efree, -dmax[:, None].repeat(Nu, 1)], 1)
+    h = np.concatenate([(hi_u - u_prev)[:, None].repeat(Nu, 1), emax[:, None] - efree, dmax[:, None].repeat(Nu, 1)], 1)
+    qp = QP(H, r, A, l, h)
+    return qp
+
+
+def test_gpnn_matches_exact_on_10000_random_qps():
+    qp = random_paper_qps(10000, seed=3)
+    ex = solve_exact(qp)
+    assert ex.ok.all(), "the generator gives feasible QPs"
+    active = (np.abs(ex.y) > 1e-9).any(axis=1)
+    assert active.mean() > 0.8, f"only {active.mean():.0%} of the QPs have an active constraint"
+    gp = solve_gpnn(qp, tol=1e-10, max_iter=200000)
+    assert gp.ok.all()
+    err = np.abs(gp.x - ex.x).max()
+    assert err < 1e-7, err
+    assert gp.residual.max() < 1e-8, gp.residual.max()
+    assert ex.residual.max() < 1e-8
+    # an optimum is an optimum: equal objective values
+    assert np.allclose(objective(qp, gp.x), objective(qp, ex.x), rtol=1e-9, atol=1e-9)
+
+
+def test_kkt_residual_detects_wrong_points():
+    qp = random_paper_qps(200, seed=4)
+    ex = solve_exact(qp)
+    good = ex.ok
+    shifted = kkt_residual(qp, ex.x + 1e-3, ex.y)
+    assert (shifted[good] > 1e-5).all()
+    assert (ex.residual[good] < 1e-8).all()
+
+
+def test_relax_chain_makes_unreachable_bounds_reachable():
+    lo = np.array([[5.0, 5.0], [-1.0, -1.0]])
+    hi = np.array([[6.0, 6.0], [1.0, 1.0]])
+    u_prev = np.array([0.0, 0.0])
+    lo2, hi2, relaxed = relax_chain(lo, hi, u_prev, -2.0, 2.0)
+    assert relaxed.tolist() == [True, False]
+    assert lo2[0].tolist() == [2.0, 4.0]        # as far towards 5 as increments of 2 allow
+    assert np.array_equal(lo2[1], lo[1]) and np.array_equal(hi2[1], hi[1])
