@@ -148,3 +148,57 @@ def solve_exact(qp: QP) -> Solution:
         it[b] = info.get("iterations", 0)
         ok[b] = flag > 0
     return Solution(x, y, it, kkt_residual(qp, x, y), ok)
+
+
+def solve_enumerate(qp: QP) -> Solution:
+    """Exact batched solver for the tiny QPs here: enumerate every active set of at most n rows
+    (each at its lower or upper bound), solve its KKT system for the whole batch at once, keep the
+    candidate that is primal feasible with correct multiplier signs and the lowest objective.
+    Exact up to rounding; cost grows combinatorially with n (fine for N_u <= 3)."""
+    from itertools import combinations, product
+
+    H, r, A, l, h = qp.H, qp.r, qp.A, qp.l, qp.h
+    M, m, n = A.shape
+    Hinv = np.linalg.inv(H)
+    zeta = -(Hinv @ r[:, :, None])[:, :, 0]
+    best_x = zeta.copy()
+    best_y = np.zeros((M, m))
+    Ax = (A @ zeta[:, :, None])[:, :, 0]
+    tol = 1e-9 * (1.0 + np.abs(np.concatenate([l, h], 1)[np.isfinite(np.concatenate([l, h], 1))]).max(initial=1.0))
+    feasible = ((Ax >= l - tol) & (Ax <= h + tol)).all(axis=1)
+    best_f = np.where(feasible, 0.5 * np.einsum("bi,bij,bj->b", zeta, H, zeta) + (r * zeta).sum(1), np.inf)
+    HAt = Hinv @ np.swapaxes(A, 1, 2)                        # (M, n, m)
+    for k in range(1, n + 1):
+        for rows in combinations(range(m), k):
+            rows = list(rows)
+            Aw = A[:, rows, :]                               # (M, k, n)
+            G = Aw @ HAt[:, :, rows]                         # (M, k, k)
+            det_ok = np.abs(np.linalg.det(G)) > 1e-12 * np.abs(G).max(axis=(1, 2)) ** k
+            if not det_ok.any():
+                continue
+            Gs = np.where(det_ok[:, None, None], G, np.eye(k))
+            Ginv = np.linalg.inv(Gs)
+            Az = (Aw @ zeta[:, :, None])[:, :, 0]
+            for sides in product((0, 1), repeat=k):
+                b = np.stack([l[:, j] if s == 0 else h[:, j] for j, s in zip(rows, sides)], 1)
+                if not np.isfinite(b).any():
+                    continue
+                lam = (Ginv @ (b - Az)[:, :, None])[:, :, 0]           # x = zeta + H^-1 Aw' lam
+                sign = np.array([1.0 if s == 0 else -1.0 for s in sides])
+                x = zeta + (HAt[:, :, rows] @ lam[:, :, None])[:, :, 0]
+                Ax = (A @ x[:, :, None])[:, :, 0]
+                ok = det_ok & np.isfinite(b).all(1) & ((lam * sign) >= -tol).all(1)
+                ok &= ((Ax >= l - tol) & (Ax <= h + tol)).all(axis=1)
+                if not ok.any():
+                    continue
+                fval = 0.5 * np.einsum("bi,bij,bj->b", x, H, x) + (r * x).sum(1)
+                with np.errstate(invalid="ignore"):
+                    better = ok & ((fval < best_f - 1e-12 * np.abs(best_f).clip(1)) | ~np.isfinite(best_f))
+                if better.any():
+                    best_f = np.where(better, fval, best_f)
+                    best_x[better] = x[better]
+                    yb = np.zeros((int(better.sum()), m))
+                    yb[:, rows] = lam[better]
+                    best_y[better] = yb
+    ok = np.isfinite(best_f)
+    return Solution(best_x, best_y, np.zeros(M, dtype=np.int64), kkt_residual(qp, best_x, best_y), ok)

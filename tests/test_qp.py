@@ -160,3 +160,11 @@ def test_relax_chain_makes_unreachable_bounds_reachable():
     assert relaxed.tolist() == [True, False]
     assert lo2[0].tolist() == [2.0, 4.0]        # as far towards 5 as increments of 2 allow
     assert np.array_equal(lo2[1], lo[1]) and np.array_equal(hi2[1], hi[1])
+
+
+def test_batched_enumeration_matches_daqp():
+    from core.solvers import solve_enumerate
+    qp = random_paper_qps(2000, seed=5)
+    ex, en = solve_exact(qp), solve_enumerate(qp)
+    assert en.ok.all() and np.abs(en.x - ex.x).max() < 1e-9
+    assert en.residual.max() < 1e-8

@@ -1,0 +1,270 @@
+"""formation-designer bench: everything measured in one run, so that ratios hold on a shared machine.
+
+Each figure is the median of several repeats. Sections:
+ 1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel);
+ 2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step;
+ 3. one step's QP batch from a real run, solved by our GPNN (warm, cold), our batched exact
+    enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import core
+from core.controller import Controller, SubSolver
+from core.metrics import summarize
+from core.solvers import gpnn_factor, gpnn_solve, solve_enumerate, solve_exact
+
+PRESETS = Path(__file__).resolve().parents[1] / "presets"
+
+
+def _median_time(fn, repeats):
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def _run(sc, backend="auto"):
+    sim = core.Simulation(sc)
+    sim.controller = Controller(sc, backend=backend)
+    return sim.run()
+
+
+def paper_runs(repeats):
+    base = core.load_preset(PRESETS / "paper-section-vi.json")
+    rows = []
+    cases = [("exchange", {}, "gpnn", "auto"), ("exchange", {}, "gpnn", "numpy"), ("exchange", {}, "exact", "auto"),
+             ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "gpnn", "auto"),
+             ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "gpnn", "numpy"),
+             ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "exact", "auto")]
+    _run(base.with_preset_changes(duration=0.3))          # compile the kernel outside the timings
+    for label, ch, method, backend in cases:
+        sc = base.with_preset_changes(**ch, solver={"method": method})
+        reps = repeats if method == "gpnn" and backend == "auto" else max(1, min(repeats, 3))
+        t, r = _median_time(lambda: _run(sc, backend), reps)
+        s = summarize(r)
+        rows.append({
+            "case": label, "solver": method if method == "exact" else f"gpnn ({'compiled' if backend == 'auto' else 'numpy'})",
+            "wall_s": t, "per_step_ms": 1e3 * t / r.steps,
+            "gpnn_iterations_per_step": (r.iterations.sum() / r.steps) if method == "gpnn" else None,
+            "rounds_per_step": [float(x) for x in r.rounds.mean(axis=0)],
+            "shape_error_m": s["final"]["shape_error"], "converged": s["converged"],
+        })
+    return rows
+
+
+def scaling(steps, sizes):
+    rows = []
+    for graph in ("tree", "chain"):
+        for M in sizes:
+            path = PRESETS / f"swarm-{graph}-{M}.json"
+            if not path.exists():
+                continue
+            sc = core.load_preset(path)
+            sim = core.Simulation(sc)
+            sim.step()                      # first step (start-up, kernel warm) not timed
+            n = steps if M < 1000 or graph == "tree" else max(2, steps // 5)
+            times, rounds = [], []
+            for _ in range(n):
+                t0 = time.perf_counter()
+                info = sim.step()
+                times.append(time.perf_counter() - t0)
+                rounds.append(info.rounds)
+            rows.append({"graph": graph, "M": M, "steps_timed": n, "step_ms": 1e3 * statistics.median(times),
+                         "real_time_factor": sc.T / statistics.median(times),
+                         "rounds_per_step": [float(x) for x in np.mean(rounds, axis=0)]})
+    return rows
+
+
+def capture_step_batch(step=5, subsystem=1):
+    """The lateral QP batch of every exchange round of one step of the paper run, with each round's
+    warm start (the duals the closed loop had before that round)."""
+    sc = core.load_preset(PRESETS / "paper-section-vi.json")
+    sim = core.Simulation(sc)
+    sim.controller = Controller(sc, backend="numpy")
+    calls = []
+    orig = SubSolver.solve
+
+    def spy(self, efree):
+        if sim.k == step and self.sub.S.shape[1] == (2 if subsystem else 1) * sc.N:
+            calls.append((self.sub, efree.copy(), None if self.y is None else self.y * self.f.d))
+        return orig(self, efree)
+
+    SubSolver.solve = spy
+    try:
+        while sim.k <= step:
+            sim.step()
+    finally:
+        SubSolver.solve = orig
+    return sc, calls
+
+
+def capture_kernel_call(step):
+    """The compiled lateral coordination call of one step (all its rounds), to be re-run."""
+    sc = core.load_preset(PRESETS / "paper-section-vi.json")
+    sim = core.Simulation(sc)
+    sim.controller = Controller(sc, backend="numba")
+    got = []
+    orig = SubSolver.coordinate
+
+    def spy(self, *args):
+        if sim.k == step and self.sub.S.shape[1] == 2 * sc.N:
+            got.append((self, tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args), self.y.copy()))
+        return orig(self, *args)
+
+    SubSolver.coordinate = spy
+    try:
+        while sim.k <= step:
+            sim.step()
+    finally:
+        SubSolver.coordinate = orig
+    solver, args, y = got[0]
+    solver.y = y
+    return solver, args
+
+
+def qp_batch(repeats, step):
+    import daqp
+    import osqp
+    import scipy.sparse as sp
+
+    from core import kernels
+
+    sc, calls = capture_step_batch(step)
+    qps = [sub.qp(ef) for sub, ef, _ in calls]
+    warm = [y for _, _, y in calls]
+    n_qp = sum(q.batch for q in qps)
+    ref = [solve_enumerate(q) for q in qps]
+    ex_x = np.concatenate([s.x for s in ref])
+    active = float(np.mean(np.concatenate([(np.abs(s.y) > 1e-9).any(1) for s in ref])))
+    rows = []
+
+    def record(name, fn, reps=repeats):
+        t, xs = _median_time(fn, reps)
+        err = float(np.abs(np.concatenate(xs) - ex_x).max())
+        rows.append({"solver": name, "us_per_qp": 1e6 * t / n_qp, "max_error": err})
+
+    facs = [gpnn_factor(q.H, q.A) for q in qps]     # once per step in the closed loop (shared by rounds)
+
+    def gpnn(warm_start):
+        return [gpnn_solve(f, q.r, q.l, q.h, y if warm_start else None, sc.solver_tol, sc.max_iter)[0]
+                for f, q, y in zip(facs, qps, warm)]
+    record("GPNN batched, warm (closed loop)", lambda: gpnn(True))
+    record("GPNN batched, cold", lambda: gpnn(False))
+    if kernels.HAVE_NUMBA:
+        solver, args = capture_kernel_call(step)
+        y0 = solver.y.copy()
+
+        def kernel():
+            solver.y = y0.copy()
+            return [solver.coordinate(*args)[0]]
+        t, xs = _median_time(kernel, repeats)
+        rows.append({"solver": "GPNN compiled kernel, warm (closed loop: all rounds in one call)",
+                     "us_per_qp": 1e6 * t / n_qp, "max_error": float(np.abs(xs[0] - ref[-1].x).max())})
+    stacked = type(qps[0])(*(np.concatenate([getattr(q, k) for q in qps]) for k in ("H", "r", "A", "l", "h")))
+    record("exact batched (enumeration, all rounds in one batch)", lambda: [solve_enumerate(stacked).x])
+
+    def daqp_each():
+        out = []
+        sense = np.zeros(qps[0].A.shape[1], dtype=np.int32)
+        for q in qps:
+            x = np.empty_like(q.r)
+            for b in range(q.batch):
+                x[b] = daqp.solve(q.H[b], q.r[b], q.A[b], np.minimum(q.h[b], 1e30), np.maximum(q.l[b], -1e30),
+                                  sense.copy())[0]
+            out.append(x)
+        return out
+    record("DAQP, once per QP", daqp_each)
+
+    def osqp_solver(eps):
+        # one OSQP object per robot, set up once; each QP is an update of q, l, u (and P, A values)
+        M = qps[0].batch
+        solvers = []
+        for b in range(M):
+            s = osqp.OSQP()
+            s.setup(P=sp.csc_matrix(np.triu(qps[0].H[b])), q=qps[0].r[b], A=sp.csc_matrix(qps[0].A[b]),
+                    l=np.maximum(qps[0].l[b], -1e30), u=np.minimum(qps[0].h[b], 1e30), verbose=False,
+                    eps_abs=eps or 1e-3, eps_rel=eps or 1e-3, polishing=False)
+            solvers.append(s)
+
+        def run():
+            out = []
+            for q in qps:
+                x = np.empty_like(q.r)
+                for b, s in enumerate(solvers):
+                    s.update(q=q.r[b], l=np.maximum(q.l[b], -1e30), u=np.minimum(q.h[b], 1e30))
+                    x[b] = s.solve().x
+                out.append(x)
+            return out
+        return run
+    record("OSQP default (set up once, updated)", osqp_solver(None))
+    record("OSQP eps 1e-6 (set up once, updated)", osqp_solver(1e-6))
+    return rows, {"qps": n_qp, "rounds": len(qps), "active_fraction": active, "step": step}
+
+
+def _fmt(v, nd=3):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{nd}g}"
+    if isinstance(v, list):
+        return "/".join(f"{x:.1f}" for x in v)
+    return str(v)
+
+
+def table(rows, cols, title):
+    head = [c[1] for c in cols]
+    body = [[_fmt(r[c[0]]) for c in cols] for r in rows]
+    w = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
+    lines = [title, "  ".join(h.ljust(w[i]) for i, h in enumerate(head)), "  ".join("-" * x for x in w)]
+    lines += ["  ".join(b[i].ljust(w[i]) for i in range(len(w))) for b in body]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="formation-designer bench", description=__doc__.split("\n")[0])
+    ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")
+    ap.add_argument("--repeats", type=int, default=None)
+    a = ap.parse_args(argv)
+    repeats = a.repeats or (2 if a.quick else 5)
+    sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
+    out = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
+    out["paper"] = paper_runs(repeats)
+    print(table(out["paper"], [("case", "case"), ("solver", "solver"), ("wall_s", "30 s run [s]"),
+                               ("per_step_ms", "per step [ms]"), ("gpnn_iterations_per_step", "GPNN it/step"),
+                               ("rounds_per_step", "rounds/step (hdg/lat)"), ("shape_error_m", "shape err [m]")],
+                "1. Paper preset, whole 30 s run (median of repeats)"), flush=True)
+    out["scaling"] = scaling(10 if a.quick else 20, sizes)
+    print("\n" + table(out["scaling"], [("graph", "graph"), ("M", "M"), ("step_ms", "step [ms]"),
+                                        ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),
+                                        ("steps_timed", "steps timed")],
+                       "2. Scaling, exchange scheme, time per closed-loop step (T = 0.1 s)"), flush=True)
+    out["qp_batch"] = []
+    for step in (1, 50):    # step 1: start-up, increment limits active; step 50: typical, none active
+        rows, meta = qp_batch(repeats, step)
+        out["qp_batch"].append({"rows": rows, **meta})
+        print("\n" + table(rows, [("solver", "solver"), ("us_per_qp", "us per QP"),
+                                  ("max_error", "max error vs exact")],
+                           f"3. One step's lateral QP batch (paper run, step {meta['step']}: {meta['qps']} QPs in "
+                           f"{meta['rounds']} exchange rounds, {meta['active_fraction']:.0%} with an active "
+                           "constraint), median of repeats"), flush=True)
+    if a.json:
+        from core.preset import atomic_write
+        atomic_write(a.json, json.dumps(out, indent=2, default=float))
+        print(f"\nwrote {a.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
