@@ -53,15 +53,20 @@ class Analysis:
                        "away from the leader. Pin one of them to the leader (B) or add an edge from a "
                        "reachable follower.")
         rho = self.heading_loop_spectral_radius
-        if rho is None:
-            out.append("Heading loop: not analysed (formation too large for the dense analysis).")
-        elif rho >= 1:
-            out.append(f"Heading loop: spectral radius {rho:.3f} >= 1 under '{scheme}'. This design DIVERGES: "
-                       "each robot's guess of its neighbours' turning is wrong enough to amplify errors. "
-                       "Use 'exchange', or raise R (smoother increments).")
+        if rho is None or not np.isfinite(rho):
+            out.append("Heading loop: not analysed (the eigenvalue computation did not converge).")
+        elif rho > 1 + 1e-9:
+            fix = ("Use 'exchange', or raise R (smoother increments)." if scheme != "exchange"
+                   else "Raise R (smoother increments) or change the graph.")
+            out.append(f"Heading loop: spectral radius {rho:.3f} > 1 under '{scheme}'. This design DIVERGES: "
+                       "each robot's guess of its neighbours' turning is wrong enough to amplify errors. " + fix)
+        elif rho >= 1 - 1e-9:
+            why = (" because the leader cannot reach some followers: their common heading offset is never "
+                   "corrected" if not self.spanning_tree else "")
+            out.append(f"Heading loop: spectral radius 1 (marginal){why}. Some heading errors never decay.")
         else:
             out.append(f"Heading loop: spectral radius {rho:.3f} < 1 under '{scheme}': the headings converge "
-                       f"(errors shrink by about {rho:.3f} per step near the goal).")
+                       f"(near the goal, errors shrink by a factor of about {rho:.3f} per step).")
         if self.exchange_iteration_radius is not None and scheme == "exchange":
             j = self.exchange_iteration_radius
             out.append(f"Plan exchange: iteration radius {j:.3f} ({'converges' if j < 1 else 'may not settle'}"
