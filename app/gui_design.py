@@ -1,0 +1,269 @@
+"""Design edits for the browser designer, as pure functions on preset dicts (no viser here).
+
+Every edit takes the current ``core.Preset``, builds a new preset dict and validates it with
+``validate`` (core.parse_preset plus the browser's limits). On a problem ``core.PresetError`` is
+raised with 'field: problem' lines and the caller keeps its old design unchanged.
+Followers are numbered 1..M in every message; arrays are 0-based.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from core import Preset, PresetError, parse_preset
+from core.limits import GUI_MAX_FOLLOWERS, GUI_MAX_STEPS, GUI_MAX_UPLOAD_BYTES
+
+PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
+DEFAULT_PRESET = PRESETS_DIR / "paper-section-vi.json"
+
+# Fields a running controller can take through Simulation.reconfigure; the rest reset the run.
+STRUCTURAL = ("M", "N", "Nu", "T")
+
+
+def to_dict(preset: Preset) -> dict:
+    return preset.model_dump(mode="json", exclude_none=True)
+
+
+def gui_limit_errors(p: Preset) -> list[str]:
+    errs = []
+    M = len(p.followers)
+    if M > GUI_MAX_FOLLOWERS:
+        errs.append(f"followers: {M} followers; the browser designer allows at most {GUI_MAX_FOLLOWERS}")
+    steps = p.duration / p.mpc.T
+    if steps > GUI_MAX_STEPS + 1e-9:
+        errs.append(f"duration: {p.duration:g} s at T = {p.mpc.T:g} s is {steps:.0f} steps; "
+                    f"the browser designer allows at most {GUI_MAX_STEPS}")
+    return errs
+
+
+def validate(data) -> Preset:
+    """core.parse_preset plus the browser limits; raises PresetError."""
+    p = parse_preset(data)
+    errs = gui_limit_errors(p)
+    if errs:
+        raise PresetError(errs)
+    return p
+
+
+def parse_upload(content: bytes) -> Preset:
+    """An uploaded file: size limit, then validate."""
+    if len(content) > GUI_MAX_UPLOAD_BYTES:
+        raise PresetError([f"file: {len(content)} bytes is larger than the upload limit of "
+                           f"{GUI_MAX_UPLOAD_BYTES} bytes"])
+    return validate(bytes(content))
+
+
+def adjacency(p: Preset) -> np.ndarray:
+    M = len(p.followers)
+    return np.array(p.adjacency(), dtype=float).reshape(M, M)
+
+
+def _num(x: float):
+    """Keep integers as ints in the JSON (0/1 entries stay tidy)."""
+    x = float(x)
+    return int(x) if x.is_integer() and abs(x) < 1e15 else x
+
+
+def _with_graph(d: dict, A: np.ndarray, B: np.ndarray) -> dict:
+    d["graph"] = {"A": [[_num(a) for a in row] for row in np.asarray(A)],
+                  "B": [_num(b) for b in np.asarray(B)]}
+    return d
+
+
+def edit(p: Preset, fn) -> Preset:
+    """Apply fn(dict) (mutating or returning a dict) to a deep copy of the preset; validate."""
+    d = copy.deepcopy(to_dict(p))
+    out = fn(d)
+    return validate(d if out is None else out)
+
+
+# ---------------------------------------------------------------- single-field edits
+
+def set_field(p: Preset, path: str, value) -> Preset:
+    """path like 'mpc.R' or 'leader.v' or 'duration'."""
+    def fn(d):
+        keys = path.split(".")
+        node = d
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+        node[keys[-1]] = value
+    return edit(p, fn)
+
+
+def set_offset(p: Preset, i: int, xy) -> Preset:
+    def fn(d):
+        d["followers"][i]["offset"] = [float(xy[0]), float(xy[1])]
+    return edit(p, fn)
+
+
+def set_start_xy(p: Preset, i: int | None, xy) -> Preset:
+    """i = None: the leader."""
+    def fn(d):
+        node = d["leader"] if i is None else d["followers"][i]
+        node["pose"] = [float(xy[0]), float(xy[1]), float(node["pose"][2])]
+    return edit(p, fn)
+
+
+def set_start_heading(p: Preset, i: int | None, theta: float) -> Preset:
+    def fn(d):
+        node = d["leader"] if i is None else d["followers"][i]
+        node["pose"] = [float(node["pose"][0]), float(node["pose"][1]), float(theta)]
+    return edit(p, fn)
+
+
+# ---------------------------------------------------------------- graph edits
+
+def toggle_edge(p: Preset, i: int, j: int) -> Preset:
+    """Follower i (receiver, 0-based) listens to j, or stops listening."""
+    if i == j:
+        raise PresetError([f"graph.A.{i}.{j}: a robot does not listen to itself (R{i + 1})"])
+    A = adjacency(p)
+    A[i, j] = 0.0 if A[i, j] > 0 else 1.0
+    return edit(p, lambda d: _with_graph(d, A, np.array(p.graph.B, float)))
+
+
+def toggle_pin(p: Preset, i: int) -> Preset:
+    B = np.array(p.graph.B, float)
+    B[i] = 0.0 if B[i] > 0 else 1.0
+    return edit(p, lambda d: _with_graph(d, adjacency(p), B))
+
+
+TOPOLOGIES = ("Chain", "Ring", "Complete", "Star")
+
+
+def topology(M: int, kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of a named topology. Chain: leader -> R1 -> R2 -> ...; Ring: the chain closed
+    (R_M -> R1), leader pins R1; Complete: everyone listens to everyone, leader pins R1;
+    Star: the leader pins every follower, no follower edges."""
+    A = np.zeros((M, M))
+    B = np.zeros(M)
+    k = kind.lower()
+    if k == "chain":
+        B[0] = 1
+        for i in range(1, M):
+            A[i, i - 1] = 1
+    elif k == "ring":
+        B[0] = 1
+        for i in range(M):
+            if M > 1:
+                A[i, (i - 1) % M] = 1
+    elif k == "complete":
+        B[0] = 1
+        A[:] = 1
+        np.fill_diagonal(A, 0)
+    elif k == "star":
+        B[:] = 1
+    else:
+        raise PresetError([f"graph: unknown topology {kind!r}; choose one of {', '.join(TOPOLOGIES)}"])
+    return A, B
+
+
+def set_topology(p: Preset, kind: str) -> Preset:
+    A, B = topology(len(p.followers), kind)
+    return edit(p, lambda d: _with_graph(d, A, B))
+
+
+# ---------------------------------------------------------------- followers
+
+def new_slot(offsets: np.ndarray) -> np.ndarray:
+    """A sensible slot for a new follower: on the circle of the existing slots' largest radius
+    (0.5 m if there is none), in the middle of the largest angular gap."""
+    offsets = np.asarray(offsets, float).reshape(-1, 2)
+    r = float(np.hypot(offsets[:, 0], offsets[:, 1]).max()) if len(offsets) else 0.0
+    if r < 1e-6:
+        r = 0.5
+    if len(offsets) == 0:
+        return np.array([0.0, r])
+    ang = np.sort(np.arctan2(offsets[:, 1], offsets[:, 0]))
+    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))
+    k = int(np.argmax(gaps))
+    a = ang[k] + gaps[k] / 2
+    slot = np.array([r * math.cos(a), r * math.sin(a)])
+    # Avoid landing on an existing slot (e.g. one slot only): push outwards.
+    if len(offsets) and np.min(np.hypot(*(offsets - slot).T)) < 1e-3:
+        slot *= 1.5
+    return slot
+
+
+def add_follower(p: Preset) -> Preset:
+    """One more follower: a new slot (new_slot), a start pose near the leader at that slot,
+    heading like the leader, an edge from the previous follower (or pinned if it is the first)."""
+    M = len(p.followers)
+    offs = np.array([f.offset for f in p.followers], float).reshape(-1, 2)
+    slot = new_slot(offs)
+    L = np.array(p.leader.pose, float)
+    start = L[:2] + 1.6 * slot
+    A = np.zeros((M + 1, M + 1))
+    A[:M, :M] = adjacency(p)
+    B = np.zeros(M + 1)
+    B[:M] = p.graph.B
+    if M == 0:
+        B[0] = 1
+    else:
+        A[M, M - 1] = 1
+
+    def fn(d):
+        d["followers"].append({"pose": [float(start[0]), float(start[1]), float(L[2])],
+                               "offset": [float(slot[0]), float(slot[1])]})
+        _with_graph(d, A, B)
+    return edit(p, fn)
+
+
+def remove_follower(p: Preset, i: int) -> Preset:
+    M = len(p.followers)
+    if M <= 1:
+        raise PresetError(["followers: a formation needs at least one follower"])
+    if not 0 <= i < M:
+        raise PresetError([f"followers: there is no R{i + 1}"])
+    keep = [k for k in range(M) if k != i]
+    A = adjacency(p)[np.ix_(keep, keep)]
+    B = np.array(p.graph.B, float)[keep]
+
+    def fn(d):
+        del d["followers"][i]
+        _with_graph(d, A, B)
+    return edit(p, fn)
+
+
+# ---------------------------------------------------------------- presets on disk
+
+def bundled_presets(folder: Path = PRESETS_DIR) -> list[tuple[str, Path]]:
+    """(label, path) for every valid presets/*.json; labels are the presets' names, made unique."""
+    out: list[tuple[str, Path]] = []
+    seen: set[str] = set()
+    if not folder.is_dir():
+        return out
+    for f in sorted(folder.glob("*.json")):
+        try:
+            if f.stat().st_size > GUI_MAX_UPLOAD_BYTES * 8:
+                continue
+            p = validate(f.read_bytes())
+        except (OSError, PresetError, ValueError):
+            continue
+        label = p.name.strip() or f.stem
+        if label in seen:
+            label = f"{label} ({f.name})"
+        seen.add(label)
+        out.append((label, f))
+    return out
+
+
+def structural_change(old: Preset, new: Preset) -> bool:
+    return (len(old.followers) != len(new.followers) or old.mpc.N != new.mpc.N
+            or old.mpc.Nu != new.mpc.Nu or old.mpc.T != new.mpc.T)
+
+
+def start_changed(old: Preset, new: Preset) -> bool:
+    """Initial poses or duration differ (a run at t = 0 is rebuilt; a run in progress keeps going)."""
+    if len(old.followers) != len(new.followers):
+        return True
+    return (tuple(old.leader.pose) != tuple(new.leader.pose)
+            or any(tuple(a.pose) != tuple(b.pose) for a, b in zip(old.followers, new.followers)))
+
+
+def json_equal(a: Preset, b: Preset) -> bool:
+    return json.loads(a.to_json()) == json.loads(b.to_json())
