@@ -21,7 +21,7 @@ import numpy as np
 
 from .model import common_sign, propagate_xi_physical, transform, v_from_u2
 from .qp import QP, relax_chain
-from .solvers import gpnn_factor, gpnn_iterate, solve_exact
+from .solvers import STEP, GpnnFactors, gpnn_factor, gpnn_iterate, solve_exact
 from . import kernels
 
 
@@ -151,7 +151,7 @@ class Controller:
     def configure(self, sc) -> None:
         """Take (possibly live-changed) parameters; the horizons and robot count must not change."""
         self.sc = sc
-        N, Nu, T = sc.N, sc.Nu, sc.T
+        N, Nu, T, M = sc.N, sc.Nu, sc.T, sc.M
         m = np.arange(N)[:, None]
         l = np.arange(Nu)[None, :]
         self.Lam = np.maximum(m - l + 1, 0).astype(float)      # (N, Nu): steps du_l acts until e(k+m+1)
@@ -166,6 +166,13 @@ class Controller:
         self.has_edges = bool(sc.A.any())
         self.csr = kernels.csr(sc.A)
         self.fac1 = None          # heading GPNN factors never change during a run: made once
+        self.steps1 = np.arange(1, N + 1, dtype=float)
+        self.w_hi = np.full((M, Nu), sc.omega_max)
+        self.w_lo = -self.w_hi
+        self.TU = T * self.U
+        self.A2_fixed = np.zeros((M, 2 * Nu + 2 * N, Nu))
+        self.A2_fixed[:, :Nu] = self.Ct
+        self.A2_fixed[:, Nu + 2 * N:] = np.eye(Nu)
 
     def _hessian(self, S):
         sc = self.sc
@@ -184,10 +191,16 @@ class Controller:
         lo_abs, hi_abs, relaxed = relax_chain(lo_abs, hi_abs, u_prev, -dmax, dmax)
         info.relaxed[which] = int(relaxed.sum())
         M, q, Nu = S.shape
-        emax = np.where(erows_on, self.sc.e_max, np.inf)[:, None]
-        dm = np.full((M, Nu), dmax)
-        l0 = np.concatenate([lo_abs - u_prev[:, None], np.broadcast_to(-emax, (M, q)), -dm], axis=1)
-        h0 = np.concatenate([hi_abs - u_prev[:, None], np.broadcast_to(emax, (M, q)), dm], axis=1)
+        emax = self.sc.e_max if erows_on.all() else np.where(erows_on, self.sc.e_max, np.inf)[:, None]
+        l0 = np.empty((M, 2 * Nu + q))
+        h0 = np.empty((M, 2 * Nu + q))
+        up = u_prev[:, None]
+        np.subtract(lo_abs, up, out=l0[:, :Nu])
+        np.subtract(hi_abs, up, out=h0[:, :Nu])
+        l0[:, Nu:Nu + q] = -emax
+        h0[:, Nu:Nu + q] = emax
+        l0[:, Nu + q:] = -dmax
+        h0[:, Nu + q:] = dmax
         return SubQP(S, H, A, l0, h0, self.sc.Q)
 
     def measure(self, poses, leader_pose):
@@ -205,10 +218,10 @@ class Controller:
         sc = self.sc
         M, N, Nu, T = sc.M, sc.N, sc.Nu, sc.T
         wp = self.omega_prev
-        c1 = e1[:, None] + T * (self.f * wp - sc.B * sc.omega_L)[:, None] * np.arange(1, N + 1)
-        lo = np.full((M, Nu), -sc.omega_max)
-        sub = self._sub(self.S1, self.H1, self.A1, lo, -lo, wp, sc.domega_max, np.abs(e1) < sc.e_max, info, 0)
-        TU = T * self.U
+        c1 = e1[:, None] + (T * (self.f * wp - sc.B * sc.omega_L))[:, None] * self.steps1
+        sub = self._sub(self.S1, self.H1, self.A1, self.w_lo, self.w_hi, wp, sc.domega_max,
+                        np.abs(e1) < sc.e_max, info, 0)
+        TU = self.TU
 
         def efree(Om_hat):
             return c1 - self._neigh(Om_hat) @ TU
@@ -221,6 +234,8 @@ class Controller:
         sc = self.sc
         M, N, Nu, T = sc.M, sc.N, sc.Nu, sc.T
         a = sc.alpha * self.s * plan
+        if self.backend == "numba":
+            return kernels.lateral_model(z[:, 1].copy(), z[:, 2].copy(), self.u2_prev, a, plan, T * self.C, T)
         x2, x3 = z[:, 1].copy(), z[:, 2].copy()
         Tu2 = T * self.u2_prev
         Xi_free = np.empty((M, N, 2))
@@ -247,8 +262,17 @@ class Controller:
         k2 = 1.0 + sc.alpha ** 2
         lo = sc.v_min - k2 * plan[:, :Nu] * z3_now[:, :Nu]
         hi = sc.v_max - k2 * plan[:, :Nu] * z3_now[:, :Nu]
-        sub = self._sub(S2, self._hessian(S2), self._rows(S2), lo, hi, self.u2_prev, sc.dv_max,
+        fac = None
+        if self.backend == "numba" and sc.method == "gpnn":
+            H2, A2, Hinv, d, As, theta, phi, step, Z, Pt = kernels.factor(S2, sc.Q, sc.R, self.Ct, STEP)
+            fac = (GpnnFactors(Hinv, d, phi, theta, As, step), Z, Pt)
+        else:
+            H2 = self._hessian(S2)
+            A2 = self.A2_fixed.copy()
+            A2[:, Nu:Nu + 2 * N] = S2
+        sub = self._sub(S2, H2, A2, lo, hi, self.u2_prev, sc.dv_max,
                         np.abs(e2).max(axis=1) < sc.e_max, info, 1)
+        self.fac2 = fac
         XiL = propagate_xi_physical(zL[1:], sc.v_L, sc.omega_L, N, T, sc.alpha, self.s)    # (N, 2)
         if sc.scheme == "drop":
             Xi_hat = np.repeat(z[:, None, 1:], N, axis=1)
@@ -301,7 +325,7 @@ class Controller:
 
         # subsystem 2: xi = [z2, z3] with the planned omega
         sub2, efree2, Xi_free, X, Xi_hat = self.lateral_problem(z, zL, e2, plan, omega, info)
-        solver = SubSolver(sub2, sc, self.y[1] if warm else None)
+        solver = SubSolver(sub2, sc, self.y[1] if warm else None, self.fac2)
         if fast:
             du2, _, info.rounds[1], info.plan_change[1] = solver.coordinate(
                 self.csr, efree2(np.zeros_like(Xi_hat)), np.eye(2 * N), Xi_free, X, Xi_hat, rounds, exchange)

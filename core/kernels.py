@@ -129,3 +129,85 @@ def csr(A: np.ndarray):
     indptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
     np.add.at(indptr, rows + 1, 1)
     return np.cumsum(indptr), cols.astype(np.int64), A[rows, cols].astype(float)
+
+
+def _factor(S, Q, R, Ct, step_factor):
+    """Compiled twin of SubSolver.factor for one subsystem: H, A, then the GPNN factors
+    (Hinv, d, As, theta, phi, step) and Z, Pt, looping over robots with small LAPACK calls."""
+    M, q, n = S.shape
+    m = 2 * n + q
+    H = np.empty((M, n, n))
+    A = np.zeros((M, m, n))
+    Hinv = np.empty((M, n, n))
+    d = np.empty((M, m))
+    As = np.empty((M, m, n))
+    theta = np.empty((M, n, m))
+    phi = np.empty((M, m, m))
+    step = np.empty((M, 1))
+    Z = np.empty((M, n, q))
+    Pt = np.empty((M, m, q))
+    for i in range(M):
+        Si = S[i]
+        Hi = 2.0 * (Q * (Si.T @ Si) + R * np.eye(n))
+        H[i] = Hi
+        A[i, :n] = Ct
+        A[i, n:n + q] = Si
+        for l in range(n):
+            A[i, n + q + l, l] = 1.0
+        Hv = np.linalg.inv(Hi)
+        Hinv[i] = Hv
+        HA = Hv @ A[i].T
+        for r in range(m):
+            s = 0.0
+            for l in range(n):
+                s += A[i, r, l] * HA[l, r]
+            d[i, r] = 1.0 / np.sqrt(max(s, 1e-300))
+        for r in range(m):
+            for l in range(n):
+                As[i, r, l] = A[i, r, l] * d[i, r]
+                theta[i, l, r] = HA[l, r] * d[i, r]
+        phi[i] = As[i] @ theta[i]
+        small = theta[i] @ As[i]
+        lam = np.max(np.linalg.eigvals(small).real)
+        step[i, 0] = step_factor / lam
+        Zi = -2.0 * Q * (Hv @ Si.T)
+        Z[i] = Zi
+        Pi = As[i] @ Zi
+        for b in range(q):
+            Pi[n + b, b] += d[i, n + b]
+        Pt[i] = Pi
+    return H, A, Hinv, d, As, theta, phi, step, Z, Pt
+
+
+def _lateral_model(x2, x3, u2_prev, a, plan, TC, T):
+    """Compiled twin of Controller.lateral_model (the same recursions, robot by robot)."""
+    M, N = plan.shape
+    Nu = TC.shape[1]
+    Xi_free = np.empty((M, N, 2))
+    X = np.empty((M, N, 2, Nu))
+    z3_now = np.empty((M, N))
+    for i in range(M):
+        y2, y3 = x2[i], x3[i]
+        s2 = np.zeros(Nu)
+        s3 = np.zeros(Nu)
+        for p in range(N):
+            z3_now[i, p] = y3
+            ap = T * a[i, p]
+            op = T * plan[i, p]
+            for l in range(Nu):
+                n2 = s2[l] + ap * s2[l] + TC[p, l]
+                s3[l] = s3[l] + op * s2[l] - ap * s3[l]
+                s2[l] = n2
+                X[i, p, 0, l] = s2[l]
+                X[i, p, 1, l] = s3[l]
+            y2, y3 = y2 + T * u2_prev[i] + ap * y2, y3 + op * y2 - ap * y3
+            Xi_free[i, p, 0] = y2
+            Xi_free[i, p, 1] = y3
+    return Xi_free, X, z3_now
+
+
+if HAVE_NUMBA:
+    factor = numba.njit(cache=True)(_factor)
+    lateral_model = numba.njit(cache=True)(_lateral_model)
+else:  # pragma: no cover
+    factor = lateral_model = None

@@ -9,9 +9,10 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, ValidationError, field_validator,
+                      model_validator)
 
 from .limits import MAX_FOLLOWERS, MAX_PRESET_BYTES, MAX_STEPS
 
@@ -30,14 +31,25 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
 
 
-Pose = tuple[float, float, float]
-Offset = tuple[float, float]
+def _number_only(v):
+    """Lax mode would read true as 1 and "0.1" as 0.1; in a preset those are mistakes, not numbers."""
+    if isinstance(v, bool):
+        raise ValueError(f"expected a number, got {str(v).lower()} (true/false is not a number)")
+    if isinstance(v, (str, bytes)):
+        raise ValueError(f"expected a number, got the text {str(v)[:40]!r} (write numbers without quotes)")
+    return v
+
+
+Num = Annotated[float, BeforeValidator(_number_only)]
+Int = Annotated[int, BeforeValidator(_number_only)]
+Pose = tuple[Num, Num, Num]
+Offset = tuple[Num, Num]
 
 
 class Leader(_Model):
     pose: Pose = Field(description="[x m, y m, theta rad]")
-    v: float = Field(description="linear speed, m/s")
-    omega: float = Field(description="angular speed, rad/s")
+    v: Num = Field(description="linear speed, m/s")
+    omega: Num = Field(description="angular speed, rad/s")
 
 
 class Follower(_Model):
@@ -46,10 +58,10 @@ class Follower(_Model):
 
 
 class Graph(_Model):
-    A: Optional[list[list[float]]] = Field(None, description="A[i][j] >= 0: i receives from j")
-    edges: Optional[list[list[float]]] = Field(
+    A: Optional[list[list[Num]]] = Field(None, description="A[i][j] >= 0: i receives from j")
+    edges: Optional[list[list[Num]]] = Field(
         None, description="[j, i] or [j, i, w]: follower i receives from j (1-based)")
-    B: list[float] = Field(description="B[i] >= 0 pins follower i to the leader")
+    B: list[Num] = Field(description="B[i] >= 0 pins follower i to the leader")
 
     @model_validator(mode="after")
     def _one_form(self):
@@ -59,12 +71,12 @@ class Graph(_Model):
 
 
 class Mpc(_Model):
-    T: float = Field(0.1, gt=0, le=10.0, description="sampling period, s")
-    N: int = Field(3, ge=1, le=50, description="prediction horizon, steps")
-    Nu: int = Field(2, ge=1, le=50, description="control horizon, steps")
-    Q: float = Field(1e4, gt=0, le=1e12, description="error weight (times identity)")
-    R: float = Field(10.0, gt=0, le=1e12, description="increment weight (times identity)")
-    alpha: float = Field(1.0, gt=0, le=100.0, description="transform constant alpha")
+    T: Num = Field(0.1, gt=0, le=10.0, description="sampling period, s")
+    N: Int = Field(3, ge=1, le=50, description="prediction horizon, steps")
+    Nu: Int = Field(2, ge=1, le=50, description="control horizon, steps")
+    Q: Num = Field(1e4, gt=0, le=1e12, description="error weight (times identity)")
+    R: Num = Field(10.0, gt=0, le=1e12, description="increment weight (times identity)")
+    alpha: Num = Field(1.0, gt=0, le=100.0, description="transform constant alpha")
 
     @model_validator(mode="after")
     def _horizons(self):
@@ -74,12 +86,12 @@ class Mpc(_Model):
 
 
 class Limits(_Model):
-    v_max: float = Field(10.0, gt=0, le=1e6)
-    v_min: Optional[float] = Field(None, ge=-1e6, description="defaults to -v_max")
-    omega_max: float = Field(5.0, gt=0, le=1e6)
-    dv_max: float = Field(2.0, gt=0, le=1e6, description="bound on the u2 increment per step")
-    domega_max: float = Field(1.0, gt=0, le=1e6, description="bound on the omega increment per step")
-    e_max: float = Field(10.0, gt=0, le=1e6, description="bound on every consensus error")
+    v_max: Num = Field(10.0, gt=0, le=1e6)
+    v_min: Optional[Num] = Field(None, ge=-1e6, description="defaults to -v_max")
+    omega_max: Num = Field(5.0, gt=0, le=1e6)
+    dv_max: Num = Field(2.0, gt=0, le=1e6, description="bound on the u2 increment per step")
+    domega_max: Num = Field(1.0, gt=0, le=1e6, description="bound on the omega increment per step")
+    e_max: Num = Field(10.0, gt=0, le=1e6, description="bound on every consensus error")
 
     @model_validator(mode="after")
     def _ordered(self):
@@ -94,22 +106,22 @@ class Limits(_Model):
 
 class Coordination(_Model):
     scheme: Literal["exchange", "hold", "drop"] = "exchange"
-    max_rounds: int = Field(200, ge=1, le=100000)
-    tol: float = Field(1e-10, gt=0, le=1.0)
+    max_rounds: Int = Field(200, ge=1, le=100000)
+    tol: Num = Field(1e-10, gt=0, le=1.0)
 
 
 class Solver(_Model):
     method: Literal["gpnn", "exact"] = "gpnn"
-    tol: float = Field(1e-10, gt=0, le=1.0)
-    max_iter: int = Field(200000, ge=1, le=10_000_000)
-    warm_start: bool = True
+    tol: Num = Field(1e-10, gt=0, le=1.0)
+    max_iter: Int = Field(200000, ge=1, le=10_000_000)
+    warm_start: StrictBool = True
 
 
 class Preset(_Model):
-    schema_version: int
+    schema_version: Int
     name: str = Field(max_length=200)
     description: str = Field("", max_length=10000)
-    duration: float = Field(gt=0, le=1e6, description="simulated time, s")
+    duration: Num = Field(gt=0, le=1e6, description="simulated time, s")
     leader: Leader
     followers: list[Follower] = Field(min_length=1, max_length=MAX_FOLLOWERS)
     graph: Graph
@@ -158,15 +170,18 @@ class Preset(_Model):
                     errs.append(f"{where}: follower numbers must be integers")
                     continue
                 if not (1 <= j <= M and 1 <= i <= M):
-                    errs.append(f"{where}: followers are numbered 1..{M}, got [{int(j)}, {int(i)}]")
+                    errs.append(f"{where}: followers are numbered 1..{M}, got [{j:g}, {i:g}]")
                 elif i == j:
                     errs.append(f"{where}: an edge from a follower to itself is not allowed")
                 if len(e) == 3 and not e[2] > 0:
                     errs.append(f"{where}: weight {e[2]} must be > 0")
         steps = self.duration / self.mpc.T
         if steps > MAX_STEPS:
-            errs.append(f"duration: {self.duration} s at T = {self.mpc.T} s is {steps:.0f} steps; "
-                        f"the limit is {MAX_STEPS}")
+            errs.append(f"duration: {self.duration:g} s at T = {self.mpc.T:g} s is {steps:.4g} steps; "
+                        f"the limit is {MAX_STEPS} steps (duration / T)")
+        elif round(steps) < 1:
+            errs.append(f"duration: {self.duration:g} s is shorter than one sampling period (T = {self.mpc.T:g} s); "
+                        "the run would have no steps")
         if errs:
             raise ValueError("\n".join(errs))
         return self
@@ -195,6 +210,11 @@ def _format_validation_error(err: ValidationError) -> list[str]:
             msg = msg[len("Value error, "):]
         if e["type"] == "extra_forbidden":
             msg = "unknown key (not part of the preset format)"
+        elif e["type"] == "finite_number":
+            x = e.get("input")
+            word = "NaN" if x != x else ("Infinity" if x > 0 else "-Infinity")
+            msg = (f"{word} is not allowed: give a finite number (NaN, Infinity and numbers too large for a "
+                   "float, such as 1e400, are rejected)")
         for line in msg.split("\n"):
             out.append(f"{loc}: {line}" if loc else line)
     return out
@@ -213,9 +233,8 @@ def parse_preset(data) -> Preset:
         if len(data) > MAX_PRESET_BYTES:
             raise PresetError([f"file: {len(data)} characters is larger than the limit of {MAX_PRESET_BYTES}"])
         try:
-            data = json.loads(data, parse_constant=_reject_constant)
-        except PresetError:
-            raise
+            # NaN/Infinity become floats here so that validation names the field that holds them.
+            data = json.loads(data, parse_constant=float)
         except RecursionError:
             raise PresetError(["file: JSON nested too deeply"]) from None
         except json.JSONDecodeError as e:
@@ -230,10 +249,6 @@ def parse_preset(data) -> Preset:
         raise PresetError(["file: JSON nested too deeply"]) from None
 
 
-def _reject_constant(name: str):
-    raise PresetError([f"file: {name} is not a number JSON allows (NaN and Infinity are rejected)"])
-
-
 def read_preset(path) -> Preset:
     """Read and validate a preset file."""
     p = Path(path)
@@ -241,13 +256,16 @@ def read_preset(path) -> Preset:
         size = p.stat().st_size
         if size > MAX_PRESET_BYTES:
             raise PresetError([f"file: {p} is {size} bytes, larger than the limit of {MAX_PRESET_BYTES} bytes"])
-        raw = p.read_bytes()
+        with p.open("rb") as f:             # bounded: /dev/zero or a growing file must not fill the memory
+            raw = f.read(MAX_PRESET_BYTES + 1)
     except FileNotFoundError:
         raise PresetError([f"file: {p} does not exist"]) from None
     except IsADirectoryError:
         raise PresetError([f"file: {p} is a folder, not a preset file"]) from None
     except PermissionError:
         raise PresetError([f"file: {p} cannot be read (permission denied)"]) from None
+    except ValueError as e:                 # e.g. a NUL byte in the path
+        raise PresetError([f"file: {str(p)!r} is not a usable path ({e})"]) from None
     return parse_preset(raw)
 
 

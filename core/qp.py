@@ -65,6 +65,9 @@ def relax_chain(lo: np.ndarray, hi: np.ndarray, u_prev: np.ndarray, dlo: float, 
     enough to touch the reachable interval: the QP then moves the input as far towards its limit as the
     increment limits allow. Returns (lo, hi, relaxed mask (M,)).
     """
+    up = u_prev[:, None]
+    if ((lo <= up) & (up <= hi)).all():      # du = 0 is feasible: nothing to relax (the usual case)
+        return lo, hi, np.zeros(u_prev.shape, dtype=bool)
     lo = lo.copy()
     hi = hi.copy()
     a = u_prev.copy()
