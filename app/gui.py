@@ -341,20 +341,18 @@ class Session:
         """(Re)create every per-follower scene node (after the robot count changed)."""
         sc = self.client.scene
         for group in (self.robot_nodes, self.slot_nodes, self.start_nodes):
-            for nd in group:
-                for h in nd.values():
-                    if hasattr(h, "remove"):
-                        try:
-                            h.remove()
-                        except Exception:
-                            pass
-            group.clear()
-        if self.start_leader is not None:
-            for h in self.start_leader.values():
+            for nd in group:   # removing a parent removes its children
+                h = nd.get("frame", nd.get("tc"))
                 try:
                     h.remove()
                 except Exception:
                     pass
+            group.clear()
+        if self.start_leader is not None:
+            try:
+                self.start_leader["tc"].remove()
+            except Exception:
+                pass
         if self.edges_h is not None:
             self.edges_h.remove()
             self.edges_h = None
