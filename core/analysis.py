@@ -97,33 +97,54 @@ def _heading_gains(sc):
 
 
 def heading_loop(sc) -> tuple[float | None, float | None]:
-    """(closed-loop spectral radius, exchange Jacobi radius) of the linearised heading loop."""
-    M, Nu, T = sc.M, sc.Nu, sc.T
+    """(closed-loop spectral radius, exchange Jacobi radius) of the linearised heading loop.
+
+    State per robot: theta_i - theta_L and omega_i(k-1) - omega_L. Robot i's update reads only its
+    in-neighbours, so in an order of the graph's strongly connected components the closed-loop matrix
+    is block triangular: its spectrum is the union of the components' spectra. Trees and chains are
+    all singletons (exact and instant for any M); a component is analysed densely up to DENSE_LIMIT
+    robots, with ARPACK beyond.
+    """
+    from scipy.sparse.csgraph import connected_components
+
     g1, g2, KL = _heading_gains(sc)
-    G = np.diag(np.diag(sc.F)) if sc.scheme == "drop" else sc.F
-    Fs = sp.csr_matrix(sc.F)
-    Gs = sp.csr_matrix(G)
-    # Stack du as (M*Nu,): D1 e1 + D2 (G w) enter, E picks du_i[0].
+    n_comp, label = connected_components(sp.csr_matrix(sc.A.T), directed=True, connection="strong")
+    rho, jac = 0.0, (0.0 if sc.scheme == "exchange" else None)
+    for c in range(n_comp):
+        idx = np.flatnonzero(label == c)
+        r, j = _component(sc, idx, g1[idx], g2[idx], KL[idx])
+        if r is None:
+            return None, None
+        rho = max(rho, r)
+        if jac is not None:
+            jac = max(jac, j)
+    return rho, jac
+
+
+def _component(sc, idx, g1, g2, KL):
+    M, Nu, T = len(idx), sc.Nu, sc.T
+    A = sc.A[np.ix_(idx, idx)]
+    F = sc.F[np.ix_(idx, idx)]            # diagonal keeps the in-degree from outside the component
+    G = np.diag(np.diag(F)) if sc.scheme == "drop" else F
     rows = np.arange(M * Nu)
-    D1 = sp.csr_matrix((g1.ravel(), (rows, np.repeat(np.arange(M), Nu))), shape=(M * Nu, M))
-    D2 = sp.csr_matrix((g2.ravel(), (rows, np.repeat(np.arange(M), Nu))), shape=(M * Nu, M))
+    cols = np.repeat(np.arange(M), Nu)
+    D1 = sp.csr_matrix((g1.ravel(), (rows, cols)), shape=(M * Nu, M))
+    D2 = sp.csr_matrix((g2.ravel(), (rows, cols)), shape=(M * Nu, M))
     E = sp.csr_matrix((np.ones(M), (np.arange(M), np.arange(M) * Nu)), shape=(M, M * Nu))
-    jac = None
-    if sc.scheme == "exchange":
-        J = sp.block_diag(list(KL), format="csr") @ sp.kron(sp.csr_matrix(sc.A), sp.eye(Nu), format="csr")
+    Fs, Gs = sp.csr_matrix(F), sp.csr_matrix(G)
+    solve, jac = None, 0.0
+    if sc.scheme == "exchange" and A.any():
+        J = sp.block_diag(list(KL), format="csr") @ sp.kron(sp.csr_matrix(A), sp.eye(Nu), format="csr")
         jac = _radius(J)
-        IJ = (sp.eye(M * Nu) - J).tocsc()
-        solve = spla.factorized(IJ)
-        Gth = np.column_stack([solve(c) for c in (D1 @ Fs).toarray().T]) if M <= DENSE_LIMIT else None
-        if Gth is None:
-            return _sparse_closed_loop(sc, E, D1, D2, Fs, Gs, solve, T), jac
-        Gth = E @ Gth
+        solve = spla.factorized((sp.eye(M * Nu) - J).tocsc())
+    if M > DENSE_LIMIT:
+        return _sparse_closed_loop(M, E, D1, D2, Fs, Gs, solve, T), jac
+    if solve is not None:
+        Gth = E @ np.column_stack([solve(c) for c in (D1 @ Fs).toarray().T])
         Gw = E @ np.column_stack([solve(c) for c in (D2 @ Gs).toarray().T])
     else:
         Gth = (E @ D1 @ Fs).toarray()
         Gw = (E @ D2 @ Gs).toarray()
-        if M > DENSE_LIMIT:
-            return _sparse_closed_loop(sc, E, D1, D2, Fs, Gs, None, T), None
     I = np.eye(M)
     Acl = np.block([[I - T * Gth, T * (I - Gw)], [-Gth, I - Gw]])
     return float(np.abs(np.linalg.eigvals(Acl)).max()), jac
@@ -134,15 +155,13 @@ def _radius(Msp) -> float:
     if n <= 2 * DENSE_LIMIT:
         return float(np.abs(np.linalg.eigvals(Msp.toarray())).max()) if n else 0.0
     try:
-        ev = spla.eigs(Msp, k=1, which="LM", return_eigenvectors=False, maxiter=20000, tol=1e-8)
+        ev = spla.eigs(Msp, k=1, which="LM", return_eigenvectors=False, maxiter=5000, tol=1e-8)
         return float(np.abs(ev).max())
     except Exception:
         return float("nan")
 
 
-def _sparse_closed_loop(sc, E, D1, D2, Fs, Gs, solve, T):
-    M = sc.M
-
+def _sparse_closed_loop(M, E, D1, D2, Fs, Gs, solve, T):
     def gain(D, X, v):
         u = D @ (X @ v)
         if solve is not None:
@@ -151,13 +170,12 @@ def _sparse_closed_loop(sc, E, D1, D2, Fs, Gs, solve, T):
 
     def mv(x):
         th, w = x[:M], x[M:]
-        dw = -gain(D1, Fs, th) - gain(D2, Gs, w)
-        wn = w + dw
+        wn = w - gain(D1, Fs, th) - gain(D2, Gs, w)
         return np.concatenate([th + T * wn, wn])
 
     op = spla.LinearOperator((2 * M, 2 * M), matvec=mv, dtype=float)
     try:
-        ev = spla.eigs(op, k=1, which="LM", return_eigenvectors=False, maxiter=20000, tol=1e-8)
+        ev = spla.eigs(op, k=1, which="LM", return_eigenvectors=False, maxiter=5000, tol=1e-8)
         return float(np.abs(ev).max())
     except Exception:
         return None
