@@ -107,9 +107,37 @@ def _load(path: str):
         preset = read_preset(path)
         return Scenario.from_preset(preset)
     except PresetError as e:
-        raise BadInput(f"{path}: invalid preset", *(f"  {ln}" for ln in e.errors)) from None
+        errors = _locate_nonfinite(path, e.errors)
+        raise BadInput(f"{path}: invalid preset", *(f"  {ln}" for ln in errors)) from None
     except OSError as e:
         raise BadInput(f"{path}: cannot be read ({e.strerror or e})") from None
+
+
+def _locate_nonfinite(path: str, errors: list[str]) -> list[str]:
+    """core rejects NaN/Infinity while parsing the JSON text, before it knows the field: name the fields."""
+    if not any(("NaN" in e or "Infinity" in e) and e.startswith("file:") for e in errors):
+        return errors
+    import json
+    try:
+        data = json.loads(Path(path).read_bytes().decode("utf-8"), parse_constant=float)
+    except (OSError, ValueError, RecursionError):
+        return errors
+    found: list[str] = []
+
+    def walk(x, where):
+        if len(found) >= 20:
+            return
+        if isinstance(x, float) and not math.isfinite(x):
+            found.append(f"{where or 'file'}: {x!r} is not a number JSON allows (NaN and Infinity are rejected)"
+                         .replace("nan is", "NaN is").replace("inf is", "Infinity is"))
+        elif isinstance(x, dict):
+            for k, v in x.items():
+                walk(v, f"{where}.{k}" if where else str(k))
+        elif isinstance(x, list):
+            for i, v in enumerate(x):
+                walk(v, f"{where}.{i}" if where else str(i))
+    walk(data, "")
+    return found or errors
 
 
 def _check_size(sc, where: str) -> None:
@@ -308,17 +336,19 @@ def cmd_run(args) -> int:
 
 def cmd_serve(preset: str | None, host: str, port: int) -> int:
     if preset is not None:
-        sc = _load(preset)
-        from core.limits import GUI_MAX_FOLLOWERS
-        if sc.M > GUI_MAX_FOLLOWERS:
-            raise BadInput(f"{preset}: {sc.M} followers is more than the browser interface's limit of "
-                           f"{GUI_MAX_FOLLOWERS}; use 'formation-designer run' for large formations")
+        _load(preset)                  # bad input is reported before the server starts
     try:
         from . import gui
     except ImportError as e:
         print(f"{PROG}: the browser interface is not available ({e})", file=sys.stderr)
         return EXIT_INTERNAL
-    rc = gui.serve(preset, host=host, port=port)
+    try:
+        rc = gui.serve(preset, host=host, port=port)
+    except PresetError as e:           # e.g. more robots than the browser interface takes
+        raise BadInput(f"{preset or 'the default preset'}: cannot be opened in the browser interface",
+                       *(f"  {ln}" for ln in e.errors)) from None
+    except OSError as e:               # address not available, permission denied for a low port, ...
+        raise BadInput(f"--host/--port: cannot listen on {host}:{port} ({e.strerror or e})") from None
     return rc if isinstance(rc, int) else EXIT_OK
 
 
