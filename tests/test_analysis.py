@@ -1,0 +1,46 @@
+"""The design analysis: spectral radius per strongly connected component equals the whole matrix's."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+import core
+from core.analysis import _component, _heading_gains, analyze, heading_loop
+
+
+@st.composite
+def designs(draw):
+    M = draw(st.integers(2, 7))
+    A = draw(arrays(np.int64, (M, M), elements=st.integers(0, 1))).astype(float)
+    np.fill_diagonal(A, 0)
+    B = np.zeros(M)
+    B[draw(st.integers(0, M - 1))] = 1.0
+    scheme = draw(st.sampled_from(["hold", "exchange", "drop"]))
+    R = draw(st.sampled_from([10.0, 100.0, 1000.0]))
+    return A, B, scheme, R
+
+
+@given(d=designs())
+@settings(max_examples=60, deadline=None)
+def test_component_decomposition_matches_whole_matrix(d, paper):
+    A, B, scheme, R = d
+    M = len(B)
+    data = paper.preset.model_dump(mode="json", exclude_none=True)
+    data["followers"] = [{"pose": [3.5 + 0.1 * i, 2.0, 0.0], "offset": [0.1 * i, 0.0]} for i in range(M)]
+    data["graph"] = {"A": A.tolist(), "B": B.tolist()}
+    data["coordination"]["scheme"] = scheme
+    data["mpc"]["R"] = R
+    sc = core.scenario_from_dict(data)
+    rho, jac = heading_loop(sc)
+    g1, g2, KL = _heading_gains(sc)
+    whole, whole_jac = _component(sc, np.arange(M), g1, g2, KL)
+    assert rho == pytest.approx(whole, rel=1e-7, abs=1e-9)
+    if scheme == "exchange":
+        assert jac == pytest.approx(whole_jac, rel=1e-6, abs=1e-6)
+
+
+def test_large_chain_and_tree_are_analysed(paper):
+    sc = core.load_preset(core.__path__[0] + "/../presets/swarm-chain-1000.json")
+    a = analyze(sc)
+    assert a.spanning_tree and a.heading_loop_spectral_radius < 1
+    assert a.exchange_iteration_radius == 0.0        # acyclic: the plan exchange terminates (nilpotent)
