@@ -258,6 +258,7 @@ class Session:
         self.drag_events: list[tuple[str, int]] = []
         self._lock = threading.RLock()
         self._reset_history()
+        self._err_base = self.cons_err[0]
         self._build_scene()
         self._build_gui()
         self.fit_view()
@@ -993,15 +994,31 @@ class Session:
                         color="red", seconds=None)
             self._refresh_static_scene()
             return False
+        base = max(self._err_base, cmetrics.CONVERGED_TOL)
+        if sim.k >= 10 and ce > 2 * base:
+            self.playing = False
+            self.message = (f"Run stopped at t = {sim.t:.2f} s: the consensus errors grew from {base:.3g} to "
+                            f"{ce:.3g} instead of decaying; the design diverges")
+            self.notify("The run diverged", self.message + ". Change the design and press Reset.",
+                        color="red", seconds=None)
+            self._refresh_static_scene()
+            return False
         if sim.done:
             self._finish()
             return False
         return True
 
     def _finish(self):
-        if self.playing:
+        if self.playing or not self.message:
             self.playing = False
             self.message = f"Run finished at t = {self.sim.t:.1f} s."
+            try:
+                div, why = cmetrics.diverged(self.sim.result())
+            except Exception:
+                div, why = False, None
+            if div:
+                self.message = f"Run finished at t = {self.sim.t:.1f} s, but it diverged: {why}"
+                self.notify("The run diverged", self.message, color="red", seconds=None)
             self._refresh_static_scene()
         self._status_dirty = True
 
@@ -1011,6 +1028,7 @@ class Session:
         self.poses = self.sim.poses.copy()
         self.message = ""
         self._reset_history()
+        self._err_base = self.cons_err[0] if self.cons_err else 0.0
         self._scene_dirty = self._status_dirty = True
 
     # ------------------------------------------------------------------ intents
@@ -1243,6 +1261,10 @@ class Session:
         else:
             try:
                 self.sim.reconfigure(self.scenario)
+                # a live change may move the goal: judge growth from here on
+                z, zL, e1, e2 = self.sim.controller.measure(self.sim.poses, self.sim.leader)
+                self._err_base = max(self._err_base, float(np.abs(e1).max(initial=0)),
+                                     float(np.abs(e2).max(initial=0)))
             except ValueError:
                 self.playing = False
                 self._new_sim()

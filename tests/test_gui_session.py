@@ -1,0 +1,321 @@
+"""Session logic of the browser designer without a browser.
+
+gui_design is tested as pure functions; Session is driven through its intent queue with a stand-in
+client whose scene and gui are a real (unconnected) viser server's shared APIs.
+"""
+from __future__ import annotations
+
+import json
+import threading
+import time
+import types
+
+import numpy as np
+import pytest
+
+import core
+from app import gui_design as gd
+from core import PresetError
+from core.limits import GUI_MAX_FOLLOWERS, GUI_MAX_STEPS, GUI_MAX_UPLOAD_BYTES
+
+
+@pytest.fixture(scope="module")
+def paper_preset():
+    return core.read_preset(gd.DEFAULT_PRESET)
+
+
+# ---------------------------------------------------------------------------------- gui_design
+
+def test_toggle_edge_and_pin(paper_preset):
+    p = paper_preset
+    A = gd.adjacency(p)
+    assert A[0, 2] == 1                      # R1 listens to R3 in Fig. 5
+    q = gd.toggle_edge(p, 0, 2)
+    assert gd.adjacency(q)[0, 2] == 0
+    assert gd.adjacency(gd.toggle_edge(q, 0, 2))[0, 2] == 1
+    with pytest.raises(PresetError):
+        gd.toggle_edge(p, 1, 1)
+    r = gd.toggle_pin(p, 0)
+    assert list(r.graph.B) == [0, 0, 0, 0, 0]
+    assert core.graph.unreachable_followers(gd.adjacency(r), np.array(r.graph.B)) == [1, 2, 3, 4, 5]
+    # the original is untouched
+    assert list(p.graph.B) == [1, 0, 0, 0, 0]
+
+
+@pytest.mark.parametrize("kind", gd.TOPOLOGIES)
+def test_topologies_have_spanning_tree(paper_preset, kind):
+    q = gd.set_topology(paper_preset, kind)
+    A, B = gd.adjacency(q), np.array(q.graph.B)
+    assert core.graph.has_spanning_tree(A, B)
+    assert np.all(np.diag(A) == 0)
+    if kind == "Star":
+        assert list(B) == [1] * 5 and A.sum() == 0
+    if kind == "Chain":
+        assert A.sum() == 4 and B.sum() == 1
+    if kind == "Ring":
+        assert A.sum() == 5 and A[0, 4] == 1
+    if kind == "Complete":
+        assert A.sum() == 20
+
+
+def test_add_and_remove_follower(paper_preset):
+    p = paper_preset
+    q = gd.add_follower(p)
+    assert len(q.followers) == 6
+    A = gd.adjacency(q)
+    assert A.shape == (6, 6) and A[5, 4] == 1 and q.graph.B[5] == 0
+    assert core.graph.has_spanning_tree(A, np.array(q.graph.B))
+    new = np.array(q.followers[5].offset)
+    old = np.array([f.offset for f in p.followers])
+    assert np.min(np.hypot(*(old - new).T)) > 0.1       # a distinct slot
+    assert abs(np.hypot(*new) - 0.25) < 1e-9              # on the pattern's circle
+    r = gd.remove_follower(q, 5)
+    assert json.loads(r.to_json()) == json.loads(p.to_json())
+    s = gd.remove_follower(p, 0)
+    assert len(s.followers) == 4 and gd.adjacency(s).shape == (4, 4)
+    one = p
+    while len(one.followers) > 1:
+        one = gd.remove_follower(one, 0)
+    with pytest.raises(PresetError):
+        gd.remove_follower(one, 0)
+
+
+def test_set_field_validation(paper_preset):
+    p = paper_preset
+    assert gd.set_field(p, "mpc.R", 1000.0).mpc.R == 1000.0
+    with pytest.raises(PresetError) as e:
+        gd.set_field(p, "mpc.Nu", 5)
+    assert any("Nu" in x for x in e.value.errors)
+    with pytest.raises(PresetError) as e:
+        gd.set_field(p, "duration", GUI_MAX_STEPS * p.mpc.T * 2)
+    assert any(x.startswith("duration") for x in e.value.errors)
+    with pytest.raises(PresetError):
+        gd.set_field(p, "mpc.Q", -1.0)
+
+
+def test_upload_limits(paper_preset):
+    assert gd.json_equal(gd.parse_upload(paper_preset.to_json().encode()), paper_preset)
+    with pytest.raises(PresetError) as e:
+        gd.parse_upload(b" " * (GUI_MAX_UPLOAD_BYTES + 1))
+    assert "upload limit" in e.value.errors[0]
+    d = gd.to_dict(paper_preset)
+    d["followers"] = d["followers"] * (GUI_MAX_FOLLOWERS // 5 + 1)
+    M = len(d["followers"])
+    d["graph"] = {"A": [[0] * M for _ in range(M)], "B": [1] * M}
+    with pytest.raises(PresetError) as e:
+        gd.parse_upload(json.dumps(d).encode())
+    assert any(x.startswith("followers") for x in e.value.errors)
+    with pytest.raises(PresetError):
+        gd.parse_upload(b"{not json")
+
+
+def test_bundled_presets_lists_only_valid_files(tmp_path, paper_preset):
+    (tmp_path / "a.json").write_text(paper_preset.to_json())
+    (tmp_path / "b.json").write_text("{broken")
+    (tmp_path / "c.txt").write_text(paper_preset.to_json())
+    got = gd.bundled_presets(tmp_path)
+    assert [lbl for lbl, _ in got] == [paper_preset.name]
+    assert gd.bundled_presets(tmp_path / "missing") == []
+    assert any(path.name == "paper-section-vi.json" for _, path in gd.bundled_presets())
+
+
+def test_new_slot_fills_the_largest_gap():
+    s = gd.new_slot(np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]]))
+    assert np.allclose(s, [0.0, -1.0], atol=1e-9)
+    assert np.allclose(gd.new_slot(np.zeros((0, 2))), [0.0, 0.5])
+
+
+def test_markdown_escape_and_filename():
+    from app.gui import md_escape, safe_filename
+    s = md_escape("<img src=x onerror=alert(1)> **bold** [link](http://x)")
+    assert "<" not in s and "**" not in s and "](" not in s
+    assert safe_filename("../../etc/passwd") == "etc-passwd.json"
+    assert safe_filename("Paper, Section VI") == "Paper-Section-VI.json"
+    assert safe_filename("///") == "formation.json"
+
+
+# ---------------------------------------------------------------------------------- Session
+
+class FakeClient:
+    """Enough of viser.ClientHandle for a Session: the server's shared scene and gui."""
+
+    def __init__(self, server, cid=0):
+        self.scene = server.scene
+        self.gui = server.gui
+        self.client_id = cid
+        self.camera = types.SimpleNamespace(image_width=1280, image_height=800, fov=0.5, position=(0, 0, 1),
+                                            look_at=(0, 0, 0), up_direction=(0, 0, 1), wxyz=(1, 0, 0, 0))
+        self.notes: list[tuple[str, str]] = []
+        self.downloads: list[tuple[str, bytes]] = []
+        self._server = server
+
+    def add_notification(self, title, body, **kw):
+        self.notes.append((title, body))
+
+    def send_file_download(self, name, content, **kw):
+        self.downloads.append((name, content))
+
+    def atomic(self):
+        return self._server.atomic()
+
+
+@pytest.fixture()
+def session(paper_preset):
+    import viser
+    from app.gui import Session
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    designer = types.SimpleNamespace(server=server)
+    s = Session(designer, FakeClient(server), paper_preset)
+    yield s
+    s.close()
+    server.stop()
+
+
+def _wait(pred, timeout=30.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    raise AssertionError("timeout")
+
+
+def test_session_step_play_pause_reset(session):
+    s = session
+    p0 = s.poses.copy()
+    s.post("step")
+    assert s.wait_idle()
+    assert s.sim_k == 1 and abs(s.sim_t - 0.1) < 1e-12
+    s.post("speed", "max")
+    s.post("play")
+    _wait(lambda: s.sim_k >= 20)
+    s.post("pause")
+    s.wait_idle()
+    k = s.sim_k
+    time.sleep(0.2)
+    assert s.sim_k == k and not s.playing
+    assert np.abs(s.poses - p0).max() > 1e-3
+    assert len(s.hist["t"]) == k + 1
+    s.post("reset")
+    s.wait_idle()
+    assert s.sim_k == 0 and np.allclose(s.poses, p0)
+    assert not s.errors, s.errors
+
+
+def test_session_live_change_keeps_running_and_structural_resets(session):
+    s = session
+    s.post("speed", "max")
+    s.post("play")
+    _wait(lambda: s.sim_k >= 10)
+    s.post("pause")
+    s.wait_idle()
+    k = s.sim_k
+    s.post("param", "R", "mpc.R", "text", "1000")
+    s.wait_idle()
+    assert s.preset.mpc.R == 1000 and s.sim.scenario.R == 1000 and s.sim_k == k      # live
+    s.post("slot_drag", 0, "end", (0.1, 0.4), time.perf_counter())
+    s.wait_idle()
+    assert tuple(s.preset.followers[0].offset) == (0.1, 0.4) and s.sim_k == k
+    assert np.allclose(s.sim.scenario.offsets[0], [0.1, 0.4])
+    s.post("param", "N", "mpc.N", "int", 4)
+    s.wait_idle()
+    assert s.preset.mpc.N == 4 and s.sim_k == 0                                           # reset
+
+
+def test_session_refuses_invalid_values(session):
+    s = session
+    before = s.preset_json()
+    s.post("param", "N_u", "mpc.Nu", "int", 7)
+    s.post("param", "Q", "mpc.Q", "text", "lots")
+    s.post("param", "T", "mpc.T", "float", -1)
+    s.post("upload", "x.json", b"[1, 2]")
+    s.wait_idle()
+    assert s.preset_json() == before
+    titles = [t for t, _ in s.client.notes]
+    assert "Refused: N_u" in titles and "Refused: Q" in titles and "Refused: T" in titles
+    assert "Refused: x.json" in titles
+    assert any("Nu" in b for t, b in s.client.notes if t == "Refused: N_u")
+    assert not s.errors
+
+
+def test_session_followers_graph_resize(session):
+    s = session
+    s.post("add_follower")
+    s.wait_idle()
+    assert len(s.preset.followers) == 6
+    assert len(s.robot_nodes) == 6 and len(s.adj_rows) == 6 and len(s.plots["e1"].data) == 7
+    assert s.selected == 5
+    s.post("remove_follower")
+    s.wait_idle()
+    assert len(s.preset.followers) == 5 and len(s.adj_rows) == 5
+    s.post("toggle_pin", "●1")
+    s.wait_idle()
+    assert "R1, R2, R3, R4, R5" in s.spanning_text()
+    s.post("topology", "Chain")
+    s.wait_idle()
+    assert "yes" in s.spanning_text()
+
+
+def test_session_save_load_round_trip(session):
+    s = session
+    s.post("save")
+    s.wait_idle()
+    name, data = s.client.downloads[-1]
+    assert name == "Paper-Section-VI.json" and data.decode() == s.preset_json()
+    s.post("topology", "Star")
+    s.wait_idle()
+    assert data.decode() != s.preset_json()
+    s.post("upload", name, data)
+    s.wait_idle()
+    assert data.decode() == s.preset_json()
+
+
+def test_session_diverging_run_stops_with_message(session):
+    s = session
+    s.post("param", "Scheme", "coordination.scheme", ("exchange", "hold", "drop"), "hold")   # R = 10: diverges
+    s.post("speed", "max")
+    s.post("play")
+    _wait(lambda: not s.playing and s.sim_k > 0, timeout=120)
+    assert s.sim.stopped or "diverge" in s.message
+    assert any("diverged" in t for t, _ in s.client.notes)
+    # still usable
+    s.post("reset")
+    s.post("step")
+    s.wait_idle()
+    assert s.sim_k == 1 and not s.errors
+
+
+def test_prediction_generation_drops_stale(session):
+    s = session
+    _wait(lambda: s.pred_gen_drawn == s.pred_gen_requested > 0, timeout=60)
+    g = s.pred_gen_drawn
+    for r in ("100", "200", "300"):
+        s.post("param", "R", "mpc.R", "text", r)
+    s.wait_idle()
+    _wait(lambda: s.pred_gen_drawn == s.pred_gen_requested, timeout=60)
+    assert s.pred_result.scenario.R == 300
+    assert s.pred_gen_drawn >= g + 3
+
+
+def test_close_stops_threads(session):
+    s = session
+    s.close()
+    s.worker.join(5)
+    s.predictor.thread.join(5)
+    assert not s.worker.is_alive() and not s.predictor.thread.is_alive()
+
+
+def test_serve_prints_url_and_warns_for_network(capsys):
+    from app.gui import serve
+    d = serve(port=0, block=False)
+    try:
+        out = capsys.readouterr().out
+        assert f"http://127.0.0.1:{d.port}/" in out and "WARNING" not in out
+        assert d.sessions == {}
+    finally:
+        d.stop()
+    d = serve(host="0.0.0.0", port=0, block=False)
+    try:
+        assert "open to the network" in capsys.readouterr().out
+    finally:
+        d.stop()
