@@ -236,8 +236,16 @@ def _check_out_dir(out: Path, force: bool) -> None:
 
 def _progress(total: int, label: str):
     from tqdm import tqdm
-    bar = tqdm(total=total, desc=label, unit="step", file=sys.stderr, dynamic_ncols=True,
-               disable=not sys.stderr.isatty(), leave=True)
+    tty = sys.stderr.isatty()
+    try:
+        size = os.get_terminal_size(sys.stderr.fileno()) if tty else None
+    except (OSError, ValueError):
+        size = None
+    known = size is not None and size.columns > 0 and size.lines > 0
+    # A terminal that reports no size (some ptys, CI) would get no bar at all: assume 80 x 24 there.
+    bar = tqdm(total=total, desc=label, unit="step", file=sys.stderr, dynamic_ncols=known,
+               ncols=None if known else 80, nrows=None if known else 24, disable=not tty, leave=True,
+               mininterval=0.2)
 
     def cb(k, steps):
         bar.update(k - bar.n)
@@ -324,6 +332,8 @@ def cmd_run(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise BadInput(f"--out: cannot create the folder {out} ({e.strerror or e})") from None
+    if sys.stderr.isatty():
+        print(f"Writing the results to {out} ...", file=sys.stderr, flush=True)
     outputs.write_summary(out / outputs.SUMMARY_NAME, summary)
     outputs.write_trajectory(out / outputs.TRAJECTORY_NAME, result)
     for name, png in figures.all_figures(result).items():

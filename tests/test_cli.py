@@ -107,6 +107,35 @@ def test_default_out_dir_is_out_slash_stem(tmp_path):
     assert (tmp_path / "out" / "paper-section-vi" / "summary.json").is_file()
 
 
+@pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
+def test_progress_bar_on_a_terminal(tmp_path):
+    import pty
+    import select
+    out = tmp_path / "o"
+    pid, fd = pty.fork()
+    if pid == 0:  # child: the CLI with a terminal as stdout and stderr
+        os.chdir(ROOT)
+        os.execvp(sys.executable, [sys.executable, "-m", "app.cli", "run", str(PAPER), "--out", str(out),
+                                   "--duration", "1"])
+    data = b""
+    while True:
+        r, _, _ = select.select([fd], [], [], 120)
+        if not r:
+            break
+        try:
+            chunk = os.read(fd, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        data += chunk
+    _, status = os.waitpid(pid, 0)
+    text = data.decode("utf-8", "replace")
+    assert os.WEXITSTATUS(status) == 0, text
+    assert "10/10" in text and "step/s" in text and "100%" in text
+    assert (out / "summary.json").is_file()
+
+
 # ---------------------------------------------------------------- teaching presets
 
 def test_hold_is_flagged_diverged_early(tmp_path):
@@ -383,6 +412,13 @@ def test_bad_input_check(tmp_path, case):
     p = cli("check", f)
     assert p.returncode == 2
     assert needle in p.stderr and "Traceback" not in p.stderr
+
+
+def test_too_many_robot_steps(tmp_path):
+    out = tmp_path / "out"
+    p = cli("run", PRESETS / "swarm-tree-1000.json", "--out", out, "--duration", 90000)
+    assert p.returncode == 2 and "--duration" in p.stderr and "robot-steps" in p.stderr
+    assert "Traceback" not in p.stderr and not out.exists()
 
 
 def test_preset_is_a_folder(tmp_path):
