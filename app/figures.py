@@ -100,6 +100,22 @@ def _formation_outline(pos: np.ndarray, offsets: np.ndarray) -> np.ndarray | Non
     return _hull(pos)
 
 
+def _label_directions(points: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """Unit offsets for the time labels: away from the path's middle; a label whose point is close to an
+    earlier one goes to the other side so the two do not overlap."""
+    mid = np.nanmean(path, axis=0)
+    span = float(np.nanmax(np.ptp(path, axis=0))) if len(path) > 1 else 1.0
+    out = []
+    for n, p in enumerate(points):
+        d = p - mid
+        norm = float(np.hypot(*d))
+        d = d / norm if norm > 1e-12 else np.array([0.0, 1.0])
+        if any(np.hypot(*(p - q)) < 0.15 * max(span, 1e-9) for q in points[:n]):
+            d = -d
+        out.append(d)
+    return np.array(out)
+
+
 def trajectories_png(result) -> bytes:
     sc = result.scenario
     P, L = result.poses, result.leader
@@ -117,6 +133,7 @@ def trajectories_png(result) -> bytes:
     ax.plot(cen[:, 0], cen[:, 1], ":", color="tab:red", lw=1.5, label="followers' centroid", zorder=3)
     snaps = _snapshot_indices(K1)
     ms = 5 if M <= MAX_LINES else max(1.0, 12.0 / np.sqrt(M))
+    label_dir = _label_directions(L[snaps, :2], L[:, :2])
     for n, k in enumerate(snaps):
         pos = P[k, :, :2]
         outline = _formation_outline(pos, sc.offsets)
@@ -131,7 +148,9 @@ def trajectories_png(result) -> bytes:
         ax.plot(*L[k, :2], marker=(3, 0, np.degrees(L[k, 2]) - 90), ms=10, color=LEADER_COLOR,
                 ls="none", zorder=5, label="leader" if n == 0 else None)
         ax.plot(*cen[k], "x", color="tab:red", ms=8, mew=1.5, zorder=5, label="centroid" if n == 0 else None)
-        ax.annotate(f"t = {result.t[k]:.4g} s", L[k, :2], textcoords="offset points", xytext=(6, 6), fontsize=8)
+        ax.annotate(f"t = {result.t[k]:.4g} s", L[k, :2], textcoords="offset points",
+                    xytext=label_dir[n] * 16, ha="center", va="center", fontsize=8,
+                    bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.7), zorder=6)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
