@@ -28,6 +28,7 @@ class Analysis:
     heading_loop_spectral_radius: float | None
     exchange_iteration_radius: float | None
     lateral_decay_rate: float           # alpha |omega_L|, 1/s
+    transient_gain: float = 1.0         # peak heading-error growth of the linearised loop (>= 10: string-unstable)
 
     def as_dict(self) -> dict:
         return {
@@ -38,6 +39,7 @@ class Analysis:
             "heading_loop_spectral_radius": self.heading_loop_spectral_radius,
             "exchange_iteration_radius": self.exchange_iteration_radius,
             "lateral_decay_rate": self.lateral_decay_rate,
+            "transient_gain": self.transient_gain,
         }
 
     def sentences(self, scheme: str) -> list[str]:
@@ -67,6 +69,14 @@ class Analysis:
         else:
             out.append(f"Heading loop: spectral radius {rho:.3f} < 1 under '{scheme}': the headings converge "
                        f"(near the goal, errors shrink by a factor of about {rho:.3f} per step).")
+        g = self.transient_gain
+        if rho is not None and rho < 1 and g >= 10:
+            out.append(f"String stability: NO. A heading error at the front grows {g:.3g}-fold as it passes down "
+                       "the graph before it decays (long chains amplify). With the input limits such a design "
+                       "can still diverge. Use 'exchange', raise R, or shorten the chains.")
+        elif rho is not None and rho < 1 and g >= 2:
+            out.append(f"String stability: errors grow up to {g:.3g}-fold while passing down the graph before "
+                       "they decay.")
         if self.exchange_iteration_radius is not None and scheme == "exchange":
             j = self.exchange_iteration_radius
             out.append(f"Plan exchange: iteration radius {j:.3f} ({'converges' if j < 1 else 'may not settle'}"
@@ -181,6 +191,54 @@ def _sparse_closed_loop(M, E, D1, D2, Fs, Gs, solve, T):
         return None
 
 
+def closed_loop_operator(sc):
+    """x(k+1) = Acl x(k) of the linearised heading loop for the whole graph, as a function on (2M,)
+    vectors [theta - theta_L, omega(k-1) - omega_L] (sparse; any M)."""
+    M, Nu, T = sc.M, sc.Nu, sc.T
+    g1, g2, KL = _heading_gains(sc)
+    G = np.diag(np.diag(sc.F)) if sc.scheme == "drop" else sc.F
+    rows = np.arange(M * Nu)
+    cols = np.repeat(np.arange(M), Nu)
+    D1 = sp.csr_matrix((g1.ravel(), (rows, cols)), shape=(M * Nu, M)) @ sp.csr_matrix(sc.F)
+    D2 = sp.csr_matrix((g2.ravel(), (rows, cols)), shape=(M * Nu, M)) @ sp.csr_matrix(G)
+    first = np.arange(M) * Nu
+    solve = None
+    if sc.scheme == "exchange" and sc.A.any():
+        J = sp.block_diag(list(KL), format="csr") @ sp.kron(sp.csr_matrix(sc.A), sp.eye(Nu), format="csr")
+        solve = spla.factorized((sp.eye(M * Nu) - J).tocsc())
+
+    def step(x):
+        th, w = x[:M], x[M:]
+        u = D1 @ th + D2 @ w
+        if solve is not None:
+            u = solve(u)
+        wn = w - u[first]
+        return np.concatenate([th + T * wn, wn])
+    return step
+
+
+def transient_gain(sc, steps: int | None = None) -> float:
+    """Largest growth max_k |theta(k)|_inf / |theta(0)|_inf of the linearised heading loop over a run, from a
+    unit heading error at each pinned follower (the front of the formation) and from a spread one.
+    Far above 1 means disturbances grow as they pass down the graph (string instability) even when
+    the spectral radius is below 1; with input limits such a design can still diverge."""
+    M = sc.M
+    step = closed_loop_operator(sc)
+    K = min(steps or sc.steps, 600)
+    starts = [np.eye(1, 2 * M, int(i)).ravel() for i in np.flatnonzero(sc.B > 0)[:4]]
+    starts.append(np.concatenate([np.ones(M), np.zeros(M)]))
+    worst = 1.0
+    for x in starts:
+        x0 = np.abs(x[:M]).max()
+        for _ in range(K):
+            x = step(x)
+            g = np.abs(x[:M]).max() / x0
+            if not np.isfinite(g) or g > 1e12:
+                return float("inf")
+            worst = max(worst, g)
+    return float(worst)
+
+
 def analyze(sc) -> Analysis:
     unreach = unreachable_followers(sc.A, sc.B)
     ev = f_eigenvalues(sc.F)
@@ -190,4 +248,5 @@ def analyze(sc) -> Analysis:
         f_eigenvalues=None if ev is None else list(ev),
         heading_loop_spectral_radius=rho, exchange_iteration_radius=jac,
         lateral_decay_rate=float(sc.alpha * abs(sc.omega_L)),
+        transient_gain=transient_gain(sc) if rho is not None and rho < 1 else float("inf"),
     )

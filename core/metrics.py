@@ -139,6 +139,7 @@ def summarize(result, analysis=None) -> dict:
             "heading_loop_spectral_radius": analysis.heading_loop_spectral_radius,
             "exchange_iteration_radius": analysis.exchange_iteration_radius,
             "lateral_decay_rate": analysis.lateral_decay_rate,
+            "transient_gain": analysis.transient_gain if np.isfinite(analysis.transient_gain) else None,
             "unreachable_followers": analysis.unreachable,
         },
         "wall_time_s": float(result.wall_time_s),

@@ -44,3 +44,17 @@ def test_large_chain_and_tree_are_analysed(paper):
     a = analyze(sc)
     assert a.spanning_tree and a.heading_loop_spectral_radius < 1
     assert a.exchange_iteration_radius == 0.0        # acyclic: the plan exchange terminates (nilpotent)
+
+
+def test_transient_gain_flags_string_unstable_chains(paper):
+    """NOTES: on chains of 20+ robots 'hold' is string-unstable even at R = 1000 (the spectral radius
+    alone says stable); the simulation diverges and the analysis says so beforehand."""
+    from core.metrics import summarize
+    chain = core.load_preset(core.__path__[0] + "/../presets/swarm-chain-20.json")
+    hold = chain.with_preset_changes(coordination={"scheme": "hold"}, mpc={"R": 1000.0}, duration=15.0)
+    a = analyze(hold)
+    assert a.heading_loop_spectral_radius < 1 and a.transient_gain > 100
+    assert any("String stability: NO" in s for s in a.sentences("hold"))
+    assert summarize(core.simulate(hold), a)["diverged"]
+    ex = analyze(chain)
+    assert ex.transient_gain < 2
