@@ -240,6 +240,8 @@ class Session:
         self.handles_mode = "Slots"
         self.selected = 0          # -1 = leader, else follower index
         self.show = {"trails": True, "prediction": True, "edges": True}
+        self.follow = False
+        self._follow_ref = None
         self.errors: list[str] = []       # internal errors (for tests / diagnosis)
         self.notifications: list[tuple[str, str]] = []   # (title, body) sent to the client
         self.message = ""                 # last run message (diverged, finished, ...)
@@ -367,7 +369,7 @@ class Session:
             body = sc.add_mesh_simple(f"/robots/{name}/body", ARROW_V, ARROW_F, color=c, flat_shading=True,
                                       side="double", scale=s, position=(0, 0, Z_BODY), wxyz=yaw_wxyz(f.pose[2]))
             warn = sc.add_mesh_simple(f"/robots/{name}/warn", RING_V, RING_F, color=WARN_COLOR, side="double",
-                                      scale=2.2 * s, position=(0, 0, Z_SLOT + 0.001), visible=False)
+                                      scale=1.7 * s, position=(0, 0, Z_SLOT + 0.001), visible=False)
             label = sc.add_label(f"/robots/{name}/label", name, anchor="bottom-center", font_screen_scale=1.25,
                                  position=(0, 0.55 * s, 0.05))
             self.robot_nodes.append({"frame": fr, "body": body, "warn": warn, "label": label})
@@ -416,20 +418,26 @@ class Session:
             self.post("start_drag", i, ev.phase, tuple(ev.target.position[:2]), time.perf_counter())
         tc.on_update(on_update)
 
-    def fit_view(self):
+    def fit_view(self, kind: str = "run"):
+        """Camera straight above: 'run' frames the whole (predicted) run, 'formation' the group now."""
         p = self.preset
-        pts = [leader_path(p)]
-        pts.append(np.array([f.pose[:2] for f in p.followers]))
         offs = np.array([f.offset for f in p.followers])
-        pts.append(np.array(p.leader.pose[:2]) + offs)
-        if self.pred_result is not None:
-            pts.append(self.pred_result.poses[:, :, :2].reshape(-1, 2)[:: max(1, self.pred_result.poses.shape[0]
-                                                                              * p.followers.__len__() // 4000)])
+        if kind == "formation":
+            L = np.asarray(self.sim.leader[:2], float)
+            pts = [L[None, :], L + offs, np.asarray(self.sim.poses[:, :2], float)]
+        else:
+            pts = [leader_path(p), np.array([f.pose[:2] for f in p.followers]), np.array(p.leader.pose[:2]) + offs]
+            if self.pred_result is not None:
+                pp = self.pred_result.poses[:, :, :2].reshape(-1, 2)
+                pts.append(pp[:: max(1, len(pp) // 4000)])
         P = np.vstack(pts)
         P = P[np.isfinite(P).all(axis=1)]
-        P = P[np.abs(P - np.array(p.leader.pose[:2])).max(axis=1) < 1e3] if len(P) else P
+        ref = np.asarray(pts[0][0], float)
+        P = P[np.abs(P - ref).max(axis=1) < 1e3] if len(P) else P
+        if not len(P):
+            P = ref[None, :]
         lo, hi = P.min(axis=0), P.max(axis=0)
-        ext = np.maximum(hi - lo, 1.0)
+        ext = np.maximum(hi - lo, 1.0 if kind == "run" else max(0.6, 6 * self.size))
         W, H = 1280.0, 800.0
         try:
             if self.client.camera.image_width and self.client.camera.image_height:
@@ -458,6 +466,9 @@ class Session:
         base = 10 ** math.floor(math.log10(raw))
         cell = min((m * base for m in (1, 2, 5, 10) if m * base >= raw), default=10 * base)
         sec = cell * 2
+        self.view_info = {"look_at": look, "height": height, "fov": fov}
+        if kind != "run":
+            return
         gw = max(ext.max() * 6, 20 * sec)
         self.grid.position = (round(cx / sec) * sec, round(cy / sec) * sec, 0.0)
         self.grid.width = gw
@@ -529,8 +540,10 @@ class Session:
                 "add_follower" if ev.target.value.startswith("Add") else "remove_follower")))
             self.view_bg = g.add_button_group("Show", ("Trails", "Prediction", "Edges"))
             self.view_bg.on_click(self._cb(lambda ev: self.post("toggle_show", ev.target.value.lower())))
-            self.fit_btn = g.add_button("Fit view", icon=viser.Icon.MAXIMIZE)
-            self.fit_btn.on_click(self._cb(lambda ev: self.post("fit")))
+            self.view_bg2 = g.add_button_group("View", ("Whole run", "Formation", "Follow leader"),
+                                               hint="Camera straight above the whole run, or close on the "
+                                                    "formation; 'Follow leader' keeps the leader in view")
+            self.view_bg2.on_click(self._cb(lambda ev: self.post("view", ev.target.value)))
 
     def _robot_options(self):
         return tuple(["Leader"] + [f"R{i + 1}" for i in range(len(self.preset.followers))])
@@ -679,7 +692,8 @@ class Session:
             for k, (title, series) in defs.items():
                 data = tuple(np.zeros(1, np.float64) for _ in range(len(series) + 1))
                 self.plots[k] = g.add_uplot(data, (tser, *series), title=title, scales=x_scale,
-                                            aspect=1.9)
+                                            axes=(uplot.Axis(label="t (s)"), uplot.Axis(size=64)),
+                                            aspect=1.6)
         self._plot_dirty = True
 
     def _build_presets_tab(self):
@@ -818,7 +832,7 @@ class Session:
         for i, nd in enumerate(self.robot_nodes):
             bad = (i + 1) in un
             nd["warn"].visible = bad
-            nd["label"].text = f"R{i + 1} (unreachable)" if bad else f"R{i + 1}"
+            nd["label"].text = f"R{i + 1} (!)" if bad else f"R{i + 1}"
         md = ["#### Design analysis"]
         md += [f"- {md_escape(s)}" for s in lines]
         if self.analysis is not None and self.analysis.f_eigenvalues is not None:
@@ -848,7 +862,7 @@ class Session:
             st["tc"].visible = mode == "Start poses" and not self.playing
             if abs(s - self.size) > 1e-9:
                 self.robot_nodes[i]["body"].scale = s
-                self.robot_nodes[i]["warn"].scale = 2.2 * s
+                self.robot_nodes[i]["warn"].scale = 1.7 * s
                 self.robot_nodes[i]["label"].position = (0, 0.55 * s, 0.05)
                 sn["ghost"].scale = 1.3 * s
                 st["ghost"].scale = s
@@ -1067,6 +1081,8 @@ class Session:
             if it[1] in SPEEDS:
                 self.speed = it[1]
                 self._reanchor = True
+                if self.speed_dd.value != it[1]:
+                    self.speed_dd.value = it[1]
         elif kind == "handles":
             if it[1] in ("Slots", "Start poses", "Off"):
                 self.handles_mode = it[1]
@@ -1081,7 +1097,13 @@ class Session:
                 if key == "prediction":
                     self.pred_h.visible = self.show[key] and self.pred_result is not None
         elif kind == "fit":
+            self.follow = False
             self.fit_view()
+        elif kind == "view":
+            v = it[1]
+            self.follow = v == "Follow leader"
+            self.fit_view("run" if v == "Whole run" else "formation")
+            self._follow_ref = np.asarray(self.sim.leader[:2], float).copy()
         elif kind == "select":
             v = it[1]
             self.selected = -1 if v == "Leader" else int(v[1:]) - 1
@@ -1308,6 +1330,15 @@ class Session:
                 nd["frame"].position = (float(poses[i, 0]), float(poses[i, 1]), 0.0)
                 nd["body"].wxyz = yaw_wxyz(poses[i, 2])
             self._publish_edges(poses, L)
+            if self.follow and self._follow_ref is not None:
+                d = np.asarray(L[:2], float) - self._follow_ref
+                if np.abs(d).max() > 1e-4:
+                    try:
+                        cam = self.client.camera
+                        cam.position = tuple(np.asarray(cam.position, float) + np.r_[d, 0.0])
+                    except Exception:
+                        pass
+                    self._follow_ref = np.asarray(L[:2], float).copy()
             if trails:
                 if self.show["trails"]:
                     paths = [np.array(tr) for tr in self.trails]
@@ -1382,17 +1413,36 @@ class Session:
         def cols(a):
             return tuple(np.ascontiguousarray(a[:, i], np.float64) for i in range(a.shape[1]))
         one = np.ones(len(t))
+        e1 = self._unit("e1", e1)
+        e2a = self._unit("e2a", e2[:, :, 0])
+        e2b = self._unit("e2b", e2[:, :, 1])
         self.plots["e1"].data = (t, *cols(e1))
-        self.plots["e2a"].data = (t, *cols(e2[:, :, 0]))
-        self.plots["e2b"].data = (t, *cols(e2[:, :, 1]))
+        self.plots["e2a"].data = (t, *cols(e2a))
+        self.plots["e2b"].data = (t, *cols(e2b))
         self.plots["v"].data = (t, *cols(v), one * sc.v_max, one * sc.v_min)
         self.plots["w"].data = (t, *cols(w), one * sc.omega_max, -one * sc.omega_max)
-        self.plots["shape"].data = (t, np.asarray(h["shape"], np.float64)[idx])
+        self.plots["shape"].data = (t, self._unit("shape", np.asarray(h["shape"], np.float64)[idx]))
         it = np.asarray(h["iters"], np.float64)[idx]
         ro = np.asarray(h["rounds"], np.float64)[idx]
         self.plots["iters"].data = (t, it[:, 0].copy(), it[:, 1].copy())
         self.plots["rounds"].data = (t, ro[:, 0].copy(), ro[:, 1].copy())
         self._plot_dirty = False
+
+    PLOT_TITLES = {"e1": ("e1: heading consensus error", "rad"), "e2a": ("e2, z2 component", "m"),
+                   "e2b": ("e2, z3 component", "m"), "shape": ("Shape error", "m")}
+
+    def _unit(self, key, a):
+        """uPlot prints at most 3 decimals: show small errors in milli- or micro-units."""
+        a = np.asarray(a, np.float64)
+        fin = np.abs(a[np.isfinite(a)])
+        m = float(fin.max()) if fin.size else 0.0
+        f, pre = (1.0, "") if m >= 0.05 or m == 0 else ((1e3, "m") if m >= 5e-5 else (1e6, "µ"))
+        base, unit = self.PLOT_TITLES[key]
+        title = f"{base} ({pre}{unit})"
+        h = self.plots[key]
+        if h.title != title:
+            h.title = title
+        return a * f
 
     def _publish_status(self):
         sim = self.sim
