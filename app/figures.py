@@ -39,10 +39,6 @@ def _colors(M: int):
     return [cmap(i % cmap.N) for i in range(M)]
 
 
-def _ncol(M: int) -> int:
-    return 1 if M <= 5 else 2 if M <= 10 else 4 if M <= MAX_LINES else 2
-
-
 def _png(fig) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
@@ -223,7 +219,8 @@ def _input_png(result, which: str) -> bytes:
     ax.set_xlabel("t (s)")
     ax.set_xlim(t[0], t[-1])
     ax.set_title(f"{title}\n" + _title(result), fontsize=10)
-    ax.legend(fontsize=8, loc="upper right", ncol=_ncol(sc.M), framealpha=0.85)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), ncol=1 if sc.M <= 10 else 2,
+              framealpha=0.85)
     return _png(fig)
 
 
@@ -241,12 +238,13 @@ def errors_png(result) -> bytes:
     _series_panel(axes[0], t, result.e1, unit="rad", name="e1 (heading)")
     _series_panel(axes[1], t, result.e2[:, :, 0], unit="m", name="e2, z2 component")
     _series_panel(axes[2], t, result.e2[:, :, 1], unit="m", name="e2, z3 component")
-    axes[0].legend(fontsize=8, loc="upper right", ncol=_ncol(result.scenario.M), framealpha=0.85)
+    axes[0].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                   ncol=1 if result.scenario.M <= 10 else 2, framealpha=0.85)
     err = metrics.consensus_error(result)
     ax = axes[3]
     with np.errstate(all="ignore"):
         pos = np.where(err > 0, err, np.nan)
-    ax.semilogy(t, pos, color="tab:blue", lw=1.3, label="largest |e1|, |e2| over followers")
+    ax.semilogy(t, pos, color="tab:blue", lw=1.3, label="largest |e1|, |e2|\n(all followers)")
     for tol, c in ((1e-2, "tab:orange"), (1e-3, "tab:green")):
         ax.axhline(tol, color=c, ls="--", lw=1.0, label=f"{tol:g}")
         ts = metrics.settling_time(t, err, tol)
@@ -259,7 +257,7 @@ def errors_png(result) -> bytes:
     ax.set_xlabel("t (s)")
     ax.set_xlim(t[0], t[-1] if len(t) > 1 else t[0] + 1)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85)
     fig.suptitle("Consensus errors\n" + _title(result), fontsize=10)
     return _png(fig)
 

@@ -404,14 +404,17 @@ def test_bad_input_run(tmp_path, case):
 
 
 @pytest.mark.parametrize("case", [c for c in BAD if not c.startswith(("duration_arg", "solver_arg"))])
-def test_bad_input_check(tmp_path, case):
+def test_bad_input_check(tmp_path, case, capsys):
+    """Same files through 'check', in process (fast): exit 2, the field named, nothing on stdout."""
+    from app.cli import main
     data, _, needle = _case_text(case)
     f = tmp_path / "preset.json"
     if data is not None:
         f.write_bytes(data)
-    p = cli("check", f)
-    assert p.returncode == 2
-    assert needle in p.stderr and "Traceback" not in p.stderr
+    assert main(["check", str(f)]) == 2
+    err = capsys.readouterr()
+    assert needle in err.err and "Traceback" not in err.err
+    assert err.out == ""
 
 
 def test_too_many_robot_steps(tmp_path):
