@@ -103,6 +103,9 @@ def _load(path: str):
     """Read + validate a preset; raise BadInput naming the file and each bad field."""
     from core.preset import read_preset
     from core.scenario import Scenario
+    p = Path(path)
+    if p.exists() and not p.is_dir() and not p.is_file():
+        raise BadInput(f"{path}: not a regular file (a device or pipe cannot be a preset)")
     try:
         preset = read_preset(path)
         return Scenario.from_preset(preset)
@@ -226,6 +229,13 @@ def _output_files() -> list[str]:
 def _check_out_dir(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
         raise BadInput(f"--out: {out} exists and is not a folder")
+    anc = out
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise BadInput(f"--out: cannot create {out}: {anc} is not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise BadInput(f"--out: cannot write into {anc} (permission denied)")
     if out.is_dir() and not force:
         existing = [n for n in _output_files() if (out / n).exists()]
         if existing:

@@ -424,6 +424,19 @@ def test_too_many_robot_steps(tmp_path):
     assert "Traceback" not in p.stderr and not out.exists()
 
 
+def test_preset_is_a_device(tmp_path):
+    out = tmp_path / "out"
+    p = cli("run", "/dev/zero", "--out", out, timeout=30)
+    assert p.returncode == 2 and "regular file" in p.stderr and not out.exists()
+
+
+def test_out_below_a_file(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    p = cli("run", PAPER, "--out", f / "sub", "--duration", 0.2)
+    assert p.returncode == 2 and "not a folder" in p.stderr and "Traceback" not in p.stderr
+
+
 def test_preset_is_a_folder(tmp_path):
     out = tmp_path / "out"
     p = cli("run", tmp_path, "--out", out)
