@@ -356,9 +356,6 @@ class Session:
                 self.start_leader["tc"].remove()
             except Exception:
                 pass
-        if self.edges_h is not None:
-            self.edges_h.remove()
-            self.edges_h = None
         p = self.preset
         s = body_size(p)
         self.size = s
@@ -384,7 +381,7 @@ class Session:
             self.slot_nodes.append({"tc": tc, "ghost": ghost})
             st = sc.add_transform_controls(f"/start/{name}", scale=GIZMO_PX, fixed=True,
                                            active_axes=(True, True, False), disable_rotations=True,
-                                           depth_test=False, line_width=3.0, visible=False,
+                                           disable_axes=True, depth_test=False, line_width=3.0, visible=False,
                                            position=(f.pose[0], f.pose[1], Z_START_GIZMO))
             sghost = sc.add_mesh_simple(f"/start/{name}/ghost", ARROW_V, ARROW_F, color=c, side="double",
                                         opacity=0.35, scale=s, wxyz=yaw_wxyz(f.pose[2]),
@@ -393,7 +390,7 @@ class Session:
             self.start_nodes.append({"tc": st, "ghost": sghost})
         L = p.leader.pose
         st = sc.add_transform_controls("/start/L", scale=GIZMO_PX, fixed=True, active_axes=(True, True, False),
-                                       disable_rotations=True, depth_test=False, line_width=3.0, visible=False,
+                                       disable_rotations=True, disable_axes=True, depth_test=False, line_width=3.0, visible=False,
                                        position=(L[0], L[1], Z_START_GIZMO))
         sghost = sc.add_mesh_simple("/start/L/ghost", ARROW_V, ARROW_F, color=LEADER_COLOR, side="double",
                                     opacity=0.35, scale=s, wxyz=yaw_wxyz(L[2]),
@@ -795,8 +792,9 @@ class Session:
         at_start = self.sim.k == 0
         txt = {"Slots": "Drag the coloured **slot** handles (around the leader) to change the pattern; "
                         "works while running.",
-               "Start poses": "Drag the **start poses**." + ("" if at_start and not self.playing else
-                                                           " Editing a start pose resets the run to t = 0."),
+               "Start poses": "Drag the square handle of a robot to move its **start position**; set its heading "
+                              "with 'Start heading'." + ("" if at_start and not self.playing else
+                                                         " Editing a start pose resets the run to t = 0."),
                "Off": "Handles hidden."}[mode]
         self.handles_md.content = f"Drag mode: **{mode}**. {txt}"
         show = self.show
@@ -1383,13 +1381,16 @@ class Session:
             arr[k, 1, :2] = np.asarray(b) - u * r + perp
             arr[k, :, 2] = Z_EDGE
         carr = np.array(cols, np.uint8)
-        if self.edges_h is None or self._edge_key != key:
-            if self.edges_h is not None:
-                self.edges_h.remove()
+        if self.edges_h is None:
             self.edges_h = self.client.scene.add_arrows("/edges", arr, carr, shaft_radius=0.045 * s,
                                                         head_radius=0.13 * s, head_length=0.3 * s)
             self._edge_key = key
         else:
+            if self._edge_key != key:
+                self.edges_h.shaft_radius = 0.045 * s
+                self.edges_h.head_radius = 0.13 * s
+                self.edges_h.head_length = 0.3 * s
+                self._edge_key = key
             self.edges_h.points = arr
             self.edges_h.colors = carr
         self.edges_h.visible = True
@@ -1548,6 +1549,8 @@ class Designer:
             return
         with self._lock:
             self.sessions[client.client_id] = s
+        if client.client_id not in self.server.get_clients():   # the tab closed while we were building
+            self._on_disconnect(client)
 
     def _on_disconnect(self, client: viser.ClientHandle):
         with self._lock:
