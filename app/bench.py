@@ -74,15 +74,17 @@ def scaling(steps, sizes):
             sim = core.Simulation(sc)
             sim.step()                      # first step (start-up, kernel warm) not timed
             n = steps if M < 1000 or graph == "tree" else max(2, steps // 5)
-            times, rounds = [], []
+            times, rounds, change = [], [], 0.0
             for _ in range(n):
                 t0 = time.perf_counter()
                 info = sim.step()
                 times.append(time.perf_counter() - t0)
                 rounds.append(info.rounds)
+                change = max(change, *info.plan_change)
             rows.append({"graph": graph, "M": M, "steps_timed": n, "step_ms": 1e3 * statistics.median(times),
                          "real_time_factor": sc.T / statistics.median(times),
-                         "rounds_per_step": [float(x) for x in np.mean(rounds, axis=0)]})
+                         "rounds_per_step": [float(x) for x in np.mean(rounds, axis=0)],
+                         "consistent": change < sc.coord_tol, "last_plan_change": change})
     return rows
 
 
@@ -248,6 +250,7 @@ def main(argv=None) -> int:
     out["scaling"] = scaling(10 if a.quick else 20, sizes)
     print("\n" + table(out["scaling"], [("graph", "graph"), ("M", "M"), ("step_ms", "step [ms]"),
                                         ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),
+                                        ("consistent", "plans consistent"),
                                         ("steps_timed", "steps timed")],
                        "2. Scaling, exchange scheme, time per closed-loop step (T = 0.1 s)"), flush=True)
     out["qp_batch"] = []

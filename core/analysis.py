@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .graph import f_eigenvalues, unreachable_followers
+from .graph import f_eigenvalues, hops_from_leader, unreachable_followers
 
 DENSE_LIMIT = 300
 
@@ -29,6 +29,8 @@ class Analysis:
     exchange_iteration_radius: float | None
     lateral_decay_rate: float           # alpha |omega_L|, 1/s
     transient_gain: float = 1.0         # peak heading-error growth of the linearised loop (>= 10: string-unstable)
+    max_hops: int = 1                   # longest shortest path leader -> follower (exchange needs >= this many rounds)
+    max_rounds: int = 200
 
     def as_dict(self) -> dict:
         return {
@@ -40,6 +42,7 @@ class Analysis:
             "exchange_iteration_radius": self.exchange_iteration_radius,
             "lateral_decay_rate": self.lateral_decay_rate,
             "transient_gain": self.transient_gain,
+            "max_hops": self.max_hops,
         }
 
     def sentences(self, scheme: str) -> list[str]:
@@ -77,10 +80,19 @@ class Analysis:
         elif rho is not None and rho < 1 and g >= 2:
             out.append(f"String stability: errors grow up to {g:.3g}-fold while passing down the graph before "
                        "they decay.")
-        if self.exchange_iteration_radius is not None and scheme == "exchange":
+        if (self.exchange_iteration_radius is not None and scheme == "exchange"
+                and self.max_hops <= self.max_rounds):
             j = self.exchange_iteration_radius
             out.append(f"Plan exchange: iteration radius {j:.3f} ({'converges' if j < 1 else 'may not settle'}"
                        " within a period).")
+        if scheme == "exchange" and self.max_hops > self.max_rounds:
+            out.append(f"Plan exchange: information needs {self.max_hops} hops to reach the farthest follower, "
+                       f"but at most {self.max_rounds} rounds run per period: plans stay inconsistent and "
+                       "the far end behaves like 'hold'. Raise max_rounds (each round costs time) or use a "
+                       "shallower graph (a tree instead of a chain).")
+        elif scheme == "exchange" and self.max_hops >= 20:
+            out.append(f"Plan exchange: the farthest follower is {self.max_hops} hops from the leader, so each "
+                       f"period needs at least {self.max_hops} communication rounds.")
         if self.lateral_decay_rate == 0:
             out.append("Lateral errors: the leader does not turn (omega_L = 0, Assumption 1 violated). The z3 "
                        "errors are not controllable and never change: the formation cannot form sideways.")
@@ -249,4 +261,5 @@ def analyze(sc) -> Analysis:
         heading_loop_spectral_radius=rho, exchange_iteration_radius=jac,
         lateral_decay_rate=float(sc.alpha * abs(sc.omega_L)),
         transient_gain=transient_gain(sc) if rho is not None and rho < 1 else float("inf"),
+        max_hops=int(hops_from_leader(sc.A, sc.B).max()), max_rounds=sc.max_rounds,
     )

@@ -50,3 +50,20 @@ def f_eigenvalues(F: np.ndarray, max_size: int = 400) -> np.ndarray | None:
         return None
     ev = np.linalg.eigvals(F)
     return ev[np.lexsort((ev.imag, ev.real))]
+
+
+def hops_from_leader(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Shortest number of hops from the leader to each follower (1 for pinned ones, -1 unreachable).
+    Information crosses one hop per exchange round, so a plan exchange needs at least max(hops)
+    rounds per period to become consistent."""
+    M = len(B)
+    hops = np.where(np.asarray(B) > 0, 1, -1)
+    queue = deque(np.flatnonzero(hops == 1).tolist())
+    listeners = [np.flatnonzero(A[:, j] > 0) for j in range(M)]
+    while queue:
+        j = queue.popleft()
+        for i in listeners[j]:
+            if hops[i] < 0:
+                hops[i] = hops[j] + 1
+                queue.append(i)
+    return hops
