@@ -242,6 +242,7 @@ class Session:
         self.show = {"trails": True, "prediction": True, "edges": True}
         self.follow = False
         self._follow_ref = None
+        self._typed: dict[str, tuple] = {}
         self.errors: list[str] = []       # internal errors (for tests / diagnosis)
         self.notifications: list[tuple[str, str]] = []   # (title, body) sent to the client
         self.message = ""                 # last run message (diverged, finished, ...)
@@ -638,8 +639,10 @@ class Session:
                         w = g.add_number(label, int(val), step=int(step), hint=hint)
                     else:
                         w = g.add_number(label, float(val), step=float(step), hint=hint)
-                w.on_update(self._cb(lambda ev, label=label, path=path, kind=kind:
-                                     self.post("param", label, path, kind, ev.target.value)))
+                typed = kind in ("int", "float", "text")     # debounced: applied once typing pauses
+                w.on_update(self._cb(lambda ev, label=label, path=path, kind=kind, typed=typed:
+                                     self.post("param_typed" if typed else "param", label, path, kind,
+                                               ev.target.value)))
                 self.param_widgets[path] = (w, kind, label)
 
     @staticmethod
@@ -699,9 +702,9 @@ class Session:
         with self.tab_presets:
             self.preset_md = g.add_markdown("")
             self.name_t = g.add_text("Name", self.preset.name)
-            self.name_t.on_update(self._cb(lambda ev: self.post("param", "Name", "name", "str", ev.target.value)))
+            self.name_t.on_update(self._cb(lambda ev: self.post("param_typed", "Name", "name", "str", ev.target.value)))
             self.desc_t = g.add_text("Description", self.preset.description, multiline=True)
-            self.desc_t.on_update(self._cb(lambda ev: self.post("param", "Description", "description", "str",
+            self.desc_t.on_update(self._cb(lambda ev: self.post("param_typed", "Description", "description", "str",
                                                                 ev.target.value)))
             labels = tuple(lbl for lbl, _ in self.bundled) or ("(none found)",)
             self.bundled_dd = g.add_dropdown("Bundled", labels, initial_value=labels[0])
@@ -933,7 +936,10 @@ class Session:
                 for it in intents:
                     if it[0] == "stop":
                         return
+                    if it[0] not in self._NO_FLUSH:
+                        self._flush_typed(force=True)
                     self._handle(it)
+                self._flush_typed()
                 if self.playing and (not was_playing or getattr(self, "_reanchor", False)):
                     anchor_wall, anchor_t = time.perf_counter(), self.sim.t
                     self._reanchor = False
@@ -1045,9 +1051,23 @@ class Session:
 
     # ------------------------------------------------------------------ intents
 
+    _NO_FLUSH = ("param_typed", "slot_drag", "start_drag", "speed", "sync_nowait")
+    TYPING_PAUSE = 0.6   # s: a typed value is applied once the user stops typing this long
+
+    def _flush_typed(self, force: bool = False):
+        if not self._typed:
+            return
+        now = time.perf_counter()
+        for path, (due, args) in list(self._typed.items()):
+            if force or now >= due:
+                del self._typed[path]
+                self._on_param(*args)
+
     def _handle(self, it):
         kind = it[0]
-        if kind == "sync":
+        if kind == "param_typed":
+            self._typed[it[2]] = (time.perf_counter() + self.TYPING_PAUSE, it[1:])
+        elif kind == "sync":
             it[1].set()
         elif kind == "play":
             if self.sim.done:

@@ -319,3 +319,18 @@ def test_serve_prints_url_and_warns_for_network(capsys):
         assert "open to the network" in capsys.readouterr().out
     finally:
         d.stop()
+
+
+def test_typed_values_are_debounced(session):
+    s = session
+    for v in ("1", "10", "100"):          # keystrokes of "100" in the R box
+        s.post("param_typed", "R", "mpc.R", "text", v)
+    time.sleep(0.1)
+    assert s.preset.mpc.R == 10             # not yet: the user is still typing
+    _wait(lambda: s.preset.mpc.R == 100, timeout=10)
+    s.post("param_typed", "T", "mpc.T", "float", 0.0)      # an intermediate invalid value...
+    s.post("param_typed", "T", "mpc.T", "float", 0.05)     # ...is never applied nor refused
+    s.post("step")                                          # any other intent applies pending values first
+    s.wait_idle()
+    assert s.preset.mpc.T == 0.05 and s.sim_k == 1
+    assert not any(t == "Refused: T" for t, _ in s.client.notes)
