@@ -2,7 +2,7 @@
 
     python presets/make_scaling.py
 
-- scaling presets for the benchmark: swarm-tree-{20,100,1000}.json, swarm-chain-{20,100,1000}.json;
+- scaling presets for the benchmark: swarm-{tree,chain}-{5,20,100,1000}.json;
 - large-16.json (16 followers on a 4x4 grid, binary tree);
 - teaching variants of paper-section-vi.json: paper-hold.json, paper-hold-r1000.json,
   no-spanning-tree.json, leader-straight.json.
@@ -23,7 +23,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 PAPER = HERE / "paper-section-vi.json"
 SPACING = 0.3
-SIZES = (20, 100, 1000)
+SIZES = (5, 20, 100, 1000)
 
 
 def _r(x: float) -> float:
