@@ -555,6 +555,13 @@ class Session:
             self.adj_folder = g.add_folder("A: who listens to whom", expand_by_default=True)
             g.add_markdown("**Pinning B**: the leader talks to the followers marked ●.")
             self.pin_folder = g.add_folder("B: leader → follower", expand_by_default=True)
+            with g.add_folder("One edge (handy for many robots)", expand_by_default=True):
+                opts = self._robot_options()
+                self.edge_from = g.add_dropdown("From", opts, initial_value=opts[0])
+                self.edge_to = g.add_dropdown("To", opts[1:], initial_value=opts[1])
+                self.edge_btn = g.add_button("Toggle edge From → To", icon=viser.Icon.ARROW_RIGHT)
+                self.edge_btn.on_click(self._cb(lambda ev: self.post("toggle_pair", self.edge_from.value,
+                                                                     self.edge_to.value)))
             self.topo_bg = g.add_button_group("Topology", gd.TOPOLOGIES,
                                               hint="Chain: L→R1→R2→…; Ring: chain closed R_M→R1; "
                                                    "Complete: all pairs; Star: leader pins everyone")
@@ -707,7 +714,8 @@ class Session:
             self.desc_t.on_update(self._cb(lambda ev: self.post("param_typed", "Description", "description", "str",
                                                                 ev.target.value)))
             labels = tuple(lbl for lbl, _ in self.bundled) or ("(none found)",)
-            self.bundled_dd = g.add_dropdown("Bundled", labels, initial_value=labels[0])
+            first = self.preset.name if self.preset.name in labels else labels[0]
+            self.bundled_dd = g.add_dropdown("Bundled", labels, initial_value=first)
             self.load_bundled_btn = g.add_button("Load bundled preset", icon=viser.Icon.FOLDER_OPEN,
                                                  disabled=not self.bundled)
             self.load_bundled_btn.on_click(self._cb(lambda ev: self.post("load_bundled", self.bundled_dd.value)))
@@ -769,6 +777,9 @@ class Session:
         opts = self._robot_options()
         if tuple(self.sel_dd.options) != opts:
             self.sel_dd.options = opts
+        if tuple(self.edge_from.options) != opts:
+            self.edge_from.options = opts
+            self.edge_to.options = opts[1:]
         if self.selected >= len(self.preset.followers):
             self.selected = len(self.preset.followers) - 1
         want = "Leader" if self.selected < 0 else f"R{self.selected + 1}"
@@ -1140,6 +1151,18 @@ class Session:
             if j == i:
                 return
             self._try_edit(lambda p: gd.toggle_edge(p, i, j), "Graph")
+        elif kind == "toggle_pair":
+            src, dst = it[1], it[2]
+            M = len(self.preset.followers)
+            names = [f"R{k + 1}" for k in range(M)]
+            if dst not in names or (src != "Leader" and src not in names):
+                return
+            i = names.index(dst)
+            if src == "Leader":
+                self._try_edit(lambda p: gd.toggle_pin(p, i), "Pinning B")
+            else:
+                j = names.index(src)
+                self._try_edit(lambda p: gd.toggle_edge(p, i, j), f"Edge {src} → {dst}")
         elif kind == "toggle_pin":
             j = int(re.sub(r"\D", "", it[1])) - 1
             self._try_edit(lambda p: gd.toggle_pin(p, j), "Pinning B")

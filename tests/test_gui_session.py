@@ -334,3 +334,35 @@ def test_typed_values_are_debounced(session):
     s.wait_idle()
     assert s.preset.mpc.T == 0.05 and s.sim_k == 1
     assert not any(t == "Refused: T" for t, _ in s.client.notes)
+
+
+def test_every_bundled_preset_loads(session):
+    s = session
+    for label, path in gd.bundled_presets():
+        s.post("load_bundled", label)
+        s.wait_idle()
+        assert gd.json_equal(s.preset, core.read_preset(path)), label
+        assert len(s.robot_nodes) == len(s.preset.followers) == len(s.adj_rows)
+        s.post("step")
+        s.wait_idle()
+        assert s.sim_k == 1, label
+    s.post("load_bundled", "../../etc/passwd")
+    s.wait_idle()
+    assert any(t == "Refused: bundled preset" for t, _ in s.client.notes)
+    assert not s.errors, s.errors
+
+
+def test_single_edge_editor(session):
+    s = session
+    assert gd.adjacency(s.preset)[4, 3] == 0
+    s.post("toggle_pair", "R4", "R5")
+    s.wait_idle()
+    assert gd.adjacency(s.preset)[4, 3] == 1
+    s.post("toggle_pair", "Leader", "R3")
+    s.wait_idle()
+    assert s.preset.graph.B[2] == 1
+    s.post("toggle_pair", "R3", "R3")          # self-loop: refused, unchanged
+    s.post("toggle_pair", "R9", "R1")          # unknown: ignored
+    s.wait_idle()
+    assert any(t.startswith("Refused: Edge R3") for t, _ in s.client.notes)
+    assert not s.errors
