@@ -11,12 +11,13 @@ import tempfile
 from pathlib import Path
 from typing import Annotated, Literal, Optional
 
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, ValidationError, field_validator,
-                      model_validator)
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, FailFast, Field, Strict, StrictBool, ValidationError,
+                      field_validator, model_validator)
 
 from .limits import MAX_FOLLOWERS, MAX_PRESET_BYTES, MAX_STEPS
 
 SCHEMA_VERSION = 1
+MAX_ERRORS = 30         # error lines reported at most (a 1000 x 1000 matrix of junk gives one line each)
 
 
 class PresetError(ValueError):
@@ -31,19 +32,38 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
 
 
-def _number_only(v):
-    """Lax mode would read true as 1 and "0.1" as 0.1; in a preset those are mistakes, not numbers."""
+def _not_a_number(v) -> str | None:
     if isinstance(v, bool):
-        raise ValueError(f"expected a number, got {str(v).lower()} (true/false is not a number)")
+        return f"expected a number, got {str(v).lower()} (true/false is not a number)"
     if isinstance(v, (str, bytes)):
-        raise ValueError(f"expected a number, got the text {str(v)[:40]!r} (write numbers without quotes)")
+        return f"expected a number, got the text {str(v)[:40]!r} (write numbers without quotes)"
+    return None
+
+
+def _number_only(v):
+    msg = _not_a_number(v)
+    if msg:
+        raise ValueError(msg)
     return v
 
 
-Num = Annotated[float, BeforeValidator(_number_only)]
+# Lax mode would read true as 1 and "0.1" as 0.1; in a preset those are mistakes, not numbers.
+# Strict floats still take JSON integers; integers take 3.0 but not 3.5.
+Num = Annotated[float, Strict()]
 Int = Annotated[int, BeforeValidator(_number_only)]
 Pose = tuple[Num, Num, Num]
 Offset = tuple[Num, Num]
+
+
+class _FailFast(FailFast):
+    """pydantic's FailFast, hashable (Optional[...] hashes its arguments)."""
+
+    def __hash__(self):
+        return hash((_FailFast, self.fail_fast))
+
+
+# The long lists stop at their first bad entry: millions of per-entry errors take pydantic minutes.
+NumList = Annotated[list[Num], _FailFast()]
 
 
 class Leader(_Model):
@@ -58,10 +78,10 @@ class Follower(_Model):
 
 
 class Graph(_Model):
-    A: Optional[list[list[Num]]] = Field(None, description="A[i][j] >= 0: i receives from j")
-    edges: Optional[list[list[Num]]] = Field(
+    A: Optional[Annotated[list[NumList], _FailFast()]] = Field(None, description="A[i][j] >= 0: i receives from j")
+    edges: Optional[Annotated[list[NumList], _FailFast()]] = Field(
         None, description="[j, i] or [j, i, w]: follower i receives from j (1-based)")
-    B: list[Num] = Field(description="B[i] >= 0 pins follower i to the leader")
+    B: NumList = Field(description="B[i] >= 0 pins follower i to the leader")
 
     @model_validator(mode="after")
     def _one_form(self):
@@ -145,12 +165,14 @@ class Preset(_Model):
         if len(g.B) != M:
             errs.append(f"graph.B: has {len(g.B)} entries, expected {M} (one per follower)")
         for i, b in enumerate(g.B):
-            if b < 0:
+            if b < 0 and len(errs) <= MAX_ERRORS:
                 errs.append(f"graph.B.{i}: pinning weight {b} is negative; use 0 (not pinned) or > 0")
         if g.A is not None:
             if len(g.A) != M:
                 errs.append(f"graph.A: has {len(g.A)} rows, expected {M} (one per follower)")
             for i, row in enumerate(g.A):
+                if len(errs) > MAX_ERRORS:
+                    break
                 if len(row) != M:
                     errs.append(f"graph.A.{i}: has {len(row)} entries, expected {M}")
                     continue
@@ -161,6 +183,8 @@ class Preset(_Model):
                         errs.append(f"graph.A.{i}.{j}: the diagonal must be 0 (a robot does not listen to itself)")
         else:
             for n, e in enumerate(g.edges or []):
+                if len(errs) > MAX_ERRORS:
+                    break
                 where = f"graph.edges.{n}"
                 if len(e) not in (2, 3):
                     errs.append(f"{where}: expected [j, i] or [j, i, w], got {len(e)} numbers")
@@ -182,6 +206,9 @@ class Preset(_Model):
         elif round(steps) < 1:
             errs.append(f"duration: {self.duration:g} s is shorter than one sampling period (T = {self.mpc.T:g} s); "
                         "the run would have no steps")
+        if len(errs) > MAX_ERRORS:
+            errs = errs[:MAX_ERRORS] + [f"graph: ... and more problems like these (only the first {MAX_ERRORS} "
+                                        "are listed)"]
         if errs:
             raise ValueError("\n".join(errs))
         return self
@@ -203,13 +230,18 @@ class Preset(_Model):
 
 def _format_validation_error(err: ValidationError) -> list[str]:
     out = []
-    for e in err.errors():
+    n = err.error_count()
+    for e in err.errors(include_url=False)[:MAX_ERRORS]:
         loc = ".".join(str(p) for p in e["loc"])
         msg = e["msg"]
         if msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
         if e["type"] == "extra_forbidden":
             msg = "unknown key (not part of the preset format)"
+        elif e["type"] == "float_type" and _not_a_number(e.get("input")):
+            msg = _not_a_number(e.get("input"))
+        elif e["type"] == "float_type" and type(e.get("input")) is int:
+            msg = "the number is too large (a float reaches about 1.8e308)"
         elif e["type"] == "finite_number":
             x = e.get("input")
             word = "NaN" if x != x else ("Infinity" if x > 0 else "-Infinity")
@@ -217,7 +249,34 @@ def _format_validation_error(err: ValidationError) -> list[str]:
                    "float, such as 1e400, are rejected)")
         for line in msg.split("\n"):
             out.append(f"{loc}: {line}" if loc else line)
+    if n > MAX_ERRORS:
+        out.append(f"... and {n - MAX_ERRORS} more problems (only the first {MAX_ERRORS} are listed)")
     return out
+
+
+def _precheck(data: dict) -> list[str]:
+    """Cheap checks before validation, so that a huge or junk-filled file is refused at once."""
+    errs = []
+    fol = data.get("followers")
+    if isinstance(fol, list) and len(fol) > MAX_FOLLOWERS:
+        errs.append(f"followers: {len(fol)} followers is more than the limit of {MAX_FOLLOWERS}")
+    # Thousands of unknown keys would each give an error (pydantic has no fail-fast for objects).
+    objs = [("", data, Preset)]
+    for key, model in (("leader", Leader), ("graph", Graph), ("mpc", Mpc), ("limits", Limits),
+                       ("coordination", Coordination), ("solver", Solver)):
+        objs.append((key, data.get(key), model))
+    if isinstance(fol, list):
+        objs += [(f"followers.{i}", f, Follower) for i, f in enumerate(fol[:MAX_FOLLOWERS])]
+    for where, obj, model in objs:
+        if isinstance(obj, dict) and len(obj) > len(model.model_fields):
+            unknown = [k for k in obj if k not in model.model_fields]
+            if len(unknown) > MAX_ERRORS:
+                shown = ", ".join(repr(k)[:40] for k in unknown[:5])
+                errs.append(f"{where or 'file'}: {len(unknown)} unknown keys ({shown}, ...); "
+                            "they are not part of the preset format")
+        if len(errs) >= MAX_ERRORS:
+            break
+    return errs
 
 
 def parse_preset(data) -> Preset:
@@ -241,6 +300,9 @@ def parse_preset(data) -> Preset:
             raise PresetError([f"file: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}"]) from None
     if not isinstance(data, dict):
         raise PresetError([f"file: the top level must be a JSON object, got {type(data).__name__}"])
+    errs = _precheck(data)
+    if errs:
+        raise PresetError(errs)
     try:
         return Preset.model_validate(data)
     except ValidationError as e:
