@@ -420,9 +420,11 @@ class Session:
         """Camera straight above: 'run' frames the whole (predicted) run, 'formation' the group now."""
         p = self.preset
         offs = np.array([f.offset for f in p.followers])
-        if kind == "formation":
+        if kind in ("formation", "follow"):
             L = np.asarray(self.sim.leader[:2], float)
-            pts = [L[None, :], L + offs, np.asarray(self.sim.poses[:, :2], float)]
+            pts = [L[None, :], L + offs]
+            if kind == "formation":
+                pts.append(np.asarray(self.sim.poses[:, :2], float))
         else:
             pts = [leader_path(p), np.array([f.pose[:2] for f in p.followers]), np.array(p.leader.pose[:2]) + offs]
             if self.pred_result is not None:
@@ -975,8 +977,8 @@ class Session:
                     self._publish_status()
                     last_status = now
                     self._status_dirty = False
-                if self.playing and self.speed != "max":
-                    time.sleep(0.004)
+                if self.playing:   # leave the GIL to the server thread (viser-notes G5)
+                    time.sleep(0.004 if self.speed != "max" else 0.002)
             except Exception as e:
                 self.playing = False
                 self._log_error("running the session", e)
@@ -1131,8 +1133,11 @@ class Session:
         elif kind == "view":
             v = it[1]
             self.follow = v == "Follow leader"
-            self.fit_view("run" if v == "Whole run" else "formation")
-            self._follow_ref = np.asarray(self.sim.leader[:2], float).copy()
+            self.fit_view({"Whole run": "run", "Formation": "formation"}.get(v, "follow"))
+            vi = self.view_info
+            look = np.asarray(vi["look_at"], float)
+            self._follow_ref = (look - np.r_[np.asarray(self.sim.leader[:2], float), 0.0],
+                                np.array([0.0, -0.01 * vi["height"], vi["height"]]))
         elif kind == "select":
             v = it[1]
             self.selected = -1 if v == "Leader" else int(v[1:]) - 1
@@ -1372,14 +1377,15 @@ class Session:
                 nd["body"].wxyz = yaw_wxyz(poses[i, 2])
             self._publish_edges(poses, L)
             if self.follow and self._follow_ref is not None:
-                d = np.asarray(L[:2], float) - self._follow_ref
-                if np.abs(d).max() > 1e-4:
-                    try:
-                        cam = self.client.camera
-                        cam.position = tuple(np.asarray(cam.position, float) + np.r_[d, 0.0])
-                    except Exception:
-                        pass
-                    self._follow_ref = np.asarray(L[:2], float).copy()
+                # absolute pose every frame: relative updates would be lost to the client's camera echoes
+                look_off, cam_off = self._follow_ref
+                look = np.r_[np.asarray(L[:2], float), 0.0] + look_off
+                try:
+                    cam = self.client.camera
+                    cam.position = tuple(look + cam_off)
+                    cam.look_at = tuple(look)
+                except Exception:
+                    pass
             if trails:
                 if self.show["trails"]:
                     paths = [np.array(tr) for tr in self.trails]
