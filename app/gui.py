@@ -232,7 +232,7 @@ class Session:
         self.client_id = client.client_id
         self.preset: Preset = preset
         self.scenario = Scenario.from_preset(preset)
-        self.sim = Simulation(self.scenario)
+        self.sim = Simulation(self.scenario, history=HISTORY_CAP)   # bounded memory in endless runs
         self.q: "queue.Queue[tuple]" = queue.Queue()
         self.closed = False
         self.playing = False
@@ -1054,7 +1054,7 @@ class Session:
         self._status_dirty = True
 
     def _new_sim(self):
-        self.sim = Simulation(self.scenario)
+        self.sim = Simulation(self.scenario, history=HISTORY_CAP)   # bounded memory in endless runs
         self.sim_t, self.sim_k = 0.0, 0
         self.poses = self.sim.poses.copy()
         self.message = ""
@@ -1580,6 +1580,9 @@ class Designer:
         self.server.gui.configure_theme(show_share_button=False, control_width="large")
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
+        # The compiled kernels load (or, on a fresh machine, compile: ~10 s) on first use; do it now,
+        # not when the first student presses Play.
+        threading.Thread(target=_warm_up, args=(preset,), daemon=True, name="kernel-warm-up").start()
 
     @property
     def url(self) -> str:
@@ -1614,6 +1617,14 @@ class Designer:
         for s in ss:
             s.close()
         self.server.stop()
+
+
+def _warm_up(preset: Preset) -> None:
+    try:
+        sc = Scenario.from_preset(preset)
+        core.simulate(sc, duration=3 * sc.T)
+    except Exception:
+        traceback.print_exc()
 
 
 def _is_local(host: str) -> bool:

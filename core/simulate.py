@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,16 +56,19 @@ class Simulation:
 
     RUNAWAY = 1e6   # m or rad: a state this large is a runaway, the run stops
 
-    def __init__(self, scenario):
+    def __init__(self, scenario, history: int | None = None):
+        """history: keep only the last `history` periods (bounded memory for endless live runs);
+        result() then covers that window. None keeps everything."""
         self.scenario = scenario
         self.controller = Controller(scenario)
         self.k = 0
         self.poses = scenario.poses.copy()
         self.leader = scenario.leader_pose.copy()
         self.stopped: str | None = None
-        self._rec: dict[str, list] = {k: [] for k in ("poses", "leader", "z", "zL", "e1", "e2", "v", "omega",
-                                                       *_STAT_FIELDS)}
-        self._t: list[float] = []
+        self._rec = {k: deque(maxlen=history) for k in ("poses", "leader", "z", "zL", "e1", "e2")}
+        self._rec.update({k: deque(maxlen=None if history is None else max(history - 1, 0))
+                          for k in ("v", "omega", *_STAT_FIELDS)})
+        self._t = deque(maxlen=history)
         self._record_state()
         self.wall_time = 0.0
 

@@ -103,3 +103,12 @@ def test_no_spanning_tree_is_reported_not_crashed(paper):
     assert not a.spanning_tree and a.unreachable
     r = core.simulate(sc)
     assert r.steps == 30 and np.isfinite(r.poses).all()
+
+
+def test_bounded_history_keeps_the_last_window(paper):
+    sc = paper.with_preset_changes(duration=6.0)
+    full = core.simulate(sc)
+    sim = core.Simulation(sc, history=20)
+    win = sim.run()
+    assert len(win.t) == 20 and len(win.v) == 19
+    assert np.array_equal(win.poses, full.poses[-20:]) and np.array_equal(win.v, full.v[-19:])
