@@ -170,6 +170,7 @@ class Controller:
         self.w_hi = np.full((M, Nu), sc.omega_max)
         self.w_lo = -self.w_hi
         self.TU = T * self.U
+        self.I2N = np.eye(2 * N)
         self.A2_fixed = np.zeros((M, 2 * Nu + 2 * N, Nu))
         self.A2_fixed[:, :Nu] = self.Ct
         self.A2_fixed[:, Nu + 2 * N:] = np.eye(Nu)
@@ -303,47 +304,41 @@ class Controller:
             self.fac1 = SubSolver.factor(sub1)
         solver = SubSolver(sub1, sc, self.y[0] if warm else None, self.fac1)
         Om_hat = np.zeros((sc.M, N)) if sc.scheme == "drop" else np.repeat(wp[:, None], N, axis=1)
-        Ct = self.C.T
-        fast = self.backend == "numba" and solver.gpnn
-        if fast:
-            Y0 = np.repeat(wp[:, None], N, axis=1)
-            Wd = np.broadcast_to(self.C, (sc.M,) + self.C.shape)
-            du, plan, info.rounds[0], info.plan_change[0] = solver.coordinate(
-                self.csr, efree1(np.zeros_like(Om_hat)), sc.T * self.U, Y0, Wd, Om_hat, rounds, exchange)
-        for rnd in range(0 if fast else rounds):
-            du = solver.solve(efree1(Om_hat))
-            plan = wp[:, None] + du @ Ct
-            info.rounds[0] = rnd + 1
-            if exchange:
-                change = float(np.abs(plan - Om_hat).max())
-                info.plan_change[0] = change
-                Om_hat = plan
-                if change < sc.coord_tol:
-                    break
+        _, plan, info.rounds[0], info.plan_change[0] = self._coordinate(
+            solver, efree1(np.zeros_like(Om_hat)), self.TU, np.repeat(wp[:, None], N, axis=1),
+            np.broadcast_to(self.C, (sc.M,) + self.C.shape), Om_hat, rounds, exchange)
         self._collect(solver, 0, info)
         omega = plan[:, 0].copy()
 
         # subsystem 2: xi = [z2, z3] with the planned omega
         sub2, efree2, Xi_free, X, Xi_hat = self.lateral_problem(z, zL, e2, plan, omega, info)
         solver = SubSolver(sub2, sc, self.y[1] if warm else None, self.fac2)
-        if fast:
-            du2, _, info.rounds[1], info.plan_change[1] = solver.coordinate(
-                self.csr, efree2(np.zeros_like(Xi_hat)), np.eye(2 * N), Xi_free, X, Xi_hat, rounds, exchange)
-        for rnd in range(0 if fast else rounds):
-            du2 = solver.solve(efree2(Xi_hat))
-            info.rounds[1] = rnd + 1
-            if exchange:
-                pred = Xi_free + (X @ du2[:, :, None])[:, :, 0]
-                change = float(np.abs(pred - Xi_hat).max())
-                info.plan_change[1] = change
-                Xi_hat = pred
-                if change < sc.coord_tol:
-                    break
+        du2, _, info.rounds[1], info.plan_change[1] = self._coordinate(
+            solver, efree2(np.zeros_like(Xi_hat)), self.I2N, Xi_free, X, Xi_hat, rounds, exchange)
         self._collect(solver, 1, info)
         u2 = self.u2_prev + du2[:, 0]
         v = v_from_u2(u2, omega, z[:, 2], sc.alpha)
         self.omega_prev, self.u2_prev, self.v_prev = omega, u2, v
         return v, omega, info
+
+    def _coordinate(self, solver, c, G, Y0, Wd, Y, rounds: int, exchange: bool):
+        """The rounds of one subsystem (the numpy reference of kernels.coordinate). Each round every
+        robot solves with e_free = c - (sum_j a_ij Y_j) @ G and broadcasts Y0 + Wd du (its plan or
+        predicted trajectory); 'exchange' repeats until no broadcast changes by more than the
+        tolerance. Returns du (M, N_u), the last broadcast, rounds, last change."""
+        if self.backend == "numba" and solver.gpnn:
+            return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange)
+        change = 0.0
+        for rnd in range(rounds):
+            du = solver.solve(c - self._neigh(Y) @ G)
+            Ynew = Y0 + (Wd @ du[:, :, None])[:, :, 0]
+            if not exchange:
+                break
+            change = float(np.abs(Ynew - Y).max())
+            Y = Ynew
+            if change < self.sc.coord_tol:
+                break
+        return du, Ynew, rnd + 1, change
 
     def _collect(self, solver, which, info):
         self.y[which] = solver.duals()
