@@ -1010,28 +1010,21 @@ class Session:
         self.sim_t, self.sim_k = sim.t, sim.k
         self.poses = sim.poses.copy()
         self._status_dirty = True
-        if sim.stopped:
-            self.playing = False
-            self.message = f"Run stopped: {sim.stopped}"
-            self.notify("The run diverged", f"{sim.stopped}. Change the design and press Reset.", color="red",
-                        seconds=None)
-            self._refresh_static_scene()
-            return False
-        if not math.isfinite(ce) or ce > self.scenario.e_max:
-            self.playing = False
-            self.message = (f"Run stopped at t = {sim.t:.2f} s: a consensus error ({ce:.3g}) exceeded "
-                            f"e_max = {self.scenario.e_max:g}; the design diverges")
-            self.notify("The run diverged", self.message + ". Change the design and press Reset.",
-                        color="red", seconds=None)
-            self._refresh_static_scene()
-            return False
         base = max(self._err_base, cmetrics.CONVERGED_TOL)
-        if sim.k >= 10 and ce > 2 * base:
+        why = None
+        if sim.stopped:
+            why = f"Run stopped: {sim.stopped}"
+        elif not math.isfinite(ce) or ce > self.scenario.e_max:
+            why = (f"Run stopped at t = {sim.t:.2f} s: a consensus error ({ce:.3g}) exceeded "
+                   f"e_max = {self.scenario.e_max:g}; the design diverges")
+        elif sim.k >= 10 and ce > 2 * base:
+            why = (f"Run stopped at t = {sim.t:.2f} s: the consensus errors grew from {base:.3g} to "
+                   f"{ce:.3g} instead of decaying; the design diverges")
+        if why is not None:
             self.playing = False
-            self.message = (f"Run stopped at t = {sim.t:.2f} s: the consensus errors grew from {base:.3g} to "
-                            f"{ce:.3g} instead of decaying; the design diverges")
-            self.notify("The run diverged", self.message + ". Change the design and press Reset.",
-                        color="red", seconds=None)
+            self.message = why
+            self.notify("The run diverged", why + ". Change the design and press Reset.", color="red",
+                        seconds=None)
             self._refresh_static_scene()
             return False
         if sim.done:
