@@ -88,48 +88,42 @@ def scaling(steps, sizes):
     return rows
 
 
-def capture_step_batch(step=5, subsystem=1):
-    """The lateral QP batch of every exchange round of one step of the paper run, with each round's
-    warm start (the duals the closed loop had before that round)."""
+def _capture(step, backend, method, record):
+    """Run the paper case to period `step` and call record(solver, args) at every call of
+    SubSolver.<method> on the lateral subsystem during that period."""
     sc = core.load_preset(PRESETS / "paper-section-vi.json")
     sim = core.Simulation(sc)
-    sim.controller = Controller(sc, backend="numpy")
-    calls = []
-    orig = SubSolver.solve
+    sim.controller = Controller(sc, backend=backend)
+    orig = getattr(SubSolver, method)
 
-    def spy(self, efree):
-        if sim.k == step and self.sub.S.shape[1] == (2 if subsystem else 1) * sc.N:
-            calls.append((self.sub, efree.copy(), None if self.y is None else self.y * self.f.d))
-        return orig(self, efree)
+    def spy(self, *args):
+        if sim.k == step and self.sub.S.shape[1] == 2 * sc.N:
+            record(self, args)
+        return orig(self, *args)
 
-    SubSolver.solve = spy
+    setattr(SubSolver, method, spy)
     try:
         while sim.k <= step:
             sim.step()
     finally:
-        SubSolver.solve = orig
+        setattr(SubSolver, method, orig)
+    return sc
+
+
+def capture_step_batch(step=5):
+    """The lateral QP batch of every exchange round of one step of the paper run, with each round's
+    warm start (the duals the closed loop had before that round)."""
+    calls = []
+    sc = _capture(step, "numpy", "solve", lambda s, a: calls.append(
+        (s.sub, a[0].copy(), None if s.y is None else s.y * s.f.d)))
     return sc, calls
 
 
 def capture_kernel_call(step):
     """The compiled lateral coordination call of one step (all its rounds), to be re-run."""
-    sc = core.load_preset(PRESETS / "paper-section-vi.json")
-    sim = core.Simulation(sc)
-    sim.controller = Controller(sc, backend="numba")
     got = []
-    orig = SubSolver.coordinate
-
-    def spy(self, *args):
-        if sim.k == step and self.sub.S.shape[1] == 2 * sc.N:
-            got.append((self, tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args), self.y.copy()))
-        return orig(self, *args)
-
-    SubSolver.coordinate = spy
-    try:
-        while sim.k <= step:
-            sim.step()
-    finally:
-        SubSolver.coordinate = orig
+    _capture(step, "numba", "coordinate", lambda s, a: got.append(
+        (s, tuple(x.copy() if isinstance(x, np.ndarray) else x for x in a), s.y.copy())))
     solver, args, y = got[0]
     solver.y = y
     return solver, args
