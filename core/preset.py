@@ -51,8 +51,13 @@ def _number_only(v):
 # Strict floats still take JSON integers; integers take 3.0 but not 3.5.
 Num = Annotated[float, Strict()]
 Int = Annotated[int, BeforeValidator(_number_only)]
-Pose = tuple[Num, Num, Num]
-Offset = tuple[Num, Num]
+# Bounds on the numbers that had none: beyond them the engine's arithmetic overflows (1e300 m, rad, weights)
+# instead of reporting a divergence. 1e6 is also Simulation.RUNAWAY, where a run is stopped as diverged.
+BIG = 1e6
+Coord = Annotated[float, Strict(), Field(ge=-BIG, le=BIG)]
+Weight = Annotated[float, Strict(), Field(le=BIG)]      # >= 0 is checked with its own message below
+Pose = tuple[Coord, Coord, Coord]
+Offset = tuple[Coord, Coord]
 
 
 class _FailFast(FailFast):
@@ -64,12 +69,13 @@ class _FailFast(FailFast):
 
 # The long lists stop at their first bad entry: millions of per-entry errors take pydantic minutes.
 NumList = Annotated[list[Num], _FailFast()]
+WeightList = Annotated[list[Weight], _FailFast()]
 
 
 class Leader(_Model):
     pose: Pose = Field(description="[x m, y m, theta rad]")
-    v: Num = Field(description="linear speed, m/s")
-    omega: Num = Field(description="angular speed, rad/s")
+    v: Num = Field(ge=-BIG, le=BIG, description="linear speed, m/s")
+    omega: Num = Field(ge=-BIG, le=BIG, description="angular speed, rad/s")
 
 
 class Follower(_Model):
@@ -78,10 +84,10 @@ class Follower(_Model):
 
 
 class Graph(_Model):
-    A: Optional[Annotated[list[NumList], _FailFast()]] = Field(None, description="A[i][j] >= 0: i receives from j")
+    A: Optional[Annotated[list[WeightList], _FailFast()]] = Field(None, description="A[i][j] >= 0: i receives from j")
     edges: Optional[Annotated[list[NumList], _FailFast()]] = Field(
         None, description="[j, i] or [j, i, w]: follower i receives from j (1-based)")
-    B: NumList = Field(description="B[i] >= 0 pins follower i to the leader")
+    B: WeightList = Field(description="B[i] >= 0 pins follower i to the leader")
 
     @model_validator(mode="after")
     def _one_form(self):
@@ -94,8 +100,8 @@ class Mpc(_Model):
     T: Num = Field(0.1, gt=0, le=10.0, description="sampling period, s")
     N: Int = Field(3, ge=1, le=50, description="prediction horizon, steps")
     Nu: Int = Field(2, ge=1, le=50, description="control horizon, steps")
-    Q: Num = Field(1e4, gt=0, le=1e12, description="error weight (times identity)")
-    R: Num = Field(10.0, gt=0, le=1e12, description="increment weight (times identity)")
+    Q: Num = Field(1e4, ge=1e-9, le=1e12, description="error weight (times identity)")
+    R: Num = Field(10.0, ge=1e-9, le=1e12, description="increment weight (times identity)")
     alpha: Num = Field(1.0, gt=0, le=100.0, description="transform constant alpha")
 
     @model_validator(mode="after")
@@ -199,6 +205,8 @@ class Preset(_Model):
                     errs.append(f"{where}: an edge from a follower to itself is not allowed")
                 if len(e) == 3 and not e[2] > 0:
                     errs.append(f"{where}: weight {e[2]} must be > 0")
+                elif len(e) == 3 and e[2] > BIG:
+                    errs.append(f"{where}: weight {e[2]:g} is larger than the limit of {BIG:g}")
         steps = self.duration / self.mpc.T
         if steps > MAX_STEPS:
             errs.append(f"duration: {self.duration:g} s at T = {self.mpc.T:g} s is {steps:.4g} steps; "
