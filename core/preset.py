@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Annotated, Literal, Optional
@@ -350,6 +351,7 @@ def atomic_write(path, data: bytes | str) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, _file_mode(p))     # mkstemp's files are private (0600); saved presets should not be
         os.replace(tmp, p)
     except BaseException:
         try:
@@ -357,6 +359,19 @@ def atomic_write(path, data: bytes | str) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+def _file_mode(p: Path) -> int:
+    """The mode of the file being replaced, or the usual mode of a new file (0666 less the umask)."""
+    try:
+        st = os.lstat(p)
+        if stat.S_ISREG(st.st_mode):
+            return stat.S_IMODE(st.st_mode)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def save_preset(preset: Preset, path) -> None:
