@@ -1006,7 +1006,10 @@ class Session:
             self.playing = False
             self._log_error("simulating a step", e)
             return False
-        ce = self._record(info)
+        if info is None:        # the engine stopped the run (numerical breakdown): report it below
+            ce = float("nan")
+        else:
+            ce = self._record(info)
         self.sim_t, self.sim_k = sim.t, sim.k
         self.poses = sim.poses.copy()
         self._status_dirty = True

@@ -167,8 +167,7 @@ def _factor(S, Q, R, Ct, step_factor):
                 As[i, r, l] = A[i, r, l] * d[i, r]
                 theta[i, l, r] = HA[l, r] * d[i, r]
         phi[i] = As[i] @ theta[i]
-        small = theta[i] @ As[i]
-        lam = np.max(np.linalg.eigvals(small).real)
+        lam = np.linalg.eigvalsh(0.5 * (phi[i] + phi[i].T))[-1]      # phi is symmetric PSD
         step[i, 0] = step_factor / lam
         Zi = -2.0 * Q * (Hv @ Si.T)
         Z[i] = Zi

@@ -44,6 +44,8 @@ class Result:
         return len(self.v)
 
 
+NUMERICAL_ERRORS = (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError, ValueError)
+
 _STAT_FIELDS = ("rounds", "iterations", "max_iterations", "residual", "plan_change", "relaxed", "unsolved")
 
 
@@ -109,7 +111,14 @@ class Simulation:
         t0 = time.perf_counter()
         old = np.seterr(all="ignore")
         try:
-            v, omega, info = self.controller.step(self.poses, self.leader, self._measured)
+            try:
+                v, omega, info = self.controller.step(self.poses, self.leader, self._measured)
+            except NUMERICAL_ERRORS as e:
+                # absurd but valid designs (Q/R near 1e21, states near 1e6) break the linear algebra:
+                # that is a divergence of the design, reported as such, not a crash of the program
+                self.stopped = (f"numerical breakdown at t = {self.t:.2f} s ({type(e).__name__}: {e}); the "
+                                "design is numerically ill-posed or diverged")
+                return None
             self.poses = unicycle_step(self.poses, v, omega, sc.T)
             self.leader = unicycle_step(self.leader, sc.v_L, sc.omega_L, sc.T)
             self.k += 1

@@ -50,7 +50,7 @@ def _lam_max(S: np.ndarray) -> np.ndarray:
         half = 0.5 * (S[:, 0, 0] + S[:, 1, 1])
         det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
         return half + np.sqrt(np.maximum(half * half - det, 0.0))
-    return np.linalg.eigvals(S).real.max(axis=1)
+    return np.linalg.eigvals(S).real.max(axis=1)   # real up to rounding
 
 
 def gpnn_factor(H: np.ndarray, A: np.ndarray) -> GpnnFactors:
