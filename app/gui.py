@@ -605,6 +605,9 @@ class Session:
         ("Q: error weight", "mpc.Q", "text", None, "e.g. 1e4"),
         ("R: increment weight", "mpc.R", "text", None, "e.g. 10; larger = smoother, slower"),
         ("alpha", "mpc.alpha", "float", 0.1, "Transform constant"),
+        ("Transform frame", "mpc.frame", ("world", "leader_start"), None,
+         "world: as in the paper (results depend on where the origin is); leader_start: relative to the "
+         "leader's start. Resets the run"),
         ("v_max (m/s)", "limits.v_max", "float", 0.1, None),
         ("v_min (m/s)", "limits.v_min", "text", None, "Empty = -v_max"),
         ("omega_max (rad/s)", "limits.omega_max", "float", 0.1, None),
@@ -639,7 +642,7 @@ class Session:
                 with folders[grp]:
                     val = self._get_path(path)
                     if isinstance(kind, tuple):
-                        w = g.add_dropdown(label, kind, initial_value=str(val), hint=hint)
+                        w = g.add_dropdown(label, kind, initial_value=kind[0] if val is None else str(val), hint=hint)
                     elif kind == "bool":
                         w = g.add_checkbox(label, bool(val), hint=hint)
                     elif kind == "text":
@@ -759,7 +762,7 @@ class Session:
             val = self._get_path(path)
             try:
                 if isinstance(kind, tuple):
-                    nv = str(val)
+                    nv = kind[0] if val is None else str(val)
                 elif kind == "bool":
                     nv = bool(val)
                 elif kind == "text":

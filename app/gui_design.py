@@ -21,7 +21,7 @@ PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
 DEFAULT_PRESET = PRESETS_DIR / "paper-section-vi.json"
 
 # Fields a running controller can take through Simulation.reconfigure; the rest reset the run.
-STRUCTURAL = ("M", "N", "Nu", "T")
+STRUCTURAL = ("M", "N", "Nu", "T", "frame")
 
 
 def to_dict(preset: Preset) -> dict:
@@ -254,7 +254,8 @@ def bundled_presets(folder: Path = PRESETS_DIR) -> list[tuple[str, Path]]:
 
 def structural_change(old: Preset, new: Preset) -> bool:
     return (len(old.followers) != len(new.followers) or old.mpc.N != new.mpc.N
-            or old.mpc.Nu != new.mpc.Nu or old.mpc.T != new.mpc.T)
+            or old.mpc.Nu != new.mpc.Nu or old.mpc.T != new.mpc.T
+            or (old.mpc.frame or "world") != (new.mpc.frame or "world"))   # z jumps with the frame
 
 
 def start_changed(old: Preset, new: Preset) -> bool:

@@ -31,6 +31,7 @@ class Analysis:
     transient_gain: float = 1.0         # peak heading-error growth of the linearised loop (>= 10: string-unstable)
     max_hops: int = 1                   # longest shortest path leader -> follower (exchange needs >= this many rounds)
     max_rounds: int = 200
+    origin_distance: float = 0.0        # m, farthest start from the transform's origin (frame 'world')
 
     def as_dict(self) -> dict:
         return {
@@ -93,6 +94,10 @@ class Analysis:
         elif scheme == "exchange" and self.max_hops >= 20:
             out.append(f"Plan exchange: the farthest follower is {self.max_hops} hops from the leader, so each "
                        f"period needs at least {self.max_hops} communication rounds.")
+        if self.origin_distance > 20.0:
+            out.append(f"Frame: the robots start {self.origin_distance:.0f} m from the world origin. The "
+                       "transform (7) uses absolute coordinates, so far from the origin its errors are large "
+                       "and the limits may be violated; set the transform frame to 'leader_start'.")
         if self.lateral_decay_rate == 0:
             out.append("Lateral errors: the leader does not turn (omega_L = 0, Assumption 1 violated). The z3 "
                        "errors are not controllable and never change: the formation cannot form sideways.")
@@ -262,4 +267,6 @@ def analyze(sc) -> Analysis:
         lateral_decay_rate=float(sc.alpha * abs(sc.omega_L)),
         transient_gain=transient_gain(sc) if rho is not None and rho < 1 else float("inf"),
         max_hops=int(hops_from_leader(sc.A, sc.B).max()), max_rounds=sc.max_rounds,
+        origin_distance=float(np.abs(np.vstack([sc.poses[:, :2], sc.leader_pose[None, :2]])
+                                     - sc.origin).max()),
     )

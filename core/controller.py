@@ -164,6 +164,7 @@ class Controller:
         self.A1 = self._rows(self.S1)
         self.s = common_sign(sc.omega_L)
         self.has_edges = bool(sc.A.any())
+        self.shifted = bool(np.any(sc.origin != 0))
         self.csr = kernels.csr(sc.A)
         self.fac1 = None          # heading GPNN factors never change during a run: made once
         self.steps1 = np.arange(1, N + 1, dtype=float)
@@ -207,6 +208,10 @@ class Controller:
     def measure(self, poses, leader_pose):
         """Transformed states and consensus errors: z (M, 3), zL (3,), e1 (M,), e2 (M, 2)."""
         sc = self.sc
+        if self.shifted:           # frame 'leader_start': the transform in coordinates relative to it
+            poses, leader_pose = poses.copy(), leader_pose.copy()
+            poses[:, :2] -= sc.origin
+            leader_pose[:2] -= sc.origin
         z = transform(poses, sc.offsets, sc.alpha, self.s)
         zL = transform(leader_pose, np.zeros(2), sc.alpha, self.s)
         e1 = sc.F @ (z[:, 0] - zL[0])

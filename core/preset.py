@@ -104,6 +104,9 @@ class Mpc(_Model):
     Q: Num = Field(1e4, ge=1e-9, le=1e12, description="error weight (times identity)")
     R: Num = Field(10.0, ge=1e-9, le=1e12, description="increment weight (times identity)")
     alpha: Num = Field(1.0, gt=0, le=100.0, description="transform constant alpha")
+    frame: Optional[Literal["world", "leader_start"]] = Field(
+        None, description="coordinates of the transform (7): 'world' (default, as in the paper) or "
+        "'leader_start' (relative to the leader's start: the result no longer depends on the origin)")
 
     @model_validator(mode="after")
     def _horizons(self):

@@ -41,6 +41,7 @@ class Scenario:
     warm_start: bool
     duration: float
     F: np.ndarray = field(repr=False)
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(2))   # of the transform's coordinates, m
 
     @property
     def M(self) -> int:
@@ -67,6 +68,7 @@ class Scenario:
             scheme=co.scheme, max_rounds=co.max_rounds, coord_tol=co.tol,
             method=so.method, solver_tol=so.tol, max_iter=so.max_iter, warm_start=so.warm_start,
             duration=p.duration, F=pinned_laplacian(A, B),
+            origin=np.array(p.leader.pose[:2], dtype=float) if mpc.frame == "leader_start" else np.zeros(2),
         )
 
     def with_preset_changes(self, **changes) -> "Scenario":

@@ -112,3 +112,24 @@ def test_bounded_history_keeps_the_last_window(paper):
     win = sim.run()
     assert len(win.t) == 20 and len(win.v) == 19
     assert np.array_equal(win.poses, full.poses[-20:]) and np.array_equal(win.v, full.v[-19:])
+
+
+def _shift(paper, dx, frame=None):
+    d = paper.preset.model_dump(mode="json", exclude_none=True)
+    for p in [d["leader"]] + d["followers"]:
+        p["pose"][0] += dx
+        p["pose"][1] += dx
+    if frame:
+        d["mpc"]["frame"] = frame
+    return core.scenario_from_dict(d)
+
+
+def test_world_frame_depends_on_the_origin_leader_frame_does_not(paper):
+    """NOTES: the transform uses absolute coordinates, so the same scene shifted by (100, 100) m
+    violates v_max; expressing poses relative to the leader's start removes this dependence."""
+    far = summarize(core.simulate(_shift(paper, 100.0)))
+    assert far["violations"] > 0 and far["max"]["v"] > paper.v_max
+    a = core.simulate(_shift(paper, 0.0, "leader_start"))
+    b = core.simulate(_shift(paper, 100.0, "leader_start"))
+    assert np.abs(b.poses[:, :, :2] - 100.0 - a.poses[:, :, :2]).max() < 1e-8
+    assert summarize(b)["converged"]
