@@ -34,7 +34,8 @@ def test_component_decomposition_matches_whole_matrix(d, paper):
     rho, jac = heading_loop(sc)
     g1, g2, KL = _heading_gains(sc)
     whole, whole_jac = _component(sc, np.arange(M), g1, g2, KL)
-    assert rho == pytest.approx(whole, rel=1e-7, abs=1e-9)
+    # defective eigenvalues (a Jordan block at 1 when followers are cut off) are only good to ~sqrt(eps)
+    assert rho == pytest.approx(whole, rel=1e-6, abs=1e-6)
     if scheme == "exchange":
         assert jac == pytest.approx(whole_jac, rel=1e-6, abs=1e-6)
 
