@@ -6,7 +6,7 @@ problem), by the command line with exit code 2 and that message on stderr, and b
 notification. The corpus is reproducible: the generated part uses hypothesis with ``derandomize``.
 
 ``hand_written()`` and ``generated()`` give the two parts; ``browser_subset()`` a small, varied subset
-(one case of each kind, all under the browser's upload limit) for the browser tests.
+(44 cases, one of each kind) for the browser tests, checked against ``app.gui_design.parse_upload``.
 """
 from __future__ import annotations
 
@@ -437,11 +437,12 @@ BROWSER_IDS = ("json-truncated", "json-bom", "bytes-latin1", "top-list", "nan-le
 
 
 def browser_subset() -> list[Case]:
-    """A varied subset for the browser tests (uploads above GUI_MAX_UPLOAD_BYTES are refused by size first)."""
+    """A varied subset for the browser tests. A file above the browser's upload limit is refused by its size
+    before it is parsed: its expected text is then the upload-limit message."""
     by_id = {c[0]: c for c in hand_written()}
-    out = [by_id[i] for i in BROWSER_IDS]
-    out += [c for c in generated()[::PER_KIND]]
-    return out
+    out = [by_id[i] for i in BROWSER_IDS] + generated()[::PER_KIND]
+    return [(cid, raw, "larger than the upload limit" if over_gui_upload((cid, raw, exp)) else exp)
+            for cid, raw, exp in out]
 
 
 def over_gui_upload(case: Case) -> bool:

@@ -143,7 +143,6 @@ def extreme_presets(draw):
     return d
 
 
-
 @settings(max_examples=25, deadline=None, derandomize=True, database=None, phases=[Phase.generate],
           report_multiple_bugs=False, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(extreme_presets())

@@ -73,7 +73,17 @@ def test_corpus_covers_the_issue_categories():
                    "file-several-MB-A-of-text"):
         assert needed in ids, needed
     assert any(len(raw) > 3 * BIG for _, raw, _ in CASES), "no file of several megabytes"
-    assert malformed.browser_subset()
+
+
+def test_browser_subset_is_refused_by_the_upload_path():
+    """The browser tests upload these: the upload parser refuses each with the expected text."""
+    from app.gui_design import parse_upload
+    subset = malformed.browser_subset()
+    assert len(subset) >= 30 and any(malformed.over_gui_upload(c) for c in subset)
+    for cid, raw, expected in subset:
+        with pytest.raises(PresetError) as ei:
+            parse_upload(raw)
+        assert expected in str(ei.value), (cid, expected, str(ei.value)[:300])
 
 
 def test_the_base_preset_is_valid():
@@ -113,7 +123,10 @@ def run_main(argv) -> tuple[int, str, str]:
     from app.cli import main
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main([str(a) for a in argv])
+        try:
+            rc = main([str(a) for a in argv])
+        except SystemExit as e:          # argparse's own errors exit (code 2) from inside main
+            rc = e.code
     return rc, out.getvalue(), err.getvalue()
 
 
@@ -273,3 +286,31 @@ def test_cli_runs_the_1000_follower_benchmark_preset(tmp_path):
     for name in ("swarm-tree-1000.json", "swarm-chain-1000.json"):
         sc = load_preset(ROOT / "presets" / name)
         assert sc.M <= MAX_FOLLOWERS and sc.steps <= MAX_STEPS and sc.M * sc.steps <= MAX_ROBOT_STEPS
+
+
+@pytest.mark.parametrize("duration,expected", [("0.01", "shorter than one sampling period"),
+                                               ("2e6", "less than or equal to 1000000"),
+                                               ("nan", "finite number"), ("-1", "> 0"), ("abc", "not a number")])
+def test_cli_duration_option_is_checked(duration, expected, tmp_path):
+    out = tmp_path / "out"
+    rc, so, se = run_main(["run", malformed.PAPER_PATH, "--duration", duration, "--out", out])
+    assert rc == 2 and "--duration" in se and expected in se and "Traceback" not in se, se
+    assert not out.exists()
+
+
+def test_cli_step_limit_on_the_duration_option(tmp_path):
+    d = malformed._set(malformed.paper(), "mpc.T", 0.02)
+    f = tmp_path / "p.json"
+    f.write_bytes(malformed.dump(d))
+    rc, so, se = run_main(["run", f, "--duration", "900000", "--out", tmp_path / "out"])
+    assert rc == 2 and "--duration" in se and f"the limit is {MAX_STEPS} steps" in se, se
+    # within MAX_STEPS but beyond the command line's robot-steps limit: refused before simulating
+    from app.cli import MAX_ROBOT_STEPS
+    f.write_bytes(malformed.dump(malformed._with_followers(50)))
+    duration = 0.1 * (MAX_ROBOT_STEPS // 50 + 1000)
+    assert duration / 0.1 < MAX_STEPS
+    t0 = time.perf_counter()
+    rc, so, se = run_main(["run", f, "--duration", duration, "--out", tmp_path / "out"])
+    assert time.perf_counter() - t0 < 10
+    assert rc == 2 and "robot-steps" in se, se
+    assert not (tmp_path / "out").exists()
