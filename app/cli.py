@@ -110,37 +110,9 @@ def _load(path: str):
         preset = read_preset(path)
         return Scenario.from_preset(preset)
     except PresetError as e:
-        errors = _locate_nonfinite(path, e.errors)
-        raise BadInput(f"{path}: invalid preset", *(f"  {ln}" for ln in errors)) from None
+        raise BadInput(f"{path}: invalid preset", *(f"  {ln}" for ln in e.errors)) from None
     except OSError as e:
         raise BadInput(f"{path}: cannot be read ({e.strerror or e})") from None
-
-
-def _locate_nonfinite(path: str, errors: list[str]) -> list[str]:
-    """core rejects NaN/Infinity while parsing the JSON text, before it knows the field: name the fields."""
-    if not any(("NaN" in e or "Infinity" in e) and e.startswith("file:") for e in errors):
-        return errors
-    import json
-    try:
-        data = json.loads(Path(path).read_bytes().decode("utf-8"), parse_constant=float)
-    except (OSError, ValueError, RecursionError):
-        return errors
-    found: list[str] = []
-
-    def walk(x, where):
-        if len(found) >= 20:
-            return
-        if isinstance(x, float) and not math.isfinite(x):
-            found.append(f"{where or 'file'}: {x!r} is not a number JSON allows (NaN and Infinity are rejected)"
-                         .replace("nan is", "NaN is").replace("inf is", "Infinity is"))
-        elif isinstance(x, dict):
-            for k, v in x.items():
-                walk(v, f"{where}.{k}" if where else str(k))
-        elif isinstance(x, list):
-            for i, v in enumerate(x):
-                walk(v, f"{where}.{i}" if where else str(i))
-    walk(data, "")
-    return found or errors
 
 
 def _check_size(sc, where: str) -> None:
@@ -344,10 +316,16 @@ def cmd_run(args) -> int:
         raise BadInput(f"--out: cannot create the folder {out} ({e.strerror or e})") from None
     if sys.stderr.isatty():
         print(f"Writing the results to {out} ...", file=sys.stderr, flush=True)
-    outputs.write_summary(out / outputs.SUMMARY_NAME, summary)
-    outputs.write_trajectory(out / outputs.TRAJECTORY_NAME, result)
-    for name, png in figures.all_figures(result).items():
-        outputs.write_file(out / name, png)
+    try:
+        outputs.write_summary(out / outputs.SUMMARY_NAME, summary)
+        outputs.write_trajectory(out / outputs.TRAJECTORY_NAME, result)
+        for name, png in figures.all_figures(result).items():
+            outputs.write_file(out / name, png)
+    except OSError as e:     # disk full, folder removed or made read-only meanwhile: not a bug
+        print(f"{PROG}: cannot write the results to {out}: {e.strerror or e}"
+              + (f" ({e.filename})" if e.filename else "") + ". Files already written are complete.",
+              file=sys.stderr)
+        return EXIT_INTERNAL
     print(_human_summary(outputs.json_safe(summary), sc, an.sentences(sc.scheme), out, _output_files()))
     return EXIT_OK
 

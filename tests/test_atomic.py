@@ -268,3 +268,17 @@ def test_run_in_a_subprocess_refuses_then_forces(tmp_path):
     p = cli("run", PAPER, "--out", out, "--duration", 1.0, "--force")
     assert p.returncode == 0, p.stderr
     assert_complete(out, 10)
+
+
+def test_write_failure_is_reported_not_called_a_bug(tmp_path, monkeypatch, capsys):
+    """A disk-full error while writing results names the folder and the error, exit 1, no 'bug' claim."""
+    import errno
+
+    from app import cli, outputs
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "out" / "trajectory.csv"))
+    monkeypatch.setattr(outputs, "write_trajectory", full)
+    rc = cli.main(["run", str(PAPER), "--out", str(tmp_path / "out"), "--duration", "0.3"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "No space left on device" in err and "bug" not in err and "Traceback" not in err
