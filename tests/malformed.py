@@ -11,6 +11,7 @@ notification. The corpus is reproducible: the generated part uses hypothesis wit
 from __future__ import annotations
 
 import copy
+import contextlib
 import functools
 import json
 from pathlib import Path
@@ -403,6 +404,33 @@ def _generated() -> tuple[Case, ...]:
 
     out: dict[bytes, Case] = {}
     seen = {raw for _, raw, _ in hand_written()}
+    with _no_local_constants():
+        _collect_all(out, seen)
+    return tuple(out.values())
+
+
+@contextlib.contextmanager
+def _no_local_constants():
+    """Hypothesis mixes constants harvested from every module loaded so far (sys.modules) into what
+    it generates, so even derandomized generation depends on what the process imported before. The
+    corpus must not: generate with that pool empty (a private hook; skipped if it ever moves)."""
+    try:
+        from hypothesis.internal.conjecture import providers
+        orig = providers._get_local_constants
+        empty = providers.Constants()
+    except (ImportError, AttributeError):      # pragma: no cover
+        yield
+        return
+    providers._get_local_constants = lambda: empty
+    try:
+        yield
+    finally:
+        providers._get_local_constants = orig
+
+
+def _collect_all(out, seen):
+    from hypothesis import HealthCheck, Phase, given, settings
+
     for strategy in _mutations():
         got: list[Case] = []
 
@@ -417,7 +445,6 @@ def _generated() -> tuple[Case, ...]:
                 got.append(case)
 
         collect()
-    return tuple(out.values())
 
 
 def generated() -> list[Case]:
