@@ -19,3 +19,12 @@ def paper():
 def paper_run(paper):
     import core
     return core.simulate(paper)
+
+
+# CI runs the property tests derandomized, so a submission is judged on a repeatable set of examples;
+# locally they explore new examples each run.
+from hypothesis import settings as _hsettings  # noqa: E402
+
+_hsettings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+if __import__("os").environ.get("CI"):
+    _hsettings.load_profile("ci")
