@@ -78,3 +78,124 @@ def world_per_px(client, p_world, H=VIEWPORT["height"]):
     R = viser.transforms.SO3(np.asarray(cam.wxyz)).as_matrix()
     depth = (R.T @ (np.asarray(p_world, float) - np.asarray(cam.position, float)))[2]
     return 2 * depth * np.tan(cam.fov / 2) / H
+
+
+# ------------------------------------------------------------------ helpers for the reliability tests
+
+def launch_browser(pw):
+    """Debian chromium through Playwright (never `playwright install`)."""
+    return pw.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+
+
+def click_run(page, what):
+    """Press Play / Pause / Step / Reset in the 'Run' button group."""
+    row(page, "Run").get_by_role("button", name=what, exact=True).click()
+
+
+def goto_tab(page, name):
+    page.get_by_role("tab", name=name).click()
+    page.wait_for_timeout(150)
+
+
+def notification(page, text):
+    return page.locator(".mantine-Notification-root", has_text=text)
+
+
+def close_notifications(page):
+    """Close every notification on the page (refusals stay until closed)."""
+    page.evaluate("""() => document.querySelectorAll('.mantine-Notification-root button')
+                           .forEach(b => b.click())""")
+
+
+def upload(page, session, name, data: bytes, mime="application/json"):
+    """Put a file into the hidden input of the session's 'Load JSON file' button (Presets tab)."""
+    goto_tab(page, "Presets")
+    uid = session.upload_btn._impl.uuid
+    page.locator(f"[id='file_upload_{uid}']").set_input_files(
+        files=[{"name": name, "mimeType": mime, "buffer": data}])
+
+
+def rss_mb() -> float:
+    """Resident memory of this process (the in-process server), MB, from /proc/self/status."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    raise RuntimeError("no VmRSS in /proc/self/status")
+
+
+def percentile(xs, q):
+    """The q-th percentile (0..100) by linear interpolation (numpy's default)."""
+    return float(np.percentile(np.asarray(xs, float), q))
+
+
+# A capture-phase listener: the epoch time (ms) at which the page handled the last click event.
+CLICK_PROBE_JS = """(() => { window.__lastClickEpochMs = null;
+  document.addEventListener('click', () => { window.__lastClickEpochMs = performance.timeOrigin + performance.now(); },
+                            true); })()"""
+
+
+async def async_open_page(browser, designer, viewport, timeout=90.0, init_scripts=()):
+    """Async Playwright: a new context+page connected to the designer; returns (page, session)."""
+    import asyncio
+    before = set(designer.sessions)
+    ctx = await browser.new_context(viewport=viewport, accept_downloads=True)
+    await ctx.add_init_script(CLICK_PROBE_JS)
+    for js in init_scripts:
+        await ctx.add_init_script(js)
+    page = await ctx.new_page()
+    page.set_default_timeout(timeout * 1000)
+    await page.goto(f"http://127.0.0.1:{designer.port}/")
+    await page.get_by_role("tab", name="Design").wait_for(timeout=timeout * 1000)
+    end = time.monotonic() + timeout
+    while True:
+        new = sorted(set(designer.sessions) - before)
+        if new:
+            break
+        if time.monotonic() > end:
+            raise AssertionError("no new session")
+        await asyncio.sleep(0.05)
+    session = designer.sessions[new[-1]]
+    loc = page.locator(".mantine-Notification-root", has_text="Software WebGL")
+    for _ in range(40):
+        if await loc.count():
+            try:
+                await loc.first.locator("button").first.dispatch_event("click")
+            except Exception:
+                pass
+            break
+        await asyncio.sleep(0.1)
+    return page, session
+
+
+async def async_wait_for(pred, timeout=30.0, interval=0.005, what="condition"):
+    """Poll pred() from the event loop; return time.time() at which it first held."""
+    import asyncio
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return time.time()
+        await asyncio.sleep(interval)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+
+
+LOSE_WEBGL_JS = """() => [...document.querySelectorAll('canvas')].map(c => {
+  const g = c.getContext('webgl2') || c.getContext('webgl');
+  const e = g && g.getExtension('WEBGL_lose_context');
+  if (e) { e.loseContext(); return true; } return false; })"""
+
+
+def clear_notifications(page, timeout=20.0):
+    """Close notifications until none is left (the client shows a few at a time and queues the rest)."""
+    end = time.monotonic() + timeout
+    loc = page.locator(".mantine-Notification-root")
+    while time.monotonic() < end:
+        if loc.count() == 0:
+            page.wait_for_timeout(300)          # a queued one may still be on its way in
+            if loc.count() == 0:
+                return True
+        close_notifications(page)
+        page.wait_for_timeout(200)
+    return False
