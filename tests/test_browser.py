@@ -240,3 +240,22 @@ def test_two_tabs_are_independent(tab, browser, designer):
     wait_for(lambda: s2.closed and not s2.worker.is_alive(), 30, what="the closed tab's session to stop")
     assert s2.client_id not in designer.sessions
     goto_tab(page1, "Design")
+
+
+def test_reconnecting_tab_gets_a_fresh_working_session(browser, designer):
+    page, s_old = open_page(browser, designer)
+    try:
+        before = set(designer.sessions)
+        page.reload()
+        page.get_by_role("tab", name="Design").wait_for()
+        new = wait_for(lambda: sorted(set(designer.sessions) - before), 60, what="a session for the reloaded tab")
+        s_new = designer.sessions[new[-1]]
+        assert s_new is not s_old and s_new.client_id != s_old.client_id
+        wait_for(lambda: s_old.closed and not s_old.worker.is_alive(), 30, what="the old session to stop")
+        assert s_old.client_id not in designer.sessions
+        assert s_new.sim_k == 0 and s_new.preset.name == "Paper, Section VI"
+        click_run(page, "Play")
+        wait_for(lambda: s_new.sim_t > 0.3, 60, what="the fresh session to run")
+        click_run(page, "Pause")
+    finally:
+        page.context.close()
