@@ -28,3 +28,29 @@ from hypothesis import settings as _hsettings  # noqa: E402
 _hsettings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 if __import__("os").environ.get("CI"):
     _hsettings.load_profile("ci")
+
+
+# Browser fixtures, one designer and one Chromium per test module (Debian chromium via Playwright).
+@pytest.fixture(scope="module")
+def designer():
+    from app.gui import serve
+    d = serve(port=0, block=False)
+    yield d
+    d.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    import os
+
+    from browser_util import CHROMIUM, launch_browser
+    try:
+        from playwright import sync_api
+    except ImportError:
+        pytest.skip("playwright is not installed")
+    if not os.path.exists(CHROMIUM):
+        pytest.skip("no /usr/bin/chromium")
+    with sync_api.sync_playwright() as pw:
+        b = launch_browser(pw)
+        yield b
+        b.close()

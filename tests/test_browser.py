@@ -11,30 +11,11 @@ import time
 import numpy as np
 import pytest
 
-from browser_util import ARGS, CHROMIUM, open_page, project, row, wait_for
+from browser_util import open_page, project, row, wait_for
 
 pytestmark = pytest.mark.browser
 
 sync_api = pytest.importorskip("playwright.sync_api")
-
-
-@pytest.fixture(scope="module")
-def designer():
-    from app.gui import serve
-    d = serve(port=0, block=False)
-    yield d
-    d.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    import os
-    if not os.path.exists(CHROMIUM):
-        pytest.skip("no /usr/bin/chromium")
-    with sync_api.sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
-        yield b
-        b.close()
 
 
 @pytest.fixture(scope="module")

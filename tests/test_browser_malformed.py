@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from browser_util import (CHROMIUM, clear_notifications, click_run, close_notifications, goto_tab, launch_browser, notification,
+from browser_util import (clear_notifications, click_run, close_notifications, goto_tab, notification,
                           open_page, wait_for)
 
 pytestmark = pytest.mark.browser
@@ -67,24 +67,6 @@ def _cases():
             exp = "larger than the upload limit"
         out.append((cid, raw, exp))
     return out + _gui_only_cases()
-
-
-@pytest.fixture(scope="module")
-def designer():
-    from app.gui import serve
-    d = serve(port=0, block=False)
-    yield d
-    d.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not os.path.exists(CHROMIUM):
-        pytest.skip("no /usr/bin/chromium")
-    with sync_api.sync_playwright() as pw:
-        b = launch_browser(pw)
-        yield b
-        b.close()
 
 
 def test_every_malformed_upload_is_refused_cleanly(browser, designer, tmp_path):

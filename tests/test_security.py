@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from browser_util import (CHROMIUM, close_notifications, goto_tab, launch_browser, notification, open_page, upload,
+from browser_util import (close_notifications, goto_tab, notification, open_page, upload,
                           wait_for)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,24 +125,6 @@ try:
     from playwright import sync_api
 except ImportError:     # the host tests above still run
     sync_api = None
-
-
-@pytest.fixture(scope="module")
-def designer():
-    from app.gui import serve
-    d = serve(port=0, block=False)
-    yield d
-    d.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if sync_api is None or not os.path.exists(CHROMIUM):
-        pytest.skip("no playwright or no /usr/bin/chromium")
-    with sync_api.sync_playwright() as pw:
-        b = launch_browser(pw)
-        yield b
-        b.close()
 
 
 @pytest.fixture(scope="module")
