@@ -756,8 +756,11 @@ class Session:
         self.preset_md.content = f"**Current design:** {md_escape(p.name)}\n\n{desc}"
 
     def _refresh_widgets(self, skip: str | None = None):
+        # A value typed but not applied yet (waiting for the typing pause) stays as typed: refreshing its
+        # box from the old design would overwrite the user's text while the edit is still pending.
+        pending = set(self._typed)
         for path, (w, kind, label) in self.param_widgets.items():
-            if path == skip:
+            if path == skip or path in pending:
                 continue
             val = self._get_path(path)
             try:
@@ -775,9 +778,9 @@ class Session:
                     w.value = nv
             except Exception:
                 pass
-        if skip != "name" and self.name_t.value != self.preset.name:
+        if skip != "name" and "name" not in pending and self.name_t.value != self.preset.name:
             self.name_t.value = self.preset.name
-        if skip != "description" and self.desc_t.value != self.preset.description:
+        if skip != "description" and "description" not in pending and self.desc_t.value != self.preset.description:
             self.desc_t.value = self.preset.description
         opts = self._robot_options()
         if tuple(self.sel_dd.options) != opts:
