@@ -130,6 +130,10 @@ async def _main(designer, out, samples, tmp_path, t_start):
         # no cross-talk in the pages: each shows its own name only (title + Name box), none of the others'
         # (checked before the runs start: Playwright's driver slows down as the 20 message streams go on)
         for i, page in enumerate(pages):
+            # the server already holds the name; the page shows it once the update message is applied
+            # (the last tab opened has had the least time: CI once read it before the title changed)
+            await page.wait_for_function("(n) => document.body.innerText.includes(n)", arg=_name(i),
+                                         timeout=120_000, polling=200)
             text = await asyncio.wait_for(page.evaluate("() => document.body.innerText"), 120)
             shown = set(re.findall(r"Load-\d\d", text))
             assert _name(i) in shown and shown <= {_name(i)}, (i, shown)
