@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .model import common_sign, propagate_xi_physical, transform, v_from_u2
+from .model import common_sign, propagate_xi_physical, transform, v_from_u2, with_leader
 from .qp import QP, relax_chain
 from .solvers import STEP, GpnnFactors, gpnn_factor, gpnn_iterate, solve_exact
 from . import kernels
@@ -157,6 +157,7 @@ class Controller:
         self.Lam = np.maximum(m - l + 1, 0).astype(float)      # (N, Nu): steps du_l acts until e(k+m+1)
         self.C = (l <= m).astype(float)                        # (N, Nu): u(k+p) = u(k-1) + C du
         self.Ct = np.tril(np.ones((Nu, Nu)))
+        self.C_robots = np.ascontiguousarray(np.broadcast_to(self.C, (M,) + self.C.shape))
         self.U = np.triu(np.ones((N, N)))                      # X @ U = cumsum along the horizon
         self.f = np.diag(sc.F).copy()
         self.S1 = T * self.f[:, None, None] * self.Lam[None]
@@ -166,6 +167,7 @@ class Controller:
         self.has_edges = bool(sc.A.any())
         self.shifted = bool(np.any(sc.origin != 0))
         self.csr = kernels.csr(sc.A)
+        self.offsets_ext = np.concatenate([sc.offsets, np.zeros((1, 2))])     # the leader's offset is 0
         self.fac1 = None          # heading GPNN factors never change during a run: made once
         self.steps1 = np.arange(1, N + 1, dtype=float)
         self.w_hi = np.full((M, Nu), sc.omega_max)
@@ -208,15 +210,13 @@ class Controller:
     def measure(self, poses, leader_pose):
         """Transformed states and consensus errors: z (M, 3), zL (3,), e1 (M,), e2 (M, 2)."""
         sc = self.sc
+        P = with_leader(poses, leader_pose)
         if self.shifted:           # frame 'leader_start': the transform in coordinates relative to it
-            poses, leader_pose = poses.copy(), leader_pose.copy()
-            poses[:, :2] -= sc.origin
-            leader_pose[:2] -= sc.origin
-        z = transform(poses, sc.offsets, sc.alpha, self.s)
-        zL = transform(leader_pose, np.zeros(2), sc.alpha, self.s)
-        e1 = sc.F @ (z[:, 0] - zL[0])
-        e2 = sc.F @ (z[:, 1:] - zL[1:])
-        return z, zL, e1, e2
+            P[:, :2] -= sc.origin
+        Z = transform(P, self.offsets_ext, sc.alpha, self.s)
+        z, zL = Z[:-1], Z[-1]
+        e = sc.F @ (z - zL)
+        return z, zL, e[:, 0], e[:, 1:]
 
     # -- subsystem 1 ------------------------------------------------------------------------------
     def heading_problem(self, e1, info):
@@ -279,11 +279,12 @@ class Controller:
         sub = self._sub(S2, H2, A2, lo, hi, self.u2_prev, sc.dv_max,
                         np.abs(e2).max(axis=1) < sc.e_max, info, 1)
         self.fac2 = fac
-        XiL = propagate_xi_physical(zL[1:], sc.v_L, sc.omega_L, N, T, sc.alpha, self.s)    # (N, 2)
-        if sc.scheme == "drop":
-            Xi_hat = np.repeat(z[:, None, 1:], N, axis=1)
-        else:
-            Xi_hat = propagate_xi_physical(z[:, 1:], self.v_prev, omega, N, T, sc.alpha, self.s)
+        # neighbours' predictions from their held physical inputs, the leader's from its twist (one batch)
+        P = (kernels.propagate_xi if self.backend == "numba" else propagate_xi_physical)(
+            with_leader(z[:, 1:], zL[1:]), with_leader(self.v_prev, sc.v_L), with_leader(omega, sc.omega_L),
+            N, T, sc.alpha, self.s)
+        XiL = P[-1]                                                                        # (N, 2)
+        Xi_hat = np.repeat(z[:, None, 1:], N, axis=1) if sc.scheme == "drop" else P[:-1]
         own = (self.f[:, None, None] * Xi_free - sc.B[:, None, None] * XiL[None]).reshape(M, 2 * N)
 
         def efree(Xi_hat_flat):
@@ -308,10 +309,10 @@ class Controller:
         if sc.method == "gpnn" and self.fac1 is None:
             self.fac1 = SubSolver.factor(sub1)
         solver = SubSolver(sub1, sc, self.y[0] if warm else None, self.fac1)
-        Om_hat = np.zeros((sc.M, N)) if sc.scheme == "drop" else np.repeat(wp[:, None], N, axis=1)
+        held = np.repeat(wp[:, None], N, axis=1)                 # omega(k-1) over the horizon
+        Om_hat = np.zeros((sc.M, N)) if sc.scheme == "drop" else held
         _, plan, info.rounds[0], info.plan_change[0] = self._coordinate(
-            solver, efree1(np.zeros_like(Om_hat)), self.TU, np.repeat(wp[:, None], N, axis=1),
-            np.broadcast_to(self.C, (sc.M,) + self.C.shape), Om_hat, rounds, exchange)
+            solver, efree1(np.zeros_like(Om_hat)), self.TU, held, self.C_robots, Om_hat, rounds, exchange)
         self._collect(solver, 0, info)
         omega = plan[:, 0].copy()
 

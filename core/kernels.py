@@ -131,9 +131,39 @@ def csr(A: np.ndarray):
     return np.cumsum(indptr), cols.astype(np.int64), A[rows, cols].astype(float)
 
 
+def _lam_max_small(H, As):
+    """lambda_max(phi) = lambda_max(H^-1 As' As), an n x n problem instead of m x m."""
+    n = H.shape[0]
+    G = np.empty((n, n))
+    _mm(As.T, As, G)
+    if n <= 2:         # closed form on H^-1 G (real spectrum: similar to a symmetric PSD matrix)
+        if n == 1:
+            return G[0, 0] / H[0, 0]
+        det = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
+        g00 = (H[1, 1] * G[0, 0] - H[0, 1] * G[1, 0]) / det
+        g01 = (H[1, 1] * G[0, 1] - H[0, 1] * G[1, 1]) / det
+        g10 = (H[0, 0] * G[1, 0] - H[1, 0] * G[0, 0]) / det
+        g11 = (H[0, 0] * G[1, 1] - H[1, 0] * G[0, 1]) / det
+        half = 0.5 * (g00 + g11)
+        return half + np.sqrt(max(half * half - (g00 * g11 - g01 * g10), 0.0))
+    Li = np.linalg.inv(np.linalg.cholesky(H))          # symmetric form L^-1 G L^-T, H = L L'
+    C = Li @ G @ Li.T
+    return np.linalg.eigvalsh(0.5 * (C + C.T))[-1]
+
+
+def _mm(X, Y, out):
+    """out = X @ Y by loops: on these 1-10 wide matrices a BLAS call per robot costs more than the work."""
+    for r in range(X.shape[0]):
+        for c in range(Y.shape[1]):
+            acc = 0.0
+            for k in range(X.shape[1]):
+                acc += X[r, k] * Y[k, c]
+            out[r, c] = acc
+
+
 def _factor(S, Q, R, Ct, step_factor):
     """Compiled twin of SubSolver.factor for one subsystem: H, A, then the GPNN factors
-    (Hinv, d, As, theta, phi, step) and Z, Pt, looping over robots with small LAPACK calls."""
+    (Hinv, d, As, theta, phi, step) and Z, Pt, robot by robot."""
     M, q, n = S.shape
     m = 2 * n + q
     H = np.empty((M, n, n))
@@ -146,35 +176,46 @@ def _factor(S, Q, R, Ct, step_factor):
     step = np.empty((M, 1))
     Z = np.empty((M, n, q))
     Pt = np.empty((M, m, q))
+    HA = np.empty((n, m))
     for i in range(M):
         Si = S[i]
-        Hi = 2.0 * (Q * (Si.T @ Si) + R * np.eye(n))
-        H[i] = Hi
+        Hi = H[i]
+        _mm(Si.T, Si, Hi)
+        for r in range(n):
+            for c in range(n):
+                Hi[r, c] = 2.0 * (Q * Hi[r, c] + (R if r == c else 0.0))
         A[i, :n] = Ct
         A[i, n:n + q] = Si
         for l in range(n):
             A[i, n + q + l, l] = 1.0
-        Hv = np.linalg.inv(Hi)
-        Hinv[i] = Hv
-        HA = Hv @ A[i].T
+        Hv = Hinv[i]
+        if n == 1:
+            Hv[0, 0] = 1.0 / Hi[0, 0]
+        elif n == 2:       # the paper's N_u = 2: closed form
+            det = Hi[0, 0] * Hi[1, 1] - Hi[0, 1] * Hi[1, 0]
+            Hv[0, 0], Hv[1, 1] = Hi[1, 1] / det, Hi[0, 0] / det
+            Hv[0, 1], Hv[1, 0] = -Hi[0, 1] / det, -Hi[1, 0] / det
+        else:
+            Hv[:, :] = np.linalg.inv(Hi)
+        _mm(Hv, A[i].T, HA)
         for r in range(m):
-            s = 0.0
+            acc = 0.0
             for l in range(n):
-                s += A[i, r, l] * HA[l, r]
-            d[i, r] = 1.0 / np.sqrt(max(s, 1e-300))
+                acc += A[i, r, l] * HA[l, r]
+            d[i, r] = 1.0 / np.sqrt(max(acc, 1e-300))
         for r in range(m):
             for l in range(n):
                 As[i, r, l] = A[i, r, l] * d[i, r]
                 theta[i, l, r] = HA[l, r] * d[i, r]
-        phi[i] = As[i] @ theta[i]
-        lam = np.linalg.eigvalsh(0.5 * (phi[i] + phi[i].T))[-1]      # phi is symmetric PSD
-        step[i, 0] = step_factor / lam
-        Zi = -2.0 * Q * (Hv @ Si.T)
-        Z[i] = Zi
-        Pi = As[i] @ Zi
+        _mm(As[i], theta[i], phi[i])
+        step[i, 0] = step_factor / _lam_max_small(Hi, As[i])
+        _mm(Hv, Si.T, Z[i])
+        for l in range(n):
+            for b in range(q):
+                Z[i, l, b] *= -2.0 * Q
+        _mm(As[i], Z[i], Pt[i])
         for b in range(q):
-            Pi[n + b, b] += d[i, n + b]
-        Pt[i] = Pi
+            Pt[i, n + b, b] += d[i, n + b]
     return H, A, Hinv, d, As, theta, phi, step, Z, Pt
 
 
@@ -205,8 +246,25 @@ def _lateral_model(x2, x3, u2_prev, a, plan, TC, T):
     return Xi_free, X, z3_now
 
 
+def _propagate_xi(xi0, v, omega, N, T, alpha, s):
+    """Compiled twin of model.propagate_xi_physical for xi0 (M, 2), v and omega (M,) -> (M, N, 2)."""
+    M = xi0.shape[0]
+    out = np.empty((M, N, 2))
+    for i in range(M):
+        Tv, Tw = T * v[i], T * omega[i]
+        Ta, k2 = alpha * s * Tw, (1.0 + alpha * alpha) * Tw
+        x2, x3 = xi0[i, 0], xi0[i, 1]
+        for p in range(N):
+            x2, x3 = x2 + Tv - k2 * x3 + Ta * x2, x3 + Tw * x2 - Ta * x3
+            out[i, p, 0], out[i, p, 1] = x2, x3
+    return out
+
+
 if HAVE_NUMBA:
+    propagate_xi = numba.njit(cache=True)(_propagate_xi)
+    _mm = numba.njit(cache=True)(_mm)
+    _lam_max_small = numba.njit(cache=True)(_lam_max_small)
     factor = numba.njit(cache=True)(_factor)
     lateral_model = numba.njit(cache=True)(_lateral_model)
 else:  # pragma: no cover
-    factor = lateral_model = None
+    factor = lateral_model = propagate_xi = None

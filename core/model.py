@@ -12,6 +12,14 @@ def common_sign(omega_L: float) -> float:
     return -1.0 if omega_L < 0 else 1.0
 
 
+def with_leader(followers: np.ndarray, leader) -> np.ndarray:
+    """Followers' rows (M, ...) with the leader's row appended (M + 1, ...): one batch for both."""
+    out = np.empty((followers.shape[0] + 1,) + followers.shape[1:])
+    out[:-1] = followers
+    out[-1] = leader
+    return out
+
+
 def transform(pose: np.ndarray, offset: np.ndarray, alpha: float, s: float) -> np.ndarray:
     """z = [z1, z2, z3] of (7) with |u1| -> s*u1; pose (..., 3), offset (..., 2) -> (..., 3)."""
     x = pose[..., 0] - offset[..., 0]

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controller import Controller, StepInfo
-from .model import unicycle_step
+from .model import unicycle_step, with_leader
 
 
 @dataclass
@@ -105,31 +105,33 @@ class Simulation:
 
     def step(self) -> StepInfo | None:
         """Advance one period; returns its StepInfo, or None when the run is over."""
+        with np.errstate(all="ignore"):
+            return self._step()
+
+    def _step(self) -> StepInfo | None:
+        # floating-point warnings off (set by the caller): overflow is detected below and reported
         if self.done:
             return None
         sc = self.scenario
         t0 = time.perf_counter()
-        old = np.seterr(all="ignore")
         try:
-            try:
-                v, omega, info = self.controller.step(self.poses, self.leader, self._measured)
-            except NUMERICAL_ERRORS as e:
-                # absurd but valid designs (Q/R near 1e21, states near 1e6) break the linear algebra:
-                # that is a divergence of the design, reported as such, not a crash of the program
-                self.stopped = (f"numerical breakdown at t = {self.t:.2f} s ({type(e).__name__}: {e}); the "
-                                "design is numerically ill-posed or diverged")
-                return None
-            self.poses = unicycle_step(self.poses, v, omega, sc.T)
-            self.leader = unicycle_step(self.leader, sc.v_L, sc.omega_L, sc.T)
-            self.k += 1
-            rec = self._rec
-            rec["v"].append(v)
-            rec["omega"].append(omega)
-            for f in _STAT_FIELDS:
-                rec[f].append(getattr(info, f))
-            self._record_state()
-        finally:
-            np.seterr(**old)
+            v, omega, info = self.controller.step(self.poses, self.leader, self._measured)
+        except NUMERICAL_ERRORS as e:
+            # absurd but valid designs (Q/R near 1e21, states near 1e6) break the linear algebra:
+            # that is a divergence of the design, reported as such, not a crash of the program
+            self.stopped = (f"numerical breakdown at t = {self.t:.2f} s ({type(e).__name__}: {e}); the "
+                            "design is numerically ill-posed or diverged")
+            return None
+        P = unicycle_step(with_leader(self.poses, self.leader), with_leader(v, sc.v_L),
+                          with_leader(omega, sc.omega_L), sc.T)
+        self.poses, self.leader = P[:-1], P[-1]
+        self.k += 1
+        rec = self._rec
+        rec["v"].append(v)
+        rec["omega"].append(omega)
+        for f in _STAT_FIELDS:
+            rec[f].append(getattr(info, f))
+        self._record_state()
         self.wall_time += time.perf_counter() - t0
         spread = float(np.abs(self.poses - self.leader).max())     # NaN propagates into the test below
         if not np.isfinite(spread) or not np.isfinite(v).all():
@@ -141,10 +143,11 @@ class Simulation:
     def run(self, progress=None) -> "Result":
         """Run to the end; progress(k, steps) is called after each period if given."""
         n = self.scenario.steps
-        while not self.done:
-            self.step()
-            if progress is not None:
-                progress(self.k, n)
+        with np.errstate(all="ignore"):
+            while not self.done:
+                self._step()
+                if progress is not None:
+                    progress(self.k, n)
         return self.result()
 
     def result(self) -> Result:

@@ -168,3 +168,27 @@ def test_batched_enumeration_matches_daqp():
     ex, en = solve_exact(qp), solve_enumerate(qp)
     assert en.ok.all() and np.abs(en.x - ex.x).max() < 1e-9
     assert en.residual.max() < 1e-8
+
+
+@pytest.mark.parametrize("Nu,N", [(1, 1), (2, 3), (3, 5), (4, 4)])
+def test_compiled_factor_matches_numpy_factor(Nu, N):
+    """kernels.factor (closed forms for N_u <= 2, symmetric eigenproblem beyond) against
+    SubSolver.factor, and its Euler step against lambda_max(phi) from a dense eigensolver."""
+    from core import kernels
+    from core.controller import SubQP, SubSolver
+    from core.solvers import STEP
+    if not kernels.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    rng = np.random.default_rng(Nu * 10 + N)
+    M, q, Q, R = 6, 2 * N, 1e4, 10.0 ** rng.uniform(-1, 3)
+    S = rng.normal(size=(M, q, Nu)) * 10.0 ** rng.uniform(-2, 0, size=(M, 1, 1))
+    Ct = np.tril(np.ones((Nu, Nu)))
+    H, A, Hinv, d, As, theta, phi, step, Z, Pt = kernels.factor(S, Q, R, Ct, STEP)
+    H_ref = 2.0 * (Q * np.swapaxes(S, 1, 2) @ S + R * np.eye(Nu))
+    A_ref = np.concatenate([np.broadcast_to(Ct, (M, Nu, Nu)), S, np.broadcast_to(np.eye(Nu), (M, Nu, Nu))], 1)
+    f, Z_ref, Pt_ref = SubSolver.factor(SubQP(S, H_ref, A_ref, np.zeros((M, 2 * Nu + q)), np.zeros((M, 2 * Nu + q)), Q))
+    for got, ref in [(H, H_ref), (A, A_ref), (Hinv, f.Hinv), (d, f.d), (phi, f.phi), (theta, f.theta),
+                     (Z, Z_ref), (Pt, Pt_ref), (step, f.step)]:
+        np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    lam = np.linalg.eigvalsh(phi).max(axis=1)
+    np.testing.assert_allclose(step[:, 0], STEP / lam, rtol=1e-9)
