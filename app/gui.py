@@ -378,7 +378,7 @@ class Session:
                                            position=(f.offset[0], f.offset[1], Z_SLOT_GIZMO))
             ghost = sc.add_mesh_simple(f"/slots/{name}/ghost", RING_V, RING_F, color=c, side="double",
                                        opacity=0.75, scale=1.3 * s, position=(0, 0, Z_SLOT - Z_SLOT_GIZMO))
-            self._bind_slot(tc, i)
+            self._bind_drag(tc, "slot_drag", i)
             self.slot_nodes.append({"tc": tc, "ghost": ghost})
             st = sc.add_transform_controls(f"/start/{name}", scale=GIZMO_PX, fixed=True,
                                            active_axes=(True, True, False), disable_rotations=True,
@@ -387,7 +387,7 @@ class Session:
             sghost = sc.add_mesh_simple(f"/start/{name}/ghost", ARROW_V, ARROW_F, color=c, side="double",
                                         opacity=0.35, scale=s, wxyz=yaw_wxyz(f.pose[2]),
                                         position=(0, 0, Z_BODY - Z_START_GIZMO))
-            self._bind_start(st, i)
+            self._bind_drag(st, "start_drag", i)
             self.start_nodes.append({"tc": st, "ghost": sghost})
         L = p.leader.pose
         st = sc.add_transform_controls("/start/L", scale=GIZMO_PX, fixed=True, active_axes=(True, True, False),
@@ -396,24 +396,19 @@ class Session:
         sghost = sc.add_mesh_simple("/start/L/ghost", ARROW_V, ARROW_F, color=LEADER_COLOR, side="double",
                                     opacity=0.35, scale=s, wxyz=yaw_wxyz(L[2]),
                                     position=(0, 0, Z_BODY - Z_START_GIZMO))
-        self._bind_start(st, None)
+        self._bind_drag(st, "start_drag", None)
         self.start_leader = {"tc": st, "ghost": sghost}
         self.leader_body.scale = s * 1.15
         self.leader_label.position = (0, 0.6 * s, 0.05)
         self._edge_key = None
 
-    def _bind_slot(self, tc, i):
+    def _bind_drag(self, tc, intent: str, i):
+        """Post (intent, robot, phase, xy, time) for each drag update of a gizmo: 'slot_drag' or
+        'start_drag' (i = None: the leader's start)."""
         async def on_update(ev: viser.TransformControlsEvent, i=i):
             if ev.client is None:
                 return
-            self.post("slot_drag", i, ev.phase, tuple(ev.target.position[:2]), time.perf_counter())
-        tc.on_update(on_update)
-
-    def _bind_start(self, tc, i):
-        async def on_update(ev: viser.TransformControlsEvent, i=i):
-            if ev.client is None:
-                return
-            self.post("start_drag", i, ev.phase, tuple(ev.target.position[:2]), time.perf_counter())
+            self.post(intent, i, ev.phase, tuple(ev.target.position[:2]), time.perf_counter())
         tc.on_update(on_update)
 
     def fit_view(self, kind: str = "run"):
