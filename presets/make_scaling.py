@@ -112,50 +112,48 @@ def large_16() -> dict:
         duration=30.0)
 
 
+def variant(name: str, description: str, changes: dict) -> dict:
+    """The paper's case with a new name and description and some sections' keys replaced."""
+    p = paper()
+    p["name"], p["description"] = name, description
+    for section, values in changes.items():
+        p[section].update(values)
+    return p
+
+
 def paper_variants() -> dict[str, dict]:
-    out = {}
-    p = paper()
-    p["name"] = "Paper case with 'hold' (diverges)"
-    p["description"] = (
-        "The paper's Section VI case, but each robot guesses its neighbours' future turning by holding "
-        "their last inputs ('hold', the paper's Remark 2) instead of exchanging plans. With Q = 1e4, R = 10 "
-        "the guess is wrong enough to amplify errors: the heading loop's spectral radius is 1.65 > 1 and "
-        "the formation diverges (speeds of tens of m/s). A teaching case: compare with paper-hold-r1000.")
-    p["coordination"]["scheme"] = "hold"
-    out["paper-hold.json"] = p
-
-    p = paper()
-    p["name"] = "Paper case with 'hold' and R = 1000 (converges)"
-    p["description"] = (
-        "The paper's Section VI case with 'hold' (neighbours' last inputs held) and a larger increment "
-        "weight R = 1000. Smoother input changes make the wrong guesses harmless: the heading loop is "
-        "stable (spectral radius 0.94) and the formation converges (shape error about 2.3e-3 m at 30 s), "
-        "more slowly than with plan exchange.")
-    p["coordination"]["scheme"] = "hold"
-    p["mpc"]["R"] = 1000.0
-    out["paper-hold-r1000.json"] = p
-
-    p = paper()
-    p["name"] = "No spanning tree (R2 and R5 cut off)"
-    p["description"] = (
-        "The paper's case with a broken graph: the leader pins R1, and R1, R3, R4 still pass its "
-        "information around, but R2 and R5 listen only to each other. No path leads from the leader to R2 "
-        "or R5, so F is singular: those two can agree with each other while sitting away from their slots. "
-        "The run works, the design does not.")
-    A = p["graph"]["A"]
+    A = paper()["graph"]["A"]
     A[1] = [0, 0, 0, 0, 1]     # R2 receives only from R5
     A[4] = [0, 1, 0, 0, 0]     # R5 receives only from R2
-    out["no-spanning-tree.json"] = p
-
-    p = paper()
-    p["name"] = "Leader drives straight (omega_L = 0)"
-    p["description"] = (
-        "The paper's case with a leader that does not turn (omega_L = 0). This breaks the paper's "
-        "Assumption 1: the sideways (z3) errors are not controllable and never change, so the followers "
-        "line up in heading and along the path but cannot reach their slots sideways.")
-    p["leader"]["omega"] = 0.0
-    out["leader-straight.json"] = p
-    return out
+    return {
+        "paper-hold.json": variant(
+            "Paper case with 'hold' (diverges)",
+            "The paper's Section VI case, but each robot guesses its neighbours' future turning by holding "
+            "their last inputs ('hold', the paper's Remark 2) instead of exchanging plans. With Q = 1e4, R = 10 "
+            "the guess is wrong enough to amplify errors: the heading loop's spectral radius is 1.65 > 1 and "
+            "the formation diverges (speeds of tens of m/s). A teaching case: compare with paper-hold-r1000.",
+            {"coordination": {"scheme": "hold"}}),
+        "paper-hold-r1000.json": variant(
+            "Paper case with 'hold' and R = 1000 (converges)",
+            "The paper's Section VI case with 'hold' (neighbours' last inputs held) and a larger increment "
+            "weight R = 1000. Smoother input changes make the wrong guesses harmless: the heading loop is "
+            "stable (spectral radius 0.94) and the formation converges (shape error about 2.3e-3 m at 30 s), "
+            "more slowly than with plan exchange.",
+            {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}),
+        "no-spanning-tree.json": variant(
+            "No spanning tree (R2 and R5 cut off)",
+            "The paper's case with a broken graph: the leader pins R1, and R1, R3, R4 still pass its "
+            "information around, but R2 and R5 listen only to each other. No path leads from the leader to R2 "
+            "or R5, so F is singular: those two can agree with each other while sitting away from their slots. "
+            "The run works, the design does not.",
+            {"graph": {"A": A}}),
+        "leader-straight.json": variant(
+            "Leader drives straight (omega_L = 0)",
+            "The paper's case with a leader that does not turn (omega_L = 0). This breaks the paper's "
+            "Assumption 1: the sideways (z3) errors are not controllable and never change, so the followers "
+            "line up in heading and along the path but cannot reach their slots sideways.",
+            {"leader": {"omega": 0.0}}),
+    }
 
 
 def all_presets() -> dict[str, dict]:
