@@ -259,6 +259,7 @@ class Session:
         self._drag_end_pending: tuple[int, float] | None = None   # (gen, perf time of 'end' event)
         self.latencies: list[float] = []
         self.drag_events: list[tuple[str, int]] = []
+        self.slots_held: set[int] = set()       # slots being dragged: /slots stays put meanwhile
         self._lock = threading.RLock()
         self._reset_history()
         self._err_base = self.cons_err[0]
@@ -344,6 +345,7 @@ class Session:
     def _build_robot_nodes(self):
         """(Re)create every per-follower scene node (after the robot count changed)."""
         sc = self.client.scene
+        self.slots_held.clear()          # a drag of a removed gizmo never ends
         for group in (self.robot_nodes, self.slot_nodes, self.start_nodes):
             for nd in group:   # removing a parent removes its children
                 h = nd.get("frame", nd.get("tc"))
@@ -1283,8 +1285,15 @@ class Session:
         if i >= len(self.preset.followers):
             return
         cur = self.preset.followers[i].offset
+        # The client's drag keeps the grabbed point under the mouse in the world and reports it relative
+        # to /slots; if /slots went on following the leader during the drag, the leader's travel would be
+        # taken off the new offset (measured: a 0.36 m drag landed 1.1 m away). So /slots holds still
+        # while a slot is dragged in a fixed view (in the follow view camera and /slots move together).
         if phase == "start":
+            self.slots_held.add(i)
             return
+        if phase == "end":
+            self.slots_held.discard(i)
         if abs(cur[0] - xy[0]) > 1e-12 or abs(cur[1] - xy[1]) > 1e-12:
             if not self._try_edit(lambda p: gd.set_offset(p, i, xy), "Slot", skip=f"slot{i}", drag=True):
                 return
@@ -1305,7 +1314,6 @@ class Session:
                            skip="startL" if i is None else f"start{i}", drag=True)
         if phase == "end":
             self._request_prediction()
-            self.fit_view() if False else None
         elif time.perf_counter() - self._last_drag_pred >= PRED_DRAG_INTERVAL:
             self._request_prediction()
 
@@ -1368,7 +1376,8 @@ class Session:
         with self.client.atomic():
             self.leader_frame.position = (float(L[0]), float(L[1]), 0.0)
             self.leader_body.wxyz = yaw_wxyz(L[2])
-            self.slot_root.position = (float(L[0]), float(L[1]), 0.0)
+            if self.follow or not self.slots_held:
+                self.slot_root.position = (float(L[0]), float(L[1]), 0.0)
             for i, nd in enumerate(self.robot_nodes):
                 nd["frame"].position = (float(poses[i, 0]), float(poses[i, 1]), 0.0)
                 nd["body"].wxyz = yaw_wxyz(poses[i, 2])

@@ -72,6 +72,17 @@ def project(client, p_world, W=VIEWPORT["width"], H=VIEWPORT["height"]):
     return W / 2 + f * pc[0] / pc[2], H / 2 + f * pc[1] / pc[2]
 
 
+def unproject(client, u, v, z, W=VIEWPORT["width"], H=VIEWPORT["height"]):
+    """CSS pixel (u, v) -> the world point at height z under it (the inverse of project)."""
+    import viser
+    cam = client.camera
+    R = viser.transforms.SO3(np.asarray(cam.wxyz, float)).as_matrix()
+    f = (H / 2) / np.tan(cam.fov / 2)
+    d = R @ np.array([(u - W / 2) / f, (v - H / 2) / f, 1.0])
+    pos = np.asarray(cam.position, float)
+    return pos + (z - pos[2]) / d[2] * d
+
+
 def world_per_px(client, p_world, H=VIEWPORT["height"]):
     cam = client.camera
     import viser
