@@ -20,7 +20,7 @@ import numpy as np
 import core
 from core.controller import Controller, SubSolver
 from core.metrics import summarize
-from core.solvers import gpnn_factor, gpnn_solve, solve_enumerate, solve_exact
+from core.solvers import gpnn_factor, gpnn_solve, solve_enumerate
 
 PRESETS = Path(__file__).resolve().parents[1] / "presets"
 

@@ -222,7 +222,7 @@ class Controller:
     def heading_problem(self, e1, info):
         """SubQP of the heading subsystem and the free-response map e_free(Om_hat) (M, N)."""
         sc = self.sc
-        M, N, Nu, T = sc.M, sc.N, sc.Nu, sc.T
+        T = sc.T
         wp = self.omega_prev
         c1 = e1[:, None] + (T * (self.f * wp - sc.B * sc.omega_L))[:, None] * self.steps1
         sub = self._sub(self.S1, self.H1, self.A1, self.w_lo, self.w_hi, wp, sc.domega_max,

@@ -103,6 +103,12 @@ def click_run(page, what):
     row(page, "Run").get_by_role("button", name=what, exact=True).click()
 
 
+def reset(page, s, timeout=30):
+    """Press Reset and wait until the session is back at t = 0, paused."""
+    click_run(page, "Reset")
+    wait_for(lambda: s.wait_idle() and s.sim_k == 0 and not s.playing, timeout, what="reset")
+
+
 def goto_tab(page, name):
     page.get_by_role("tab", name=name).click()
     page.wait_for_timeout(150)

@@ -54,3 +54,12 @@ def browser():
         b = launch_browser(pw)
         yield b
         b.close()
+
+
+@pytest.fixture(scope="module")
+def tab(browser, designer):
+    """One page (and its server-side session) shared by a module's tests."""
+    from browser_util import open_page
+    page, session = open_page(browser, designer)
+    yield page, session
+    page.context.close()

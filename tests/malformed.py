@@ -400,7 +400,6 @@ PER_KIND = 8     # generated cases per kind of mutation (21 kinds)
 
 @functools.lru_cache(maxsize=1)
 def _generated() -> tuple[Case, ...]:
-    from hypothesis import HealthCheck, Phase, given, settings
 
     out: dict[bytes, Case] = {}
     seen = {raw for _, raw, _ in hand_written()}

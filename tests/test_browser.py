@@ -6,41 +6,15 @@ One designer (port=0) and one browser per module. The server-side session state
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
 
-from browser_util import open_page, project, row, wait_for
+from browser_util import click_run, goto_tab, notification, open_page, project, reset, row, wait_for
 
 pytestmark = pytest.mark.browser
 
 sync_api = pytest.importorskip("playwright.sync_api")
-
-
-@pytest.fixture(scope="module")
-def tab(browser, designer):
-    page, session = open_page(browser, designer)
-    yield page, session
-    page.context.close()
-
-
-def click_run(page, what):
-    row(page, "Run").get_by_role("button", name=what, exact=True).click()
-
-
-def reset(page, s):
-    click_run(page, "Reset")
-    wait_for(lambda: s.wait_idle() and s.sim_k == 0 and not s.playing, 20, what="reset")
-
-
-def goto_tab(page, name):
-    page.get_by_role("tab", name=name).click()
-    page.wait_for_timeout(150)
-
-
-def notification(page, text):
-    return page.locator(".mantine-Notification-root", has_text=text)
 
 
 # ------------------------------------------------------------------------------------------ (1)

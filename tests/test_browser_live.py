@@ -13,23 +13,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from browser_util import VIEWPORT, click_run, open_page, project, row, unproject, wait_for
+from browser_util import VIEWPORT, click_run, project, reset, row, unproject, wait_for
 
 pytestmark = pytest.mark.browser
 
 sync_api = pytest.importorskip("playwright.sync_api")
-
-
-@pytest.fixture(scope="module")
-def tab(browser, designer):
-    page, session = open_page(browser, designer)
-    yield page, session
-    page.context.close()
-
-
-def _reset(page, s):
-    click_run(page, "Reset")
-    wait_for(lambda: s.wait_idle() and s.sim_k == 0 and not s.playing, 30, what="reset")
 
 
 def _view(page, name):
@@ -103,7 +91,7 @@ def test_drag_slot_while_playing_retargets_the_running_simulation(tab, view):
     from app.gui import GIZMO_PX, Z_SLOT_GIZMO
     page, s = tab
     follow = view == "Follow leader"
-    _reset(page, s)
+    reset(page, s)
     # a longer run (setup, not under test): the 30 s of the paper's preset would leave a slow machine little
     # time after the drag; a duration edit at t = 0 only rebuilds the (unstarted) run
     duration0 = s.preset.duration
@@ -218,7 +206,7 @@ def test_drag_slot_while_playing_retargets_the_running_simulation(tab, view):
     assert err[-1] < 0.5 * err[i_end], (err[i_end], err[-1])
 
     # 4. clean state
-    _reset(page, s)
+    reset(page, s)
     s.post("param", "Duration (s)", "duration", "float", float(duration0))
     wait_for(lambda: s.wait_idle() and s.preset.duration == duration0, 30, what="the duration restored")
     _view(page, "Whole run")

@@ -6,7 +6,6 @@ client whose scene and gui are a real (unconnected) viser server's shared APIs.
 from __future__ import annotations
 
 import json
-import threading
 import time
 import types
 

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import core
-from core.controller import Controller, StepInfo
-from core.model import propagate_xi_physical, u2_from_v, xi_rhs
+from core.controller import StepInfo
+from core.model import propagate_xi_physical, xi_rhs
 from core.qp import QP, kkt_residual, objective, relax_chain
 from core.solvers import solve_exact, solve_gpnn
 

@@ -15,13 +15,11 @@ import socket
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
 
-from browser_util import (close_notifications, goto_tab, notification, open_page, upload,
-                          wait_for)
+from browser_util import close_notifications, goto_tab, notification, upload, wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "presets" / "paper-section-vi.json"
@@ -125,13 +123,6 @@ try:
     from playwright import sync_api
 except ImportError:     # the host tests above still run
     sync_api = None
-
-
-@pytest.fixture(scope="module")
-def tab(browser, designer):
-    page, s = open_page(browser, designer)
-    yield page, s
-    page.context.close()
 
 
 def _paper():

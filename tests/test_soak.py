@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import threading
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from browser_util import (CHROMIUM, CLICK_PROBE_JS, click_run, close_notifications, launch_browser, notification, open_page,
+from browser_util import (CHROMIUM, CLICK_PROBE_JS, click_run, close_notifications, launch_browser, open_page,
                           rss_mb, upload, wait_for)
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -135,7 +134,6 @@ def test_soak_continuous_simulation(tmp_path, capfd):
 
     err = capfd.readouterr().err
     rss = [x["rss_mb"] for x in samples]
-    ts = np.array([x["t"] for x in samples])
     late = [x for x in samples if x["t"] >= 0.3 * SOAK_SECONDS]
     late_rss = np.array([x["rss_mb"] for x in late])
     slope = float(np.polyfit(np.array([x["t"] for x in late]), late_rss, 1)[0]) if len(late) >= 3 else 0.0
