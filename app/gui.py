@@ -18,6 +18,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 from collections import deque
 from pathlib import Path
 
@@ -33,6 +34,10 @@ from core.analysis import analyze
 from core.limits import GUI_MAX_FOLLOWERS
 
 from . import gui_design as gd
+
+# A tab closed while its worker was drawing a frame: viser warns about each message still queued for the
+# gone client. Expected and harmless (the session stops right after, Designer._on_disconnect).
+warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
 
 # ----------------------------------------------------------------------------- look
 
@@ -966,6 +971,8 @@ class Session:
                         target = anchor_t + (now - anchor_wall) * float(self.speed[:-1])
                         if target - self.sim.t > 0.5:      # cannot keep up: do not build a debt
                             anchor_wall, anchor_t = now, self.sim.t
+                if self.closed:          # the tab went away while this step ran: draw nothing more
+                    return
                 now = time.perf_counter()
                 if self._scene_dirty or (self.playing and now - last_scene >= 1 / SCENE_HZ):
                     self._publish_scene(trails=now - last_trail >= 1 / TRAIL_HZ or not self.playing)
