@@ -57,6 +57,7 @@ PLOT_POINTS = 600        # points sent per plot update (decimated)
 TRAIL_CAP = 1500         # points kept per trail
 PRED_POINTS = 800        # points drawn per predicted path
 PRED_DRAG_INTERVAL = 0.2  # s between predictions while a slot is dragged
+MATRIX_MAX = 10          # up to this many followers the whole adjacency matrix is shown as toggles
 
 Z_PRED, Z_TRAIL, Z_SLOT, Z_EDGE, Z_BODY = 0.001, 0.002, 0.004, 0.012, 0.01
 Z_SLOT_GIZMO, Z_START_GIZMO = 0.30, 0.34
@@ -555,7 +556,8 @@ class Session:
         with self.tab_graph:
             self.graph_status_md = g.add_markdown("")
             g.add_markdown("**Adjacency A** (rows = receivers): in row Ri, button j● means "
-                           "Ri listens to Rj (arrow Rj → Ri). Click to toggle.")
+                           f"Ri listens to Rj (arrow Rj → Ri). Click to toggle. Beyond {MATRIX_MAX} "
+                           "followers: every receiver's list, and one row to edit at a time.")
             self.adj_folder = g.add_folder("A: who listens to whom", expand_by_default=True)
             g.add_markdown("**Pinning B**: the leader talks to the followers marked ●.")
             self.pin_folder = g.add_folder("B: leader → follower", expand_by_default=True)
@@ -570,7 +572,10 @@ class Session:
                                               hint="Chain: L→R1→R2→…; Ring: chain closed R_M→R1; "
                                                    "Complete: all pairs; Star: leader pins everyone")
             self.topo_bg.on_click(self._cb(lambda ev: self.post("topology", ev.target.value)))
-        self.adj_rows: list = []
+        self.adj_rows: list = []          # button groups, one per shown row of A
+        self.adj_row_idx: list[int] = []  # the receiver each of them edits
+        self.adj_extra: list = []         # large formations: the in-neighbour list and the row chooser
+        self.adj_sel = 0
         self.pin_bg = None
         self._build_graph_rows()
 
@@ -581,18 +586,38 @@ class Session:
     def _pin_labels(self, B):
         return tuple(("●" if b > 0 else "○") + f"{i + 1}" for i, b in enumerate(B))
 
+    def _adj_list_text(self, A: np.ndarray) -> str:
+        """Every receiver's in-neighbours, compact: 'R2 ← R1, R5 · R3 ← (none) · …'."""
+        parts = []
+        for i in range(len(A)):
+            src = [f"R{j + 1}" for j in np.flatnonzero(A[i] > 0)]
+            parts.append(f"R{i + 1}\u00a0←\u00a0" + (",\u00a0".join(src) if src else "(none)"))
+        return " · ".join(parts)        # no-break spaces: an entry is not split over two lines
+
     def _build_graph_rows(self):
         g = self.client.gui
-        for h in self.adj_rows:
+        for h in self.adj_rows + self.adj_extra:
             h.remove()
-        self.adj_rows = []
+        self.adj_rows, self.adj_extra = [], []
         if self.pin_bg is not None:
             self.pin_bg.remove()
         A = gd.adjacency(self.preset)
+        M = len(A)
         with self.adj_folder:
-            for i in range(len(A)):
+            if M <= MATRIX_MAX:
+                self.adj_row_idx = list(range(M))
+            else:       # M rows of M toggles would not fit (nor draw quickly): the list, and one row
+                self.adj_sel = min(self.adj_sel, M - 1)
+                names = tuple(f"R{i + 1}" for i in range(M))
+                dd = g.add_dropdown("Edit row", names, initial_value=names[self.adj_sel],
+                                    hint="The receiver whose incoming edges the toggles below edit")
+                dd.on_update(self._cb(lambda ev: self.post("adj_row", ev.target.value)))
+                self.adj_extra = [g.add_markdown(self._adj_list_text(A)), dd]
+                self.adj_row_idx = [self.adj_sel]
+            for k, i in enumerate(self.adj_row_idx):
                 bg = g.add_button_group(f"R{i + 1} ←", self._adj_labels(i, A))
-                bg.on_click(self._cb(lambda ev, i=i: self.post("toggle_edge", i, ev.target.value)))
+                bg.on_click(self._cb(lambda ev, k=k: self.post("toggle_edge", self.adj_row_idx[k],
+                                                               ev.target.value)))
                 self.adj_rows.append(bg)
         with self.pin_folder:
             self.pin_bg = g.add_button_group("Leader →", self._pin_labels(self.preset.graph.B))
@@ -827,10 +852,16 @@ class Session:
 
     def _refresh_graph(self):
         A = gd.adjacency(self.preset)
-        for i, bg in enumerate(self.adj_rows):
+        for i, bg in zip(self.adj_row_idx, self.adj_rows):
             lab = self._adj_labels(i, A)
             if tuple(bg.options) != lab:
                 bg.options = lab
+            if bg.label != f"R{i + 1} ←":
+                bg.label = f"R{i + 1} ←"
+        if self.adj_extra:
+            text = self._adj_list_text(A)
+            if self.adj_extra[0].content != text:
+                self.adj_extra[0].content = text
         lab = self._pin_labels(self.preset.graph.B)
         if self.pin_bg is not None and tuple(self.pin_bg.options) != lab:
             self.pin_bg.options = lab
@@ -1162,6 +1193,12 @@ class Session:
             if j == i:
                 return
             self._try_edit(lambda p: gd.toggle_edge(p, i, j), "Graph")
+        elif kind == "adj_row":
+            names = [f"R{k + 1}" for k in range(len(self.preset.followers))]
+            if self.adj_extra and it[1] in names:
+                self.adj_sel = names.index(it[1])
+                self.adj_row_idx[0] = self.adj_sel
+                self._refresh_graph()
         elif kind == "toggle_pair":
             src, dst = it[1], it[2]
             M = len(self.preset.followers)

@@ -117,6 +117,30 @@ def test_unpinning_shows_no_spanning_tree(tab):
     goto_tab(page, "Design")
 
 
+def test_large_formation_edits_one_row_of_the_matrix(tab):
+    """Beyond MATRIX_MAX followers the Graph tab lists every receiver's in-neighbours and edits one row,
+    chosen in 'Edit row' (guards Session._build_graph_rows / the 'adj_row' intent through the real page)."""
+    from app import gui_design as gd
+    page, s = tab
+    label = next(lab for lab, path in gd.bundled_presets() if path.name == "large-16.json")
+    s.post("load_bundled", label)
+    wait_for(lambda: s.wait_idle() and len(s.preset.followers) == 16, 30, what="the 16-robot preset")
+    goto_tab(page, "Graph")
+    page.get_by_text("R16\u00a0←\u00a0R8").first.wait_for()
+    assert page.get_by_text("R3 ←", exact=True).count() == 0           # no row per receiver
+    row(page, "Edit row").locator("input").first.click()
+    page.get_by_role("option", name="R7", exact=True).click()
+    wait_for(lambda: s.adj_row_idx == [6], 20, what="row R7 chosen")
+    row(page, "R7 ←").get_by_role("button", name="○12", exact=True).click()
+    wait_for(lambda: gd.adjacency(s.preset)[6, 11] == 1, 20, what="R7 listening to R12")
+    page.get_by_text("R7\u00a0←\u00a0R3,\u00a0R12").first.wait_for()
+    row(page, "R7 ←").get_by_role("button", name="●12", exact=True).wait_for()
+    assert not s.errors, s.errors
+    s.post("load_bundled", next(lab for lab, path in gd.bundled_presets() if path.name == "paper-section-vi.json"))
+    wait_for(lambda: s.wait_idle() and len(s.preset.followers) == 5, 30, what="the paper's preset again")
+    goto_tab(page, "Design")
+
+
 # ------------------------------------------------------------------------------------------ (5)
 
 def _upload(page, s, name, data: bytes):

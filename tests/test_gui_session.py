@@ -16,6 +16,7 @@ import core
 from app import gui_design as gd
 from core import PresetError
 from core.limits import GUI_MAX_FOLLOWERS, GUI_MAX_STEPS, GUI_MAX_UPLOAD_BYTES
+from app.gui import MATRIX_MAX
 
 
 @pytest.fixture(scope="module")
@@ -341,7 +342,8 @@ def test_every_bundled_preset_loads(session):
         s.post("load_bundled", label)
         s.wait_idle()
         assert gd.json_equal(s.preset, core.read_preset(path)), label
-        assert len(s.robot_nodes) == len(s.preset.followers) == len(s.adj_rows)
+        M = len(s.preset.followers)
+        assert len(s.robot_nodes) == M and len(s.adj_rows) == (M if M <= MATRIX_MAX else 1)
         s.post("step")
         s.wait_idle()
         assert s.sim_k == 1, label
@@ -365,3 +367,33 @@ def test_single_edge_editor(session):
     s.wait_idle()
     assert any(t.startswith("Refused: Edge R3") for t, _ in s.client.notes)
     assert not s.errors
+
+
+def test_large_formation_graph_editor_shows_lists_and_one_row(session):
+    # guards Session._build_graph_rows beyond MATRIX_MAX followers: M rows of M toggles (3600 buttons at
+    # the browser's 60) are replaced by every receiver's in-neighbour list and one editable row
+    s = session
+    s.post("load_bundled", next(label for label, path in gd.bundled_presets() if path.name == "large-16.json"))
+    s.wait_idle()
+    M = len(s.preset.followers)
+    assert M == 16 > MATRIX_MAX and len(s.adj_rows) == 1
+    listing = s.adj_extra[0].content.replace("\u00a0", " ")
+    assert "R1 ← (none)" in listing and "R2 ← R1" in listing and "R16 ← R8" in listing   # the binary tree
+    assert s.adj_rows[0].label == "R1 ←"
+    s.post("adj_row", "R5")
+    s.wait_idle()
+    assert s.adj_row_idx == [4] and s.adj_rows[0].label == "R5 ←"
+    assert tuple(s.adj_rows[0].options) == s._adj_labels(4, gd.adjacency(s.preset))
+    s.post("toggle_edge", s.adj_row_idx[0], "○9")      # what clicking button 9 of that row posts
+    s.wait_idle()
+    A = gd.adjacency(s.preset)
+    assert A[4, 8] == 1 and "R5 ← R2, R9" in s.adj_extra[0].content.replace("\u00a0", " ")
+    assert s.adj_rows[0].options[8] == "●9"
+    s.post("adj_row", "R99")                         # unknown: ignored
+    s.wait_idle()
+    assert s.adj_row_idx == [4] and not s.errors, s.errors
+    # back to a small formation: the whole matrix again
+    s.post("load_bundled", next(label for label, path in gd.bundled_presets() if path.name == "paper-section-vi.json"))
+    s.wait_idle()
+    assert len(s.adj_rows) == 5 and not s.adj_extra and s.adj_row_idx == [0, 1, 2, 3, 4]
+
