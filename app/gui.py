@@ -34,6 +34,7 @@ from core.analysis import analyze
 from core.limits import GUI_MAX_FOLLOWERS
 
 from . import gui_design as gd
+from .outputs import trajectory_csv
 
 # A tab closed while its worker was drawing a frame: viser warns about each message still queued for the
 # gone client. Expected and harmless (the session stops right after, Designer._on_disconnect).
@@ -86,9 +87,9 @@ def md_escape(text: str) -> str:
     return "  \n".join(lines)
 
 
-def safe_filename(name: str) -> str:
+def safe_filename(name: str, suffix: str = ".json") -> str:
     stem = re.sub(r"[^A-Za-z0-9_-]+", "-", name).strip("-")[:60] or "formation"
-    return stem + ".json"
+    return stem + suffix
 
 
 def yaw_wxyz(theta: float):
@@ -765,6 +766,10 @@ class Session:
             self.upload_btn.on_upload(on_upload)
             self.save_btn = g.add_button("Save JSON", icon=viser.Icon.DOWNLOAD)
             self.save_btn.on_click(self._cb(lambda ev: self.post("save")))
+            self.csv_btn = g.add_button("Download run (CSV)", icon=viser.Icon.TABLE_EXPORT,
+                                        hint="The run so far as trajectory.csv (the command line's format): "
+                                             "t, robot, x, y, theta, v, omega, e1, e2_z2, e2_z3")
+            self.csv_btn.on_click(self._cb(lambda ev: self.post("download_csv")))
 
     # ------------------------------------------------------------------ refresh (worker thread)
 
@@ -1259,6 +1264,19 @@ class Session:
         elif kind == "save":
             data = self.preset.to_json().encode("utf-8")
             self.client.send_file_download(safe_filename(self.preset.name), data, save_immediately=True)
+        elif kind == "download_csv":
+            res = self.sim.result()
+            if res.steps == 0:
+                self.notify("Nothing to download yet", "Press Play or Step first: the file holds the run so far.",
+                            color="blue", seconds=5)
+                return
+            data = trajectory_csv(res).encode("utf-8")
+            self.client.send_file_download(safe_filename(self.preset.name, "-run.csv"), data,
+                                           save_immediately=True)
+            if res.t[0] > 0:      # the session keeps the last HISTORY_CAP periods of an endless run
+                self.notify("Run downloaded (the last part)", f"t = {res.t[0]:.1f} to {res.t[-1]:.1f} s: the "
+                            f"designer keeps the last {HISTORY_CAP} periods; the command line's `run` writes "
+                            "whole runs.", color="blue", seconds=8)
 
     def _try_edit(self, fn, what: str, skip: str | None = None, drag: bool = False) -> bool:
         try:

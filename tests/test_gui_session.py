@@ -270,6 +270,34 @@ def test_session_save_load_round_trip(session):
     assert data.decode() == s.preset_json()
 
 
+def test_session_downloads_the_run_as_csv(session):
+    # guards the 'download_csv' intent: the run so far in the command line's trajectory.csv format
+    import csv
+    import io
+
+    from app.outputs import CSV_HEADER
+    s = session
+    s.post("download_csv")
+    s.wait_idle()
+    assert not s.client.downloads and s.client.notes[-1][0] == "Nothing to download yet"
+    for _ in range(7):
+        s.post("step")
+    s.wait_idle()
+    s.post("download_csv")
+    s.wait_idle()
+    name, data = s.client.downloads[-1]
+    assert name == "Paper-Section-VI-run.csv"
+    rows = list(csv.reader(io.StringIO(data.decode())))
+    assert ",".join(rows[0]) == CSV_HEADER
+    M = len(s.preset.followers)
+    assert len(rows) == 1 + 8 * (M + 1)                       # t = 0 .. 0.7 s, leader + followers
+    last = {r[1]: r for r in rows[-(M + 1):]}
+    assert abs(float(last["L"][0]) - 0.7) < 1e-9
+    for i in range(M):                                        # the session's own state, to print precision
+        np.testing.assert_allclose([float(x) for x in last[f"R{i + 1}"][2:5]], s.sim.poses[i], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose([float(x) for x in last["L"][2:5]], s.sim.leader, rtol=1e-9, atol=1e-12)
+
+
 def test_session_diverging_run_stops_with_message(session):
     s = session
     s.post("param", "Scheme", "coordination.scheme", ("exchange", "hold", "drop"), "hold")   # R = 10: diverges
