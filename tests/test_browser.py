@@ -192,6 +192,28 @@ def test_save_then_load_round_trips(tab, tmp_path):
     goto_tab(page, "Design")
 
 
+def test_download_run_csv(tab, tmp_path):
+    """The 'Download run (CSV)' button hands the browser the run so far in trajectory.csv format."""
+    from app.outputs import CSV_HEADER
+    page, s = tab
+    reset(page, s)
+    for _ in range(4):
+        click_run(page, "Step")
+    wait_for(lambda: s.wait_idle() and s.sim_k == 4, 30, what="four steps")
+    goto_tab(page, "Presets")
+    with page.expect_download(timeout=30000) as dl:
+        page.get_by_role("button", name="Download run (CSV)").click()
+    assert dl.value.suggested_filename == "Paper-Section-VI-run.csv"
+    path = tmp_path / "run.csv"
+    dl.value.save_as(path)
+    lines = path.read_text().splitlines()
+    M = len(s.preset.followers)
+    assert lines[0] == CSV_HEADER and len(lines) == 1 + 5 * (M + 1)
+    assert lines[-1].split(",")[:2] == ["0.4", f"R{M}"]
+    reset(page, s)
+    goto_tab(page, "Design")
+
+
 # ------------------------------------------------------------------------------------------ (7)
 
 def test_two_tabs_are_independent(tab, browser, designer):
