@@ -131,21 +131,18 @@ def csr(A: np.ndarray):
     return np.cumsum(indptr), cols.astype(np.int64), A[rows, cols].astype(float)
 
 
-def _lam_max_small(H, As):
+def _lam_max_small(H, Hinv, As):
     """lambda_max(phi) = lambda_max(H^-1 As' As), an n x n problem instead of m x m."""
     n = H.shape[0]
     G = np.empty((n, n))
     _mm(As.T, As, G)
-    if n <= 2:         # closed form on H^-1 G (real spectrum: similar to a symmetric PSD matrix)
+    if n <= 2:         # closed form on K = H^-1 G (real spectrum: similar to a symmetric PSD matrix)
+        K = np.empty((n, n))
+        _mm(Hinv, G, K)
         if n == 1:
-            return G[0, 0] / H[0, 0]
-        det = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
-        g00 = (H[1, 1] * G[0, 0] - H[0, 1] * G[1, 0]) / det
-        g01 = (H[1, 1] * G[0, 1] - H[0, 1] * G[1, 1]) / det
-        g10 = (H[0, 0] * G[1, 0] - H[1, 0] * G[0, 0]) / det
-        g11 = (H[0, 0] * G[1, 1] - H[1, 0] * G[0, 1]) / det
-        half = 0.5 * (g00 + g11)
-        return half + np.sqrt(max(half * half - (g00 * g11 - g01 * g10), 0.0))
+            return K[0, 0]
+        half = 0.5 * (K[0, 0] + K[1, 1])
+        return half + np.sqrt(max(half * half - (K[0, 0] * K[1, 1] - K[0, 1] * K[1, 0]), 0.0))
     Li = np.linalg.inv(np.linalg.cholesky(H))          # symmetric form L^-1 G L^-T, H = L L'
     C = Li @ G @ Li.T
     return np.linalg.eigvalsh(0.5 * (C + C.T))[-1]
@@ -208,7 +205,7 @@ def _factor(S, Q, R, Ct, step_factor):
                 As[i, r, l] = A[i, r, l] * d[i, r]
                 theta[i, l, r] = HA[l, r] * d[i, r]
         _mm(As[i], theta[i], phi[i])
-        step[i, 0] = step_factor / _lam_max_small(Hi, As[i])
+        step[i, 0] = step_factor / _lam_max_small(Hi, Hv, As[i])
         _mm(Hv, Si.T, Z[i])
         for l in range(n):
             for b in range(q):
