@@ -13,7 +13,6 @@ import json
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -22,7 +21,9 @@ from core.controller import Controller, SubSolver
 from core.metrics import summarize
 from core.solvers import gpnn_factor, gpnn_solve, solve_enumerate
 
-PRESETS = Path(__file__).resolve().parents[1] / "presets"
+from app.paths import default_preset, presets_dir
+
+PRESETS = presets_dir()
 
 
 def _median_time(fn, repeats):
@@ -41,7 +42,7 @@ def _run(sc, backend="auto"):
 
 
 def paper_runs(repeats):
-    base = core.load_preset(PRESETS / "paper-section-vi.json")
+    base = core.load_preset(default_preset())
     rows = []
     cases = [("exchange", {}, "gpnn", "auto"), ("exchange", {}, "gpnn", "numpy"), ("exchange", {}, "exact", "auto"),
              ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "gpnn", "auto"),
@@ -91,7 +92,7 @@ def scaling(steps, sizes):
 def _capture(step, backend, method, record):
     """Run the paper case to period `step` and call record(solver, args) at every call of
     SubSolver.<method> on the lateral subsystem during that period."""
-    sc = core.load_preset(PRESETS / "paper-section-vi.json")
+    sc = core.load_preset(default_preset())
     sim = core.Simulation(sc)
     sim.controller = Controller(sc, backend=backend)
     orig = getattr(SubSolver, method)
