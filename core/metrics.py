@@ -64,23 +64,41 @@ def limit_violations(result) -> dict:
     return out
 
 
-def diverged(result) -> tuple[bool, str | None]:
-    """Errors ran away: non-finite values, a consensus error beyond e_max, or errors that grew."""
-    sc = result.scenario
-    if result.stopped:
-        return True, result.stopped
-    err = consensus_error(result)
+GROWTH = 2.0          # errors beyond GROWTH x their start (at least CONVERGED_TOL) have grown, not decayed
+GROWTH_GRACE = 10     # samples: a transient in the first steps is not yet a divergence
+
+
+def divergence(t: np.ndarray, err: np.ndarray, e_max: float, start: float | None = None,
+               stopped: str | None = None) -> str | None:
+    """The one rule for a diverged run, judged on the record so far; the reason, or None.
+
+    t (n,) s and err (n,), the largest consensus error at each sample (``consensus_error``). Diverged:
+    the engine stopped the run (``stopped``), an error is not finite, an error exceeded e_max, or, after
+    GROWTH_GRACE samples, the errors of the last tenth of the record exceed GROWTH times their start
+    (``start``, default err[0], at least CONVERGED_TOL) instead of decaying. The summary judges a whole
+    run with it and the live designer the run so far, after every step.
+    """
+    if stopped:
+        return stopped
+    err = np.asarray(err, float)
+    if not len(err):
+        return None
     if not np.isfinite(err).all():
-        return True, "non-finite consensus errors"
-    if err.max() > sc.e_max:
-        k = int(np.argmax(err > sc.e_max))
-        return True, f"a consensus error exceeded e_max = {sc.e_max:g} at t = {result.t[k]:.2f} s"
-    n_tail = max(1, len(err) // 10)
-    start = max(err[0], CONVERGED_TOL)
-    if err[-n_tail:].max() > 2 * start:
-        return True, (f"the consensus errors grew from {err[0]:.3g} to {err[-n_tail:].max():.3g} "
-                      "instead of decaying")
-    return False, None
+        return "non-finite consensus errors"
+    if err.max() > e_max:
+        k = int(np.argmax(err > e_max))
+        return f"a consensus error ({err[k]:.3g}) exceeded e_max = {e_max:g} at t = {t[k]:.2f} s"
+    first = float(err[0]) if start is None else float(start)
+    tail = err[-max(1, len(err) // 10):].max()
+    if len(err) > GROWTH_GRACE and tail > GROWTH * max(first, CONVERGED_TOL):
+        return f"the consensus errors grew from {first:.3g} to {tail:.3g} instead of decaying"
+    return None
+
+
+def diverged(result) -> tuple[bool, str | None]:
+    """(diverged, reason) of a run by ``divergence``."""
+    why = divergence(result.t, consensus_error(result), result.scenario.e_max, stopped=result.stopped)
+    return why is not None, why
 
 
 def summarize(result, analysis=None) -> dict:

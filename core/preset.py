@@ -76,7 +76,7 @@ WeightList = Annotated[list[Weight], _FailFast()]
 class Leader(_Model):
     pose: Pose = Field(description="[x m, y m, theta rad]")
     v: Num = Field(ge=-BIG, le=BIG, description="linear speed, m/s")
-    omega: Num = Field(ge=-BIG, le=BIG, description="angular speed, rad/s")
+    omega: Num = Field(ge=-BIG, le=BIG, description="angular speed, rad/s (0 violates Assumption 1)")
 
 
 class Follower(_Model):
@@ -102,7 +102,7 @@ class Mpc(_Model):
     N: Int = Field(3, ge=1, le=50, description="prediction horizon, steps")
     Nu: Int = Field(2, ge=1, le=50, description="control horizon, steps")
     Q: Num = Field(1e4, ge=1e-9, le=1e12, description="error weight (times identity)")
-    R: Num = Field(10.0, ge=1e-9, le=1e12, description="increment weight (times identity)")
+    R: Num = Field(10.0, ge=1e-9, le=1e12, description="increment weight (times identity); larger is smoother and slower")
     alpha: Num = Field(1.0, gt=0, le=100.0, description="transform constant alpha")
     frame: Optional[Literal["world", "leader_start"]] = Field(
         None, description="coordinates of the transform (7): 'world' (default, as in the paper) or "
@@ -116,9 +116,9 @@ class Mpc(_Model):
 
 
 class Limits(_Model):
-    v_max: Num = Field(10.0, gt=0, le=1e6)
-    v_min: Optional[Num] = Field(None, ge=-1e6, description="defaults to -v_max")
-    omega_max: Num = Field(5.0, gt=0, le=1e6)
+    v_max: Num = Field(10.0, gt=0, le=1e6, description="largest speed, m/s")
+    v_min: Optional[Num] = Field(None, ge=-1e6, description="smallest speed, m/s; empty: -v_max")
+    omega_max: Num = Field(5.0, gt=0, le=1e6, description="largest turn rate, rad/s")
     dv_max: Num = Field(2.0, gt=0, le=1e6, description="bound on the u2 increment per step")
     domega_max: Num = Field(1.0, gt=0, le=1e6, description="bound on the omega increment per step")
     e_max: Num = Field(10.0, gt=0, le=1e6, description="bound on every consensus error")
@@ -135,16 +135,18 @@ class Limits(_Model):
 
 
 class Coordination(_Model):
-    scheme: Literal["exchange", "hold", "drop"] = "exchange"
-    max_rounds: Int = Field(200, ge=1, le=100000)
-    tol: Num = Field(1e-10, gt=0, le=1.0)
+    scheme: Literal["exchange", "hold", "drop"] = Field(
+        "exchange", description="exchange: plans broadcast and re-solved; hold: neighbours' last inputs; "
+        "drop: neighbours ignored")
+    max_rounds: Int = Field(200, ge=1, le=100000, description="exchange rounds per step at most")
+    tol: Num = Field(1e-10, gt=0, le=1.0, description="stop exchanging when no plan changes by more than this")
 
 
 class Solver(_Model):
-    method: Literal["gpnn", "exact"] = "gpnn"
-    tol: Num = Field(1e-10, gt=0, le=1.0)
-    max_iter: Int = Field(200000, ge=1, le=10_000_000)
-    warm_start: StrictBool = True
+    method: Literal["gpnn", "exact"] = Field("gpnn", description="gpnn: the paper's neural network; exact: DAQP")
+    tol: Num = Field(1e-10, gt=0, le=1.0, description="GPNN stopping tolerance on the projection residual")
+    max_iter: Int = Field(200000, ge=1, le=10_000_000, description="GPNN iterations per QP at most")
+    warm_start: StrictBool = Field(True, description="start each GPNN from the previous step's duals")
 
 
 class Preset(_Model):

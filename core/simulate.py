@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 import time
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from .controller import Controller, StepInfo
+from .history import Ring
+from .metrics import shape_error
 from .model import unicycle_step, with_leader
 
 
@@ -49,11 +50,37 @@ NUMERICAL_ERRORS = (np.linalg.LinAlgError, FloatingPointError, OverflowError, Ze
 _STAT_FIELDS = ("rounds", "iterations", "max_iterations", "residual", "plan_change", "relaxed", "unsolved")
 
 
+def reset_reason(old, new) -> str | None:
+    """Why a running Simulation of scenario ``old`` cannot take ``new`` live (None: it can).
+
+    The one rule for live changes: weights, limits, the pattern, the graph, the leader's twist, the
+    scheme, the solver and the duration apply at the next step; the robot count, N, N_u and T change the
+    problem's shapes, the transform frame moves z, and start poses only mean something at t = 0.
+    """
+    if old.M != new.M:
+        return "the robot count changed"
+    if (old.N, old.Nu, old.T) != (new.N, new.Nu, new.T):
+        return "N, N_u or T changed"
+    if not np.array_equal(old.origin, new.origin):
+        return "the transform frame changed"
+    if not (np.array_equal(old.poses, new.poses) and np.array_equal(old.leader_pose, new.leader_pose)):
+        return "a start pose changed"
+    return None
+
+
+# The preset fields whose change reset_reason refuses, besides the followers and the start poses
+# (editors say so in their hints; a test checks this list against reset_reason).
+RESET_FIELDS = ("mpc.T", "mpc.N", "mpc.Nu", "mpc.frame")
+
+_STATE_FIELDS = ("poses", "leader", "z", "zL", "e1", "e2", "shape")
+
+
 class Simulation:
     """One closed-loop run that can be advanced a period at a time (the GUI's worker owns one).
 
-    Live changes: ``reconfigure(scenario)`` takes a scenario with the same robot count, N, N_u and T
-    (weights, limits, pattern, leader twist, scheme, solver) at the next step.
+    Live changes: ``reconfigure(scenario)`` takes any scenario that ``reset_reason`` allows at the
+    next step. Views read the current state (``poses``, ``leader``, ``errors``, ``inputs``) and the
+    record (``history``) through public attributes, never the controller.
     """
 
     RUNAWAY = 1e6   # m or rad: a state this large is a runaway, the run stops
@@ -67,10 +94,10 @@ class Simulation:
         self.poses = scenario.poses.copy()
         self.leader = scenario.leader_pose.copy()
         self.stopped: str | None = None
-        self._rec = {k: deque(maxlen=history) for k in ("poses", "leader", "z", "zL", "e1", "e2")}
-        self._rec.update({k: deque(maxlen=None if history is None else max(history - 1, 0))
+        cap, grow = (history, False) if history is not None else (scenario.steps + 1, True)
+        self._rec = {k: Ring(cap, grow) for k in ("t", *_STATE_FIELDS)}
+        self._rec.update({k: Ring(max(cap - 1, 1) if history is not None else cap, grow)
                           for k in ("v", "omega", *_STAT_FIELDS)})
-        self._t = deque(maxlen=history)
         self._record_state()
         self.wall_time = 0.0
 
@@ -82,10 +109,31 @@ class Simulation:
     def done(self) -> bool:
         return self.stopped is not None or self.k >= self.scenario.steps
 
+    @property
+    def errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """The consensus errors now: e1 (M,) rad and e2 (M, 2) [z2, z3 components]."""
+        m = self._measured
+        return m[2], m[3]
+
+    @property
+    def inputs(self) -> tuple[np.ndarray, np.ndarray]:
+        """v (M,) m/s and omega (M,) rad/s applied over the last period (zeros before the first)."""
+        c = self.controller
+        return c.v_prev, c.omega_prev
+
+    def history(self, name: str) -> np.ndarray:
+        """The record kept so far, oldest first, as a read-only view valid until the next step:
+        't' (n,) s; 'poses' (n, M, 3); 'leader' (n, 3); 'z' (n, M, 3); 'zL' (n, 3); 'e1' (n, M);
+        'e2' (n, M, 2); 'shape' (n,) m (the shape error against the pattern of that time); one sample
+        fewer for 'v', 'omega' (n-1, M) and the StepInfo fields ('rounds', 'iterations', ...: (n-1, 2))."""
+        return self._rec[name].view((self.scenario.M,) if name in ("v", "omega") else (2,))
+
     def reconfigure(self, scenario) -> None:
+        """Take a changed scenario from the next step on; ValueError if ``reset_reason`` forbids it."""
         old = self.scenario
-        if (scenario.M, scenario.N, scenario.Nu, scenario.T) != (old.M, old.N, old.Nu, old.T):
-            raise ValueError("robot count, N, N_u and T cannot change during a run; reset it instead")
+        why = reset_reason(old, scenario)
+        if why is not None:
+            raise ValueError(f"{why}: this cannot change during a run; reset it instead")
         self.scenario = scenario
         self.controller.configure(scenario)
         if scenario.method != old.method:
@@ -95,13 +143,14 @@ class Simulation:
     def _record_state(self):
         self._measured = m = self.controller.measure(self.poses, self.leader)
         rec = self._rec
-        rec["poses"].append(self.poses)      # the engine never modifies these arrays in place
+        rec["t"].append(self.t)
+        rec["poses"].append(self.poses)
         rec["leader"].append(self.leader)
         rec["z"].append(m[0])
         rec["zL"].append(m[1])
         rec["e1"].append(m[2])
         rec["e2"].append(m[3])
-        self._t.append(self.t)
+        rec["shape"].append(shape_error(self.poses, self.scenario.offsets))
 
     def step(self) -> StepInfo | None:
         """Advance one period; returns its StepInfo, or None when the run is over."""
@@ -151,21 +200,18 @@ class Simulation:
         return self.result()
 
     def result(self) -> Result:
-        rec = self._rec
-        K = len(rec["v"])
+        """The record kept so far as a Result (copies)."""
         M = self.scenario.M
 
-        def stack(name, shape):
-            return np.array(rec[name]) if rec[name] else np.zeros((0,) + shape)
+        def h(name):
+            return self.history(name).copy()
 
         return Result(
-            scenario=self.scenario, t=np.array(self._t),
-            poses=np.array(rec["poses"]), leader=np.array(rec["leader"]), z=np.array(rec["z"]),
-            zL=np.array(rec["zL"]), e1=np.array(rec["e1"]), e2=np.array(rec["e2"]),
-            v=stack("v", (M,)), omega=stack("omega", (M,)),
-            **{f: stack(f, (2,)) for f in _STAT_FIELDS},
+            scenario=self.scenario, t=h("t"), poses=h("poses"), leader=h("leader"), z=h("z"), zL=h("zL"),
+            e1=h("e1"), e2=h("e2"), v=h("v").reshape(-1, M), omega=h("omega").reshape(-1, M),
+            **{f: h(f).reshape(-1, 2) for f in _STAT_FIELDS},
             stopped=self.stopped, wall_time_s=self.wall_time,
-        ) if K >= 0 else None
+        )
 
 
 def simulate(scenario, duration: float | None = None, progress=None) -> Result:
