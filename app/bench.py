@@ -13,15 +13,15 @@ import json
 import statistics
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
 import core
+from app.paths import default_preset, presets_dir
 from core.controller import Controller, SubSolver
 from core.metrics import summarize
 from core.solvers import gpnn_factor, gpnn_solve, solve_enumerate
-
-from app.paths import default_preset, presets_dir
 
 PRESETS = presets_dir()
 
@@ -52,10 +52,11 @@ def paper_runs(repeats):
     for label, ch, method, backend in cases:
         sc = base.with_preset_changes(**ch, solver={"method": method})
         reps = repeats if method == "gpnn" and backend == "auto" else max(1, min(repeats, 3))
-        t, r = _median_time(lambda: _run(sc, backend), reps)
+        t, r = _median_time(lambda sc=sc, backend=backend: _run(sc, backend), reps)   # called at once, in the loop
         s = summarize(r)
         rows.append({
-            "case": label, "solver": method if method == "exact" else f"gpnn ({'compiled' if backend == 'auto' else 'numpy'})",
+            "case": label,
+            "solver": method if method == "exact" else f"gpnn ({'compiled' if backend == 'auto' else 'numpy'})",
             "wall_s": t, "per_step_ms": 1e3 * t / r.steps,
             "gpnn_iterations_per_step": (r.iterations.sum() / r.steps) if method == "gpnn" else None,
             "rounds_per_step": [float(x) for x in r.rounds.mean(axis=0)],
@@ -80,6 +81,7 @@ def scaling(steps, sizes):
                 t0 = time.perf_counter()
                 info = sim.step()
                 times.append(time.perf_counter() - t0)
+                assert info is not None, "the run ended before the timed steps"
                 rounds.append(info.rounds)
                 change = max(change, *info.plan_change)
             rows.append({"graph": graph, "M": M, "steps_timed": n, "step_ms": 1e3 * statistics.median(times),
@@ -155,7 +157,7 @@ def qp_batch(repeats, step):
 
     def gpnn(warm_start):
         return [gpnn_solve(f, q.r, q.l, q.h, y if warm_start else None, sc.solver_tol, sc.max_iter)[0]
-                for f, q, y in zip(facs, qps, warm)]
+                for f, q, y in zip(facs, qps, warm, strict=True)]
     record("GPNN batched, warm (closed loop)", lambda: gpnn(True))
     record("GPNN batched, cold", lambda: gpnn(False))
     if kernels.HAVE_NUMBA:
@@ -236,7 +238,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     repeats = a.repeats or (2 if a.quick else 5)
     sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
-    out = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
+    out: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
     out["paper"] = paper_runs(repeats)
     print(table(out["paper"], [("case", "case"), ("solver", "solver"), ("wall_s", "30 s run [s]"),
                                ("per_step_ms", "per step [ms]"), ("gpnn_iterations_per_step", "GPNN it/step"),

@@ -68,7 +68,8 @@ def _hull(points: np.ndarray) -> np.ndarray | None:
     def cross(o, a, b):
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
-    lower, upper = [], []
+    lower: list[tuple[float, ...]] = []
+    upper: list[tuple[float, ...]] = []
     for p in pts:
         while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
             lower.pop()
@@ -120,7 +121,7 @@ def trajectories_png(result) -> bytes:
     cols = _colors(len(show))
     fig, ax = plt.subplots(figsize=(8, 7), layout="constrained")
     ax.plot(L[:, 0], L[:, 1], "--", color=LEADER_COLOR, lw=1.5, label="leader path", zorder=3)
-    for c, i in zip(cols, show):
+    for c, i in zip(cols, show, strict=True):
         ax.plot(P[:, i, 0], P[:, i, 1], "-", color=c, lw=1.0, label=f"R{i + 1}" if M <= 10 else None)
     if M > 10:
         ax.plot([], [], "-", color="gray", lw=1.0,
@@ -167,7 +168,7 @@ def _series_panel(ax, t, Y, leader=None, steps=False, unit="", name=""):
             lo, hi = np.nanmin(Y, axis=1), np.nanmax(Y, axis=1)
         ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.2, lw=0, step="post" if steps else None,
                         label=f"range over all {M} followers")
-    for c, i in zip(cols, show):
+    for c, i in zip(cols, show, strict=True):
         ax.plot(t, Y[:, i], color=c, lw=1.0, drawstyle=ds, label=f"R{i + 1}")
     if leader is not None:
         ax.plot(t, leader, "--", color=LEADER_COLOR, lw=1.5, drawstyle=ds, label="leader")
@@ -182,7 +183,7 @@ def _limit_lines(ax, data: np.ndarray, lo: float, hi: float, name: str, unit: st
     span = max(dmax - dmin, 1e-9)
     pad = 0.08 * span
     shown, hidden = [], []
-    for val, lab in ((hi, f"{name} max"), (lo, f"{name} min")):
+    for val, _lab in ((hi, f"{name} max"), (lo, f"{name} min")):
         if dmin - 0.6 * span <= val <= dmax + 0.6 * span:
             ax.axhline(val, color="tab:red", ls="-.", lw=1.0)
             shown.append(val)

@@ -10,6 +10,8 @@ Per round and robot i (Jacobi: every robot reads the neighbours' previous broadc
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 try:
@@ -117,6 +119,8 @@ def _coordinate(indptr, indices, weights, c, G, Pt, Z, theta, phi, step, ls, hs,
     return du, Ynew, done_rounds, change, it_sum, it_max, res_max, unsolved
 
 
+# The compiled kernels below are None without numba; callers check HAVE_NUMBA (or the backend) first.
+coordinate: Any
 if HAVE_NUMBA:
     coordinate = numba.njit(cache=True, fastmath=False)(_coordinate)
 else:  # pragma: no cover
@@ -257,6 +261,9 @@ def _propagate_xi(xi0, v, omega, N, T, alpha, s):
     return out
 
 
+factor: Any
+lateral_model: Any
+propagate_xi: Any
 if HAVE_NUMBA:
     propagate_xi = numba.njit(cache=True)(_propagate_xi)
     _mm = numba.njit(cache=True)(_mm)

@@ -24,7 +24,7 @@ class QP:
     def batch(self) -> int:
         return self.r.shape[0]
 
-    def take(self, idx) -> "QP":
+    def take(self, idx) -> QP:
         return QP(self.H[idx], self.r[idx], self.A[idx], self.l[idx], self.h[idx])
 
 

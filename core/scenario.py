@@ -52,7 +52,7 @@ class Scenario:
         return int(round(self.duration / self.T))
 
     @classmethod
-    def from_preset(cls, p: Preset) -> "Scenario":
+    def from_preset(cls, p: Preset) -> Scenario:
         A = np.array(p.adjacency(), dtype=float).reshape(len(p.followers), len(p.followers))
         B = np.array(p.graph.B, dtype=float)
         lim, mpc, co, so = p.limits, p.mpc, p.coordination, p.solver
@@ -71,7 +71,7 @@ class Scenario:
             origin=np.array(p.leader.pose[:2], dtype=float) if mpc.frame == "leader_start" else np.zeros(2),
         )
 
-    def with_preset_changes(self, **changes) -> "Scenario":
+    def with_preset_changes(self, **changes) -> Scenario:
         """A new scenario from a nested update of the preset, e.g. mpc={'R': 1000}; validated."""
         from .preset import parse_preset
         data = self.preset.model_dump(mode="json", exclude_none=True)

@@ -16,7 +16,6 @@ import numpy as np
 
 from .qp import QP, Solution, kkt_residual
 
-
 STEP = 1.5   # Euler step in units of 1 / lambda_max(phi)
 
 
@@ -169,8 +168,8 @@ def solve_enumerate(qp: QP) -> Solution:
     best_f = np.where(feasible, 0.5 * np.einsum("bi,bij,bj->b", zeta, H, zeta) + (r * zeta).sum(1), np.inf)
     HAt = Hinv @ np.swapaxes(A, 1, 2)                        # (M, n, m)
     for k in range(1, n + 1):
-        for rows in combinations(range(m), k):
-            rows = list(rows)
+        for combo in combinations(range(m), k):
+            rows = list(combo)
             Aw = A[:, rows, :]                               # (M, k, n)
             G = Aw @ HAt[:, :, rows]                         # (M, k, k)
             det_ok = np.abs(np.linalg.det(G)) > 1e-12 * np.abs(G).max(axis=(1, 2)) ** k
@@ -180,7 +179,7 @@ def solve_enumerate(qp: QP) -> Solution:
             Ginv = np.linalg.inv(Gs)
             Az = (Aw @ zeta[:, :, None])[:, :, 0]
             for sides in product((0, 1), repeat=k):
-                b = np.stack([l[:, j] if s == 0 else h[:, j] for j, s in zip(rows, sides)], 1)
+                b = np.stack([l[:, j] if s == 0 else h[:, j] for j, s in zip(rows, sides, strict=True)], 1)
                 if not np.isfinite(b).any():
                     continue
                 lam = (Ginv @ (b - Az)[:, :, None])[:, :, 0]           # x = zeta + H^-1 Aw' lam
