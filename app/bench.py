@@ -42,6 +42,7 @@ def _run(sc, backend="auto"):
 
 
 def paper_runs(repeats):
+    """Section 1: the paper's 30 s run per scheme x solver; rows with wall time in s, per step in ms."""
     base = core.load_preset(default_preset())
     rows = []
     cases = [("exchange", {}, "gpnn", "auto"), ("exchange", {}, "gpnn", "numpy"), ("exchange", {}, "exact", "auto"),
@@ -66,6 +67,7 @@ def paper_runs(repeats):
 
 
 def scaling(steps, sizes):
+    """Section 2: median closed-loop step time in ms for the swarm-{tree,chain}-M presets, M in sizes."""
     rows = []
     for graph in ("tree", "chain"):
         for M in sizes:
@@ -133,6 +135,7 @@ def capture_kernel_call(step):
 
 
 def qp_batch(repeats, step):
+    """Section 3: one step's lateral QP batch by each solver; (rows with us per QP and max error, meta)."""
     import daqp
     import osqp
     import scipy.sparse as sp
@@ -222,6 +225,7 @@ def _fmt(v, nd=3):
 
 
 def table(rows, cols, title):
+    """Plain-text table of rows (dicts); cols are (key, heading) pairs."""
     head = [c[1] for c in cols]
     body = [[_fmt(r[c[0]]) for c in cols] for r in rows]
     w = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
@@ -231,6 +235,7 @@ def table(rows, cols, title):
 
 
 def main(argv=None) -> int:
+    """`formation-designer bench [--json FILE] [--quick] [--repeats N]`: print the sections; returns 0."""
     ap = argparse.ArgumentParser(prog="formation-designer bench", description=__doc__.split("\n")[0])
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")

@@ -68,6 +68,7 @@ def _port(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of the run, check and serve commands (bench's arguments are app.bench's)."""
     p = _Parser(prog=PROG, description="Design and simulate leader-follower formations of unicycle robots "
                 "(distributed NMPC with a GPNN QP solver, Xiao & Chen 2019). Without a command: the browser "
                 "interface.")
@@ -181,6 +182,7 @@ def _analysis(sc):
 # ---------------------------------------------------------------- check
 
 def cmd_check(args) -> int:
+    """`check PRESET`: print the design and what to expect (the analysis); returns the exit code."""
     sc = _load(args.preset)
     an = _analysis(sc)
     out = [f"{args.preset}: valid preset.", *_design_lines(sc), "", "What to expect:"]
@@ -280,6 +282,7 @@ def _human_summary(s: dict, sc, sentences: list[str], out: Path, files: list[str
 
 
 def cmd_run(args) -> int:
+    """`run PRESET`: simulate; write summary.json, trajectory.csv and the figures to --out; returns the exit code."""
     sc = _load(args.preset)
     changes = {}
     if args.duration is not None:
@@ -333,6 +336,7 @@ def cmd_run(args) -> int:
 # ---------------------------------------------------------------- serve, bench
 
 def cmd_serve(preset: str | None, host: str, port: int) -> int:
+    """`serve [PRESET]`: the browser interface on host:port until stopped; returns the exit code."""
     if preset is not None:
         _load(preset)                  # bad input is reported before the server starts
     try:
@@ -351,6 +355,7 @@ def cmd_serve(preset: str | None, host: str, port: int) -> int:
 
 
 def cmd_bench(argv: list[str]) -> int:
+    """`bench ...`: app.bench.main with the arguments after 'bench'; returns the exit code."""
     try:
         from . import bench
     except ImportError as e:
@@ -363,6 +368,7 @@ def cmd_bench(argv: list[str]) -> int:
 # ---------------------------------------------------------------- main
 
 def main(argv: list[str] | None = None) -> int:
+    """The formation-designer command (argv defaults to sys.argv[1:]); returns the exit code (EXIT_*)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         if argv and argv[0] == "bench":       # everything after 'bench' belongs to app.bench

@@ -114,6 +114,7 @@ def _label_directions(points: np.ndarray, path: np.ndarray) -> np.ndarray:
 
 
 def trajectories_png(result) -> bytes:
+    """PNG of the leader's and followers' paths in the plane (x, y in m) of a core Result."""
     sc = result.scenario
     P, L = result.poses, result.leader
     K1, M = P.shape[0], P.shape[1]
@@ -226,14 +227,17 @@ def _input_png(result, which: str) -> bytes:
 
 
 def velocities_png(result) -> bytes:
+    """PNG of the linear velocities v (m/s) over t (s), with the limits."""
     return _input_png(result, "v")
 
 
 def angular_velocities_png(result) -> bytes:
+    """PNG of the angular velocities omega (rad/s) over t (s), with the limits."""
     return _input_png(result, "omega")
 
 
 def errors_png(result) -> bytes:
+    """PNG of the consensus errors over t (s): e1 (rad), e2's z2 and z3 (m), and the largest of them (log)."""
     t = result.t
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, layout="constrained")
     _series_panel(axes[0], t, result.e1, unit="rad", name="e1 (heading)")

@@ -58,10 +58,12 @@ def json_safe(obj):
 
 
 def summary_text(summary: dict) -> str:
+    """summary.json's text: the summary made JSON-safe (NaN/inf as null), indented."""
     return json.dumps(json_safe(summary), indent=2, allow_nan=False) + "\n"
 
 
 def write_summary(path, summary: dict) -> None:
+    """Write summary_text(summary) to path atomically."""
     write_file(path, summary_text(summary))
 
 
@@ -107,4 +109,5 @@ def trajectory_csv(result, digits: int = 10) -> str:
 
 
 def write_trajectory(path, result) -> None:
+    """Write the run's trajectory.csv (see the module docstring) to path atomically."""
     write_file(path, trajectory_csv(result))

@@ -22,6 +22,7 @@ DENSE_LIMIT = 300
 
 @dataclass
 class Analysis:
+    """A design's properties before running it (see the module docstring); followers numbered 1..M."""
     spanning_tree: bool
     unreachable: list[int]              # followers 1..M the leader cannot reach
     f_eigenvalues: list[complex] | None
@@ -34,6 +35,7 @@ class Analysis:
     origin_distance: float = 0.0        # m, farthest start from the transform's origin (frame 'world')
 
     def as_dict(self) -> dict:
+        """The fields for summary.json; eigenvalues as [real, imag] pairs (None when not computed)."""
         return {
             "spanning_tree": self.spanning_tree,
             "unreachable_followers": self.unreachable,
@@ -257,6 +259,7 @@ def transient_gain(sc, steps: int | None = None) -> float:
 
 
 def analyze(sc) -> Analysis:
+    """Analyse a Scenario: graph (spanning tree, hops, F's eigenvalues), heading-loop stability, lateral decay."""
     unreach = unreachable_followers(sc.A, sc.B)
     ev = f_eigenvalues(sc.F)
     rho, jac = heading_loop(sc)

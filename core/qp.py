@@ -14,6 +14,7 @@ import numpy as np
 
 @dataclass
 class QP:
+    """A batch of M QPs: H (M, n, n), r (M, n), A (M, m, n), bounds l, h (M, m), possibly infinite."""
     H: np.ndarray
     r: np.ndarray
     A: np.ndarray
@@ -22,14 +23,17 @@ class QP:
 
     @property
     def batch(self) -> int:
+        """M, the number of QPs in the batch."""
         return self.r.shape[0]
 
     def take(self, idx) -> QP:
+        """The sub-batch of the QPs selected by idx (an index, slice or mask along the batch axis)."""
         return QP(self.H[idx], self.r[idx], self.A[idx], self.l[idx], self.h[idx])
 
 
 @dataclass
 class Solution:
+    """Solutions of a QP batch (M QPs, n variables, m constraint rows each)."""
     x: np.ndarray            # (M, n) primal
     y: np.ndarray            # (M, m) multipliers, H x + r = A' y
     iterations: np.ndarray   # (M,) solver iterations (GPNN Euler steps; active-set iterations)
@@ -54,6 +58,7 @@ def kkt_residual(qp: QP, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def objective(qp: QP, x: np.ndarray) -> np.ndarray:
+    """1/2 x'Hx + r'x of each QP at x (M, n); (M,)."""
     return 0.5 * np.einsum("bi,bij,bj->b", x, qp.H, x) + np.einsum("bi,bi->b", qp.r, x)
 
 

@@ -45,14 +45,17 @@ class Scenario:
 
     @property
     def M(self) -> int:
+        """Number of followers."""
         return len(self.B)
 
     @property
     def steps(self) -> int:
+        """Number of control periods T in the run's duration (both in s)."""
         return int(round(self.duration / self.T))
 
     @classmethod
     def from_preset(cls, p: Preset) -> Scenario:
+        """The arrays of a validated Preset (no further checks)."""
         A = np.array(p.adjacency(), dtype=float).reshape(len(p.followers), len(p.followers))
         B = np.array(p.graph.B, dtype=float)
         lim, mpc, co, so = p.limits, p.mpc, p.coordination, p.solver
@@ -89,6 +92,7 @@ def load_preset(path) -> Scenario:
 
 
 def scenario_from_dict(data) -> Scenario:
+    """Validate and convert a preset given as a dict or JSON text (parse_preset); raises PresetError."""
     from .preset import parse_preset
     return Scenario.from_preset(parse_preset(data))
 

@@ -53,6 +53,7 @@ def _lam_max(S: np.ndarray) -> np.ndarray:
 
 
 def gpnn_factor(H: np.ndarray, A: np.ndarray) -> GpnnFactors:
+    """The GPNN's factors of a QP batch, H (M, n, n) and A (M, m, n): what does not depend on r, l, h."""
     Hinv = _inv(H)
     HA = Hinv @ np.swapaxes(A, 1, 2)                    # H^-1 A'  (M, n, m)
     diag = np.einsum("bmi,bim->bm", A, HA)
