@@ -1,6 +1,6 @@
 """Session logic of the browser designer without a browser.
 
-gui_design is tested as pure functions; Session is driven through its intent queue with a stand-in
+design_edits is tested as pure functions; Session is driven through its intent queue with a stand-in
 client whose scene and gui are a real (unconnected) viser server's shared APIs.
 """
 from __future__ import annotations
@@ -13,10 +13,12 @@ import numpy as np
 import pytest
 
 import core
-from app import gui_design as gd
+from app.gui import MATRIX_MAX
+from app.gui import design_edits as gd
+from app.gui import intents as it
+from app.gui.panels.graph import row_labels
 from core import PresetError
 from core.limits import GUI_MAX_FOLLOWERS, GUI_MAX_STEPS, GUI_MAX_UPLOAD_BYTES
-from app.gui import MATRIX_MAX
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +26,7 @@ def paper_preset():
     return core.read_preset(gd.DEFAULT_PRESET)
 
 
-# ---------------------------------------------------------------------------------- gui_design
+# ---------------------------------------------------------------------------------- design_edits
 
 def test_toggle_edge_and_pin(paper_preset):
     p = paper_preset
@@ -183,20 +185,21 @@ def _wait(pred, timeout=30.0):
 def test_session_step_play_pause_reset(session):
     s = session
     p0 = s.poses.copy()
-    s.post("step")
+    s.post(it.Step())
     assert s.wait_idle()
     assert s.sim_k == 1 and abs(s.sim_t - 0.1) < 1e-12
-    s.post("speed", "max")
-    s.post("play")
+    s.post(it.SetSpeed("max"))
+    s.post(it.Play())
     _wait(lambda: s.sim_k >= 20)
-    s.post("pause")
+    s.post(it.Pause())
     s.wait_idle()
     k = s.sim_k
     time.sleep(0.2)
     assert s.sim_k == k and not s.playing
     assert np.abs(s.poses - p0).max() > 1e-3
-    assert len(s.hist["t"]) == k + 1
-    s.post("reset")
+    assert len(s.sim.history("t")) == k + 1
+    _wait(lambda: len(s.views.panels.plots.plots["e1"].data[0]) == k + 1, 5)   # all drawn (k < PLOT_POINTS)
+    s.post(it.Reset())
     s.wait_idle()
     assert s.sim_k == 0 and np.allclose(s.poses, p0)
     assert not s.errors, s.errors
@@ -204,31 +207,32 @@ def test_session_step_play_pause_reset(session):
 
 def test_session_live_change_keeps_running_and_structural_resets(session):
     s = session
-    s.post("speed", "max")
-    s.post("play")
+    s.post(it.SetSpeed("max"))
+    s.post(it.Play())
     _wait(lambda: s.sim_k >= 10)
-    s.post("pause")
+    s.post(it.Pause())
     s.wait_idle()
     k = s.sim_k
-    s.post("param", "R", "mpc.R", "text", "1000")
+    s.post(it.SetParam("mpc.R", "1000"))
     s.wait_idle()
     assert s.preset.mpc.R == 1000 and s.sim.scenario.R == 1000 and s.sim_k == k      # live
-    s.post("slot_drag", 0, "end", (0.1, 0.4), time.perf_counter())
+    s.post(it.SlotDrag(0, "end", (0.1, 0.4), time.perf_counter()))
     s.wait_idle()
     assert tuple(s.preset.followers[0].offset) == (0.1, 0.4) and s.sim_k == k
     assert np.allclose(s.sim.scenario.offsets[0], [0.1, 0.4])
-    s.post("param", "N", "mpc.N", "int", 4)
+    s.post(it.SetParam("mpc.N", 4))
     s.wait_idle()
     assert s.preset.mpc.N == 4 and s.sim_k == 0                                           # reset
+    assert s.notifications[-1] == ("Run reset to t = 0", "N, N_u or T changed; press Play to run the new design.")
 
 
 def test_session_refuses_invalid_values(session):
     s = session
     before = s.preset_json()
-    s.post("param", "N_u", "mpc.Nu", "int", 7)
-    s.post("param", "Q", "mpc.Q", "text", "lots")
-    s.post("param", "T", "mpc.T", "float", -1)
-    s.post("upload", "x.json", b"[1, 2]")
+    s.post(it.SetParam("mpc.Nu", 7))
+    s.post(it.SetParam("mpc.Q", "lots"))
+    s.post(it.SetParam("mpc.T", -1))
+    s.post(it.Upload("x.json", b"[1, 2]"))
     s.wait_idle()
     assert s.preset_json() == before
     titles = [t for t, _ in s.client.notes]
@@ -240,50 +244,51 @@ def test_session_refuses_invalid_values(session):
 
 def test_session_followers_graph_resize(session):
     s = session
-    s.post("add_follower")
+    s.post(it.AddFollower())
     s.wait_idle()
     assert len(s.preset.followers) == 6
-    assert len(s.robot_nodes) == 6 and len(s.adj_rows) == 6 and len(s.plots["e1"].data) == 7
-    assert s.selected == 5
-    s.post("remove_follower")
+    assert len(s.views.scene.robots) == 6 and len(s.views.panels.graph.rows) == 6
+    assert len(s.views.panels.plots.plots["e1"].data) == 7
+    assert s.view.selected == 5
+    s.post(it.RemoveSelected())
     s.wait_idle()
-    assert len(s.preset.followers) == 5 and len(s.adj_rows) == 5
-    s.post("toggle_pin", "●1")
+    assert len(s.preset.followers) == 5 and len(s.views.panels.graph.rows) == 5
+    s.post(it.TogglePin(0))
     s.wait_idle()
     assert "R1, R2, R3, R4, R5" in s.spanning_text()
-    s.post("topology", "Chain")
+    s.post(it.SetTopology("Chain"))
     s.wait_idle()
     assert "yes" in s.spanning_text()
 
 
 def test_session_save_load_round_trip(session):
     s = session
-    s.post("save")
+    s.post(it.SavePreset())
     s.wait_idle()
     name, data = s.client.downloads[-1]
     assert name == "Paper-Section-VI.json" and data.decode() == s.preset_json()
-    s.post("topology", "Star")
+    s.post(it.SetTopology("Star"))
     s.wait_idle()
     assert data.decode() != s.preset_json()
-    s.post("upload", name, data)
+    s.post(it.Upload(name, data))
     s.wait_idle()
     assert data.decode() == s.preset_json()
 
 
 def test_session_downloads_the_run_as_csv(session):
-    # guards the 'download_csv' intent: the run so far in the command line's trajectory.csv format
+    # guards the DownloadCsv intent: the run so far in the command line's trajectory.csv format
     import csv
     import io
 
     from app.outputs import CSV_HEADER
     s = session
-    s.post("download_csv")
+    s.post(it.DownloadCsv())
     s.wait_idle()
     assert not s.client.downloads and s.client.notes[-1][0] == "Nothing to download yet"
     for _ in range(7):
-        s.post("step")
+        s.post(it.Step())
     s.wait_idle()
-    s.post("download_csv")
+    s.post(it.DownloadCsv())
     s.wait_idle()
     name, data = s.client.downloads[-1]
     assert name == "Paper-Section-VI-run.csv"
@@ -300,15 +305,15 @@ def test_session_downloads_the_run_as_csv(session):
 
 def test_session_diverging_run_stops_with_message(session):
     s = session
-    s.post("param", "Scheme", "coordination.scheme", ("exchange", "hold", "drop"), "hold")   # R = 10: diverges
-    s.post("speed", "max")
-    s.post("play")
+    s.post(it.SetParam("coordination.scheme", "hold"))   # R = 10: diverges
+    s.post(it.SetSpeed("max"))
+    s.post(it.Play())
     _wait(lambda: not s.playing and s.sim_k > 0, timeout=120)
     assert s.sim.stopped or "diverge" in s.message
     assert any("diverged" in t for t, _ in s.client.notes)
     # still usable
-    s.post("reset")
-    s.post("step")
+    s.post(it.Reset())
+    s.post(it.Step())
     s.wait_idle()
     assert s.sim_k == 1 and not s.errors
 
@@ -318,7 +323,7 @@ def test_prediction_generation_drops_stale(session):
     _wait(lambda: s.pred_gen_drawn == s.pred_gen_requested > 0, timeout=60)
     g = s.pred_gen_drawn
     for r in ("100", "200", "300"):
-        s.post("param", "R", "mpc.R", "text", r)
+        s.post(it.SetParam("mpc.R", r))
     s.wait_idle()
     _wait(lambda: s.pred_gen_drawn == s.pred_gen_requested, timeout=60)
     assert s.pred_result.scenario.R == 300
@@ -352,13 +357,13 @@ def test_serve_prints_url_and_warns_for_network(capsys):
 def test_typed_values_are_debounced(session):
     s = session
     for v in ("1", "10", "100"):          # keystrokes of "100" in the R box
-        s.post("param_typed", "R", "mpc.R", "text", v)
+        s.post(it.SetParam("mpc.R", v, typed=True))
     time.sleep(0.1)
     assert s.preset.mpc.R == 10             # not yet: the user is still typing
     _wait(lambda: s.preset.mpc.R == 100, timeout=10)
-    s.post("param_typed", "T", "mpc.T", "float", 0.0)      # an intermediate invalid value...
-    s.post("param_typed", "T", "mpc.T", "float", 0.05)     # ...is never applied nor refused
-    s.post("step")                                          # any other intent applies pending values first
+    s.post(it.SetParam("mpc.T", 0.0, typed=True))     # an intermediate invalid value...
+    s.post(it.SetParam("mpc.T", 0.05, typed=True))    # ...is never applied nor refused
+    s.post(it.Step())                                  # any other intent applies pending values first
     s.wait_idle()
     assert s.preset.mpc.T == 0.05 and s.sim_k == 1
     assert not any(t == "Refused: T" for t, _ in s.client.notes)
@@ -367,15 +372,15 @@ def test_typed_values_are_debounced(session):
 def test_every_bundled_preset_loads(session):
     s = session
     for label, path in gd.bundled_presets():
-        s.post("load_bundled", label)
+        s.post(it.LoadBundled(label))
         s.wait_idle()
         assert gd.json_equal(s.preset, core.read_preset(path)), label
         M = len(s.preset.followers)
-        assert len(s.robot_nodes) == M and len(s.adj_rows) == (M if M <= MATRIX_MAX else 1)
-        s.post("step")
+        assert len(s.views.scene.robots) == M and len(s.views.panels.graph.rows) == (M if M <= MATRIX_MAX else 1)
+        s.post(it.Step())
         s.wait_idle()
         assert s.sim_k == 1, label
-    s.post("load_bundled", "../../etc/passwd")
+    s.post(it.LoadBundled("../../etc/passwd"))
     s.wait_idle()
     assert any(t == "Refused: bundled preset" for t, _ in s.client.notes)
     assert not s.errors, s.errors
@@ -384,44 +389,52 @@ def test_every_bundled_preset_loads(session):
 def test_single_edge_editor(session):
     s = session
     assert gd.adjacency(s.preset)[4, 3] == 0
-    s.post("toggle_pair", "R4", "R5")
+    g = s.views.panels.graph
+
+    def pair(src, dst):                        # what the one-edge editor posts for From -> To
+        g.edge_from.value, g.edge_to.value = src, dst
+        s.post(g.pair_intent())
+    pair("R4", "R5")
     s.wait_idle()
     assert gd.adjacency(s.preset)[4, 3] == 1
-    s.post("toggle_pair", "Leader", "R3")
+    pair("Leader", "R3")
     s.wait_idle()
     assert s.preset.graph.B[2] == 1
-    s.post("toggle_pair", "R3", "R3")          # self-loop: refused, unchanged
-    s.post("toggle_pair", "R9", "R1")          # unknown: ignored
+    pair("R3", "R3")                           # self-loop: refused, unchanged
+    s.post(it.ToggleEdge(receiver=8, sender=0))   # no R9: refused, unchanged
     s.wait_idle()
+    assert any(t == "Refused: Edge R1 → R9" for t, _ in s.client.notes)
     assert any(t.startswith("Refused: Edge R3") for t, _ in s.client.notes)
     assert not s.errors
 
 
 def test_large_formation_graph_editor_shows_lists_and_one_row(session):
-    # guards Session._build_graph_rows beyond MATRIX_MAX followers: M rows of M toggles (3600 buttons at
+    # guards GraphPanel.rebuild beyond MATRIX_MAX followers: M rows of M toggles (3600 buttons at
     # the browser's 60) are replaced by every receiver's in-neighbour list and one editable row
     s = session
-    s.post("load_bundled", next(label for label, path in gd.bundled_presets() if path.name == "large-16.json"))
+    g = s.views.panels.graph
+    s.post(it.LoadBundled(next(label for label, path in gd.bundled_presets() if path.name == "large-16.json")))
     s.wait_idle()
     M = len(s.preset.followers)
-    assert M == 16 > MATRIX_MAX and len(s.adj_rows) == 1
-    listing = s.adj_extra[0].content.replace("\u00a0", " ")
+    assert M == 16 > MATRIX_MAX and len(g.rows) == 1
+    listing = g.listing.content.replace("\u00a0", " ")
     assert "R1 ← (none)" in listing and "R2 ← R1" in listing and "R16 ← R8" in listing   # the binary tree
-    assert s.adj_rows[0].label == "R1 ←"
-    s.post("adj_row", "R5")
+    assert g.rows[0].label == "R1 ←"
+    s.post(it.ChooseAdjRow(4))
     s.wait_idle()
-    assert s.adj_row_idx == [4] and s.adj_rows[0].label == "R5 ←"
-    assert tuple(s.adj_rows[0].options) == s._adj_labels(4, gd.adjacency(s.preset))
-    s.post("toggle_edge", s.adj_row_idx[0], "○9")      # what clicking button 9 of that row posts
+    assert g.rows_shown == [4] and g.rows[0].label == "R5 ←"
+    assert tuple(g.rows[0].options) == row_labels(4, gd.adjacency(s.preset))
+    s.post(g.toggle_intent(0, "○9"))                 # what clicking button 9 of that row posts
     s.wait_idle()
     A = gd.adjacency(s.preset)
-    assert A[4, 8] == 1 and "R5 ← R2, R9" in s.adj_extra[0].content.replace("\u00a0", " ")
-    assert s.adj_rows[0].options[8] == "●9"
-    s.post("adj_row", "R99")                         # unknown: ignored
+    assert A[4, 8] == 1 and "R5 ← R2, R9" in g.listing.content.replace("\u00a0", " ")
+    assert g.rows[0].options[8] == "●9"
+    assert g.toggle_intent(0, "·5") is None          # its own button: nothing to post
+    s.post(it.ChooseAdjRow(98))                      # unknown: ignored
     s.wait_idle()
-    assert s.adj_row_idx == [4] and not s.errors, s.errors
+    assert g.rows_shown == [4] and not s.errors, s.errors
     # back to a small formation: the whole matrix again
-    s.post("load_bundled", next(label for label, path in gd.bundled_presets() if path.name == "paper-section-vi.json"))
+    s.post(it.LoadBundled(next(label for label, path in gd.bundled_presets() if path.name == "paper-section-vi.json")))
     s.wait_idle()
-    assert len(s.adj_rows) == 5 and not s.adj_extra and s.adj_row_idx == [0, 1, 2, 3, 4]
+    assert len(g.rows) == 5 and g.listing is None and g.rows_shown == [0, 1, 2, 3, 4]
 

@@ -1,4 +1,4 @@
-"""Design edits for the browser designer, as pure functions on preset dicts (no viser here).
+"""Design edits for the browser designer, as pure functions on presets (no viser here).
 
 Every edit takes the current ``core.Preset``, builds a new preset dict and validates it with
 ``validate`` (core.parse_preset plus the browser's limits). On a problem ``core.PresetError`` is
@@ -17,15 +17,24 @@ import numpy as np
 from core import Preset, PresetError, parse_preset
 from core.limits import GUI_MAX_FOLLOWERS, GUI_MAX_STEPS, GUI_MAX_UPLOAD_BYTES
 
-PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
-DEFAULT_PRESET = PRESETS_DIR / "paper-section-vi.json"
+from ..paths import default_preset, presets_dir
 
-# Fields a running controller can take through Simulation.reconfigure; the rest reset the run.
-STRUCTURAL = ("M", "N", "Nu", "T", "frame")
+DEFAULT_PRESET = default_preset()
 
 
 def to_dict(preset: Preset) -> dict:
+    """The preset as its JSON dict (unset optional fields left out)."""
     return preset.model_dump(mode="json", exclude_none=True)
+
+
+def get_field(p: Preset, path: str) -> object:
+    """The value at a dotted path ('mpc.R'), None where the preset leaves it out."""
+    node: object = to_dict(p)
+    for k in path.split("."):
+        if not isinstance(node, dict) or k not in node:
+            return None
+        node = node[k]
+    return node
 
 
 def gui_limit_errors(p: Preset) -> list[str]:
@@ -84,13 +93,16 @@ def edit(p: Preset, fn) -> Preset:
 # ---------------------------------------------------------------- single-field edits
 
 def set_field(p: Preset, path: str, value) -> Preset:
-    """path like 'mpc.R' or 'leader.v' or 'duration'."""
+    """path like 'mpc.R' or 'leader.v' or 'duration'; value None leaves an optional field out."""
     def fn(d):
         keys = path.split(".")
         node = d
         for k in keys[:-1]:
             node = node.setdefault(k, {})
-        node[keys[-1]] = value
+        if value is None:
+            node.pop(keys[-1], None)
+        else:
+            node[keys[-1]] = value
     return edit(p, fn)
 
 
@@ -117,8 +129,15 @@ def set_start_heading(p: Preset, i: int | None, theta: float) -> Preset:
 
 # ---------------------------------------------------------------- graph edits
 
+def _follower(p: Preset, i: int) -> None:
+    if not 0 <= i < len(p.followers):
+        raise PresetError([f"graph: there is no R{i + 1} (followers are R1..R{len(p.followers)})"])
+
+
 def toggle_edge(p: Preset, i: int, j: int) -> Preset:
     """Follower i (receiver, 0-based) listens to j, or stops listening."""
+    _follower(p, i)
+    _follower(p, j)
     if i == j:
         raise PresetError([f"graph.A.{i}.{j}: a robot does not listen to itself (R{i + 1})"])
     A = adjacency(p)
@@ -127,6 +146,8 @@ def toggle_edge(p: Preset, i: int, j: int) -> Preset:
 
 
 def toggle_pin(p: Preset, i: int) -> Preset:
+    """The leader pins follower i (0-based), or stops."""
+    _follower(p, i)
     B = np.array(p.graph.B, float)
     B[i] = 0.0 if B[i] > 0 else 1.0
     return edit(p, lambda d: _with_graph(d, adjacency(p), B))
@@ -231,8 +252,10 @@ def remove_follower(p: Preset, i: int) -> Preset:
 
 # ---------------------------------------------------------------- presets on disk
 
-def bundled_presets(folder: Path = PRESETS_DIR) -> list[tuple[str, Path]]:
-    """(label, path) for every valid presets/*.json; labels are the presets' names, made unique."""
+def bundled_presets(folder: Path | None = None) -> list[tuple[str, Path]]:
+    """(label, path) for every valid preset file in folder (default: the bundled presets); labels are the
+    presets' names, made unique."""
+    folder = presets_dir() if folder is None else folder
     out: list[tuple[str, Path]] = []
     seen: set[str] = set()
     if not folder.is_dir():
@@ -250,20 +273,6 @@ def bundled_presets(folder: Path = PRESETS_DIR) -> list[tuple[str, Path]]:
         seen.add(label)
         out.append((label, f))
     return out
-
-
-def structural_change(old: Preset, new: Preset) -> bool:
-    return (len(old.followers) != len(new.followers) or old.mpc.N != new.mpc.N
-            or old.mpc.Nu != new.mpc.Nu or old.mpc.T != new.mpc.T
-            or (old.mpc.frame or "world") != (new.mpc.frame or "world"))   # z jumps with the frame
-
-
-def start_changed(old: Preset, new: Preset) -> bool:
-    """Initial poses or duration differ (a run at t = 0 is rebuilt; a run in progress keeps going)."""
-    if len(old.followers) != len(new.followers):
-        return True
-    return (tuple(old.leader.pose) != tuple(new.leader.pose)
-            or any(tuple(a.pose) != tuple(b.pose) for a, b in zip(old.followers, new.followers)))
 
 
 def json_equal(a: Preset, b: Preset) -> bool:

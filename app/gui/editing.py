@@ -1,0 +1,78 @@
+"""Design intents turned into edits of the preset (no viser): a title for messages and a pure function.
+
+Finding the edit never fails; applying one that cannot be made raises core.PresetError (or ValueError)
+with what is wrong, and the session then keeps its design and says so under the edit's title.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from core import Preset, PresetError
+from core.fields import field_spec
+
+from . import design_edits as de
+from . import intents as it
+from .panels.params import parse, short_label
+from .text import robot_name
+
+
+@dataclass(frozen=True)
+class Edit:
+    title: str                        # names the edit in a refusal: 'Refused: <title>'
+    apply: Callable[[Preset], Preset]
+
+
+def _param(i: it.SetParam) -> Edit:
+    title = short_label(i.path)
+    if i.path in ("name", "description"):
+        return Edit(title, lambda p: de.set_field(p, i.path, str(i.value)))
+    spec = field_spec(i.path)
+
+    def apply(p: Preset) -> Preset:
+        try:
+            value = parse(spec, i.value)
+        except ValueError as e:
+            raise PresetError([f"{i.path}: {e}"]) from None
+        return de.set_field(p, i.path, value)
+    return Edit(title, apply)
+
+
+def _heading(degrees: float, robot: int | None) -> Edit:
+    def apply(p: Preset) -> Preset:
+        th = math.radians(float(degrees))
+        if not math.isfinite(th):
+            raise PresetError(["heading: not a finite number"])
+        return de.set_start_heading(p, robot, th)
+    return Edit("Start heading", apply)
+
+
+def edit_for(intent: it.Intent, selected: int) -> Edit | None:
+    """The edit an intent asks for (None: the intent edits nothing); selected: -1 the leader, else a
+    follower, for the intents about the selected robot."""
+    robot = None if selected < 0 else selected
+    match intent:
+        case it.SetParam():
+            return _param(intent)
+        case it.EditSlot(xy=xy) if robot is not None:
+            return Edit("Slot offset", lambda p: de.set_offset(p, robot, xy))
+        case it.EditStart(xy=xy):
+            return Edit("Start x, y", lambda p: de.set_start_xy(p, robot, xy))
+        case it.EditHeading(degrees=deg):
+            return _heading(deg, robot)
+        case it.SlotDrag(robot=i, xy=xy):
+            return Edit("Slot", lambda p: de.set_offset(p, i, xy))
+        case it.StartDrag(robot=i, xy=xy):
+            return Edit("Start pose", lambda p: de.set_start_xy(p, i, xy))
+        case it.ToggleEdge(receiver=i, sender=j):
+            return Edit(f"Edge {robot_name(j)} → {robot_name(i)}", lambda p: de.toggle_edge(p, i, j))
+        case it.TogglePin(follower=i):
+            return Edit("Pinning B", lambda p: de.toggle_pin(p, i))
+        case it.SetTopology(kind=kind):
+            return Edit("Topology", lambda p: de.set_topology(p, kind))
+        case it.AddFollower():
+            return Edit("Add follower", de.add_follower)
+        case it.RemoveSelected() if robot is not None:
+            return Edit("Remove follower", lambda p: de.remove_follower(p, robot))
+    return None

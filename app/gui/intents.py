@@ -1,0 +1,186 @@
+"""What the page asks a session to do: one frozen dataclass per intent.
+
+Callbacks turn widget events into these (indices, not display text) and post them; the session's worker
+is the only reader. Robots are 0-based follower indices; None (or -1 where a selection is meant) is the
+leader. Positions are (x, y) in m, angles in rad unless the name says deg.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from typing import Literal, Union
+
+from core import Result
+
+DragPhase = Literal["start", "update", "end"]
+DragMode = Literal["Slots", "Start poses", "Off"]
+ViewKind = Literal["run", "formation", "follow"]
+ShowKey = Literal["trails", "prediction", "edges"]
+
+
+@dataclass(frozen=True)
+class Play:
+    """Run (or continue) the simulation at the chosen speed."""
+
+
+@dataclass(frozen=True)
+class Pause:
+    pass
+
+
+@dataclass(frozen=True)
+class Step:
+    """Pause and advance one sampling period."""
+
+
+@dataclass(frozen=True)
+class Reset:
+    """Back to t = 0 with the current design."""
+
+
+@dataclass(frozen=True)
+class SetSpeed:
+    speed: str               # one of session.SPEEDS
+
+
+@dataclass(frozen=True)
+class SetDragMode:
+    mode: DragMode
+
+
+@dataclass(frozen=True)
+class ToggleShow:
+    what: ShowKey
+
+
+@dataclass(frozen=True)
+class SetView:
+    kind: ViewKind
+
+
+@dataclass(frozen=True)
+class Select:
+    robot: int               # -1: the leader
+
+
+@dataclass(frozen=True)
+class SlotDrag:
+    """A slot gizmo moved: xy is the new offset from the leader, m."""
+    robot: int
+    phase: DragPhase
+    xy: tuple[float, float]
+    t_event: float           # time.perf_counter() when the callback ran
+
+
+@dataclass(frozen=True)
+class StartDrag:
+    """A start-pose gizmo moved: xy is the new start position, m."""
+    robot: int | None
+    phase: DragPhase
+    xy: tuple[float, float]
+    t_event: float
+
+
+@dataclass(frozen=True)
+class EditSlot:
+    """The selected follower's slot offset typed in, m."""
+    xy: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class EditStart:
+    """The selected robot's start position typed in, m."""
+    xy: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class EditHeading:
+    """The selected robot's start heading typed in, degrees."""
+    degrees: float
+
+
+@dataclass(frozen=True)
+class SetParam:
+    """A preset field by dotted path ('mpc.R', 'name'); value as the widget holds it (text boxes give
+    text). typed: a keystroke; applied once typing pauses (session.TYPING_PAUSE)."""
+    path: str
+    value: object
+    typed: bool = False
+
+
+@dataclass(frozen=True)
+class ToggleEdge:
+    """Receiver i starts or stops listening to sender j (both followers)."""
+    receiver: int
+    sender: int
+
+
+@dataclass(frozen=True)
+class TogglePin:
+    follower: int
+
+
+@dataclass(frozen=True)
+class ChooseAdjRow:
+    """Large formations: which receiver's row of A the toggles edit."""
+    receiver: int
+
+
+@dataclass(frozen=True)
+class SetTopology:
+    kind: str                # one of design_edits.TOPOLOGIES
+
+
+@dataclass(frozen=True)
+class AddFollower:
+    pass
+
+
+@dataclass(frozen=True)
+class RemoveSelected:
+    pass
+
+
+@dataclass(frozen=True)
+class LoadBundled:
+    label: str               # as listed in the Presets tab
+
+
+@dataclass(frozen=True)
+class Upload:
+    name: str
+    content: bytes
+
+
+@dataclass(frozen=True)
+class SavePreset:
+    pass
+
+
+@dataclass(frozen=True)
+class DownloadCsv:
+    pass
+
+
+@dataclass(frozen=True)
+class PredictionReady:
+    """The predictor finished generation gen (posted by the predictor thread)."""
+    gen: int
+    result: Result
+
+
+@dataclass(frozen=True)
+class Sync:
+    """Sets the event once every intent posted before it has been handled (tests)."""
+    done: threading.Event = field(default_factory=threading.Event, compare=False)
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Ends the worker (the tab closed)."""
+
+
+Intent = Union[Play, Pause, Step, Reset, SetSpeed, SetDragMode, ToggleShow, SetView, Select, SlotDrag, StartDrag,
+               EditSlot, EditStart, EditHeading, SetParam, ToggleEdge, TogglePin, ChooseAdjRow, SetTopology,
+               AddFollower, RemoveSelected, LoadBundled, Upload, SavePreset, DownloadCsv, PredictionReady, Sync,
+               Stop]

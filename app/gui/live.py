@@ -1,0 +1,122 @@
+"""The live run a session plays: its Simulation and what the views read of it (no viser here).
+
+Everything comes from the engine's own record (``Simulation.history``); the only series kept here is
+the largest consensus error per sample, over the whole run (GUI_MAX_STEPS at most), for the settling
+time and the divergence rule.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from core import Scenario, Simulation
+from core import metrics
+from core.history import Ring
+from core.limits import GUI_MAX_STEPS
+
+HISTORY_CAP = 3000       # periods the live Simulation keeps (bounded memory in endless runs)
+TRAIL_CAP = 1500         # points per trail
+
+
+@dataclass(frozen=True)
+class PlotData:
+    """What the plots show, decimated to at most ``points`` samples. t (n,) s; e1 (n, M) rad;
+    e2 (n, M, 2) m; shape (n,) m; tv with v (m/s), omega (rad/s), iterations and rounds ([heading,
+    lateral]) for the inputs applied up to each time tv (nv,)."""
+    t: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    shape: np.ndarray
+    tv: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    iterations: np.ndarray
+    rounds: np.ndarray
+
+
+def decimate(n: int, cap: int) -> np.ndarray:
+    """At most cap indices spread evenly over range(n), first and last included."""
+    if n <= cap:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, cap).round().astype(int))
+
+
+class LiveRun:
+    """A Simulation advanced step by step, judged after each step by ``core.metrics.divergence``."""
+
+    def __init__(self, scenario: Scenario):
+        self.sim = Simulation(scenario, history=HISTORY_CAP)
+        self._cons_t = Ring(GUI_MAX_STEPS + 1)
+        self._cons = Ring(GUI_MAX_STEPS + 1)
+        self._note_error()
+        self.start_error = self.consensus_now   # what growth is judged against
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.sim.scenario
+
+    @property
+    def consensus_now(self) -> float:
+        """The largest consensus error now (rad or m)."""
+        return float(metrics.largest_error(*self.sim.errors))
+
+    def _note_error(self) -> None:
+        self._cons_t.append(self.sim.t)
+        self._cons.append(self.consensus_now)
+
+    def step(self) -> str | None:
+        """Advance one period; the reason if the run has diverged (the run stays where it is), else None."""
+        info = self.sim.step()
+        if info is not None:
+            self._note_error()
+        return self.divergence()
+
+    def divergence(self) -> str | None:
+        """The engine's divergence rule on the run so far (growth judged against ``start_error``)."""
+        sim = self.sim
+        return metrics.divergence(self._cons_t.view(), self._cons.view(), sim.scenario.e_max,
+                                  start=self.start_error, stopped=sim.stopped)
+
+    def reconfigure(self, scenario: Scenario) -> None:
+        """Take a live change (``core.simulate.reset_reason`` allows it); a change may move the goal, so
+        growth is judged from the error it leaves."""
+        self.sim.reconfigure(scenario)
+        self.start_error = max(self.start_error, self.consensus_now)
+
+    def settling_time(self, tol: float = metrics.CONVERGED_TOL) -> float | None:
+        """Settling time of the run so far (s), None if not settled (or before the first step)."""
+        if self.sim.k == 0:
+            return None
+        return metrics.settling_time(self._cons_t.view(), self._cons.view(), tol)
+
+    def shape_now(self) -> float:
+        return float(self.sim.history("shape")[-1])
+
+    def trails(self) -> list[np.ndarray]:
+        """The last TRAIL_CAP positions of each follower, then the leader: M + 1 arrays (n, 2) m."""
+        P = self.sim.history("poses")[-TRAIL_CAP:]
+        L = self.sim.history("leader")[-TRAIL_CAP:]
+        return [P[:, i, :2] for i in range(P.shape[1])] + [L[:, :2]]
+
+    def plot_data(self, points: int) -> PlotData:
+        """The record decimated for the plots (at most ``points`` samples per series)."""
+        h = self.sim.history
+        t = h("t")
+        idx = decimate(len(t), points)
+        v, w, it, ro = h("v"), h("omega"), h("iterations"), h("rounds")
+        tv = t[len(t) - len(v):]
+        if len(t) == self.sim.k + 1:          # from t = 0: no input yet at t = 0, drawn as zero
+            M = self.scenario.M
+            tv = t
+            v, w = np.vstack([np.zeros((1, M)), v]), np.vstack([np.zeros((1, M)), w])
+            it, ro = np.vstack([np.zeros((1, 2)), it]), np.vstack([np.zeros((1, 2)), ro])
+        iv = decimate(len(tv), points)
+        return PlotData(t=t[idx], e1=h("e1")[idx], e2=h("e2")[idx], shape=h("shape")[idx], tv=tv[iv],
+                        v=v[iv], omega=w[iv], iterations=np.asarray(it, float)[iv],
+                        rounds=np.asarray(ro, float)[iv])
+
+    def lengths(self) -> dict[str, int]:
+        """Samples held per buffer (memory checks): the engine's record, the error series, a trail."""
+        return {"record": len(self.sim.history("t")), "inputs": len(self.sim.history("v")),
+                "consensus": len(self._cons), "trail": min(len(self.sim.history("t")), TRAIL_CAP)}

@@ -1,0 +1,119 @@
+"""How the scene looks: colours, meshes, heights and sizes (numpy only, no viser)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from core import Preset
+
+RGB = tuple[int, int, int]
+
+PALETTE: tuple[RGB, ...] = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75),
+                            (227, 119, 194), (188, 189, 34), (23, 190, 207), (0, 90, 160), (200, 100, 0),
+                            (0, 120, 60), (110, 60, 170))
+LEADER_COLOR: RGB = (45, 45, 45)
+WARN_COLOR: RGB = (220, 20, 30)
+
+# heights (m) that keep the flat layers in order when seen from above
+Z_PRED, Z_TRAIL, Z_SLOT, Z_EDGE, Z_BODY = 0.001, 0.002, 0.004, 0.012, 0.01
+Z_SLOT_GIZMO, Z_START_GIZMO = 0.30, 0.34
+GIZMO_PX = 60.0
+
+
+def color(i: int) -> RGB:
+    """Follower i's colour (0-based)."""
+    return PALETTE[i % len(PALETTE)]
+
+
+def css(c: RGB) -> str:
+    return f"rgb({c[0]},{c[1]},{c[2]})"
+
+
+def lighten(c: RGB, f: float = 0.55) -> RGB:
+    """c moved a fraction f towards white."""
+    r, g, b = (int(round(x + (255 - x) * f)) for x in c)
+    return r, g, b
+
+
+def yaw_wxyz(theta: float) -> tuple[float, float, float, float]:
+    """Quaternion (w, x, y, z) of a rotation by theta rad about +z."""
+    return math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2)
+
+
+def _arrow_mesh() -> tuple[np.ndarray, np.ndarray]:
+    """A flat arrowhead of unit length pointing +x (heading), 0.15 thick."""
+    outline = np.array([[0.6, 0.0], [-0.4, 0.42], [-0.18, 0.0], [-0.4, -0.42]])
+    h = 0.15
+    v = np.vstack([np.c_[outline, np.zeros(4)], np.c_[outline, np.full(4, h)]]).astype(np.float32)
+    faces = [[4, 5, 6], [4, 6, 7], [0, 2, 1], [0, 3, 2]]
+    for a in range(4):
+        b = (a + 1) % 4
+        faces += [[a, b, b + 4], [a, b + 4, a + 4]]
+    return v, np.array(faces, dtype=np.uint32)
+
+
+def _ring_mesh(r_in: float = 0.42, r_out: float = 0.55, n: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    v = np.vstack([np.c_[r_in * np.cos(a), r_in * np.sin(a), np.zeros(n)],
+                   np.c_[r_out * np.cos(a), r_out * np.sin(a), np.zeros(n)]]).astype(np.float32)
+    k = np.arange(n)
+    k2 = (k + 1) % n
+    f = np.stack([np.c_[k, n + k, n + k2], np.c_[k, n + k2, k2]], axis=1).reshape(-1, 3)
+    return v, f.astype(np.uint32)
+
+
+ARROW_V, ARROW_F = _arrow_mesh()
+RING_V, RING_F = _ring_mesh()
+
+
+def body_size(p: Preset) -> float:
+    """Body length (m) from the pattern's smallest spacing (slots and the leader)."""
+    offs = np.array([f.offset for f in p.followers], float).reshape(-1, 2)
+    pts = np.vstack([np.zeros((1, 2)), offs])
+    d = np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    d = d[np.triu_indices(len(pts), 1)]
+    d = d[d > 1e-6]
+    dmin = float(d.min()) if len(d) else 0.5
+    return float(np.clip(0.55 * dmin, 0.04, 0.6))
+
+
+def segments(paths: list[np.ndarray], cols: list[RGB], z: float) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Polylines (each (K, 2) m) to line segments (S, 2, 3) float32 and colours (S, 2, 3) uint8; the flag
+    says whether there is anything to draw (else one dummy segment)."""
+    segs, cs = [], []
+    for pth, c in zip(paths, cols):
+        if len(pth) < 2:
+            continue
+        p3 = np.c_[pth, np.full(len(pth), z)]
+        s = np.stack([p3[:-1], p3[1:]], axis=1)
+        segs.append(s)
+        cs.append(np.broadcast_to(np.array(c, np.uint8), s.shape))
+    if not segs:
+        return np.zeros((1, 2, 3), np.float32), np.zeros((1, 2, 3), np.uint8), False
+    return np.concatenate(segs).astype(np.float32), np.concatenate(cs), True
+
+
+def edge_arrows(A: np.ndarray, B: np.ndarray, xy: np.ndarray, leader_xy: np.ndarray,
+                size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arrows j -> i for every edge A[i, j] > 0 and L -> i for B[i] > 0, shortened to clear the bodies
+    and moved aside when the edge goes both ways. xy (M, 2), leader_xy (2,) m. Returns points (E, 2, 3)
+    float32 and colours (E, 3) uint8 (the sender's colour)."""
+    M = len(B)
+    i, j = np.nonzero(A > 0)
+    pin = np.flatnonzero(B > 0)
+    src = np.vstack([xy[j], np.broadcast_to(leader_xy, (len(pin), 2))])
+    dst = np.vstack([xy[i], xy[pin]])
+    both = np.r_[A[j, i] > 0, np.zeros(len(pin), bool)]
+    d = dst - src
+    n = np.hypot(d[:, 0], d[:, 1])
+    u = np.where(n[:, None] < 1e-9, [1.0, 0.0], d / np.maximum(n, 1e-12)[:, None])
+    r = np.minimum(0.55 * size, 0.3 * n)[:, None]
+    perp = np.c_[u[:, 1], -u[:, 0]] * np.where(both, 0.18 * size, 0.0)[:, None]
+    pts = np.zeros((len(src), 2, 3), np.float32)
+    pts[:, 0, :2] = src + u * r + perp
+    pts[:, 1, :2] = dst - u * r + perp
+    pts[:, :, 2] = Z_EDGE
+    pal = np.array([color(k) for k in range(M)], np.uint8).reshape(-1, 3)
+    cols = np.vstack([pal[j], np.broadcast_to(np.array(LEADER_COLOR, np.uint8), (len(pin), 3))])
+    return pts, cols.astype(np.uint8)

@@ -1,0 +1,74 @@
+"""The Design tab: drag mode, the selected robot's slot and start pose, followers, what is shown, the view."""
+from __future__ import annotations
+
+import math
+
+import viser
+
+from core import Preset
+
+from .. import intents as it
+from ..text import robot_name
+from .wiring import Wiring, set_if_changed
+
+DRAG_MODES = ("Slots", "Start poses", "Off")
+SHOW_KEYS = ("trails", "prediction", "edges")
+VIEWS = {"Whole run": "run", "Formation": "formation", "Follow leader": "follow"}
+_DRAG_HELP = {
+    "Slots": "Drag the coloured **slot** handles (around the leader) to change the pattern; works while running.",
+    "Start poses": "Drag the square handle of a robot to move its **start position**; set its heading with "
+                   "'Start heading'.",
+    "Off": "Handles hidden.",
+}
+
+
+def robot_options(M: int) -> tuple[str, ...]:
+    """'Leader', 'R1', ..., 'RM': the robot choosers' options (index k - 1 is robot k - 1, -1 the leader)."""
+    return tuple(robot_name(i) for i in range(-1, M))
+
+
+class DesignPanel:
+    """Handles: drag (buttons), drag_help, robot (dropdown), slot, start (vector2), heading (number),
+    followers (buttons), show (buttons), view (buttons)."""
+
+    def __init__(self, gui: viser.GuiApi, wiring: Wiring, M: int):
+        self.drag = gui.add_button_group("Drag", DRAG_MODES, hint="Which handles the mouse drags in the scene")
+        wiring.on_click(self.drag, lambda ev: it.SetDragMode(ev.target.value))
+        self.drag_help = gui.add_markdown("")
+        self.robot = gui.add_dropdown("Robot", robot_options(M), initial_value="R1")
+        wiring.on_update(self.robot, lambda ev: it.Select(self.robot.options.index(ev.target.value) - 1))
+        self.slot = gui.add_vector2("Slot offset (m)", (0.0, 0.0), step=0.01,
+                                    hint="Where this follower should sit relative to the leader")
+        wiring.on_update(self.slot, lambda ev: it.EditSlot(tuple(map(float, ev.target.value))))
+        self.start = gui.add_vector2("Start x, y (m)", (0.0, 0.0), step=0.05)
+        wiring.on_update(self.start, lambda ev: it.EditStart(tuple(map(float, ev.target.value))))
+        self.heading = gui.add_number("Start heading (deg)", 0.0, step=1.0)
+        wiring.on_update(self.heading, lambda ev: it.EditHeading(float(ev.target.value)))
+        self.followers = gui.add_button_group("Followers", ("Add follower", "Remove selected"))
+        wiring.on_click(self.followers, lambda ev: it.AddFollower() if ev.target.value.startswith("Add")
+                        else it.RemoveSelected())
+        self.show = gui.add_button_group("Show", tuple(k.capitalize() for k in SHOW_KEYS))
+        wiring.on_click(self.show, lambda ev: it.ToggleShow(SHOW_KEYS[self.show.options.index(ev.target.value)]))
+        self.view = gui.add_button_group("View", tuple(VIEWS), hint="Camera straight above the whole run, or close "
+                                         "on the formation; 'Follow leader' keeps the leader in view")
+        wiring.on_click(self.view, lambda ev: it.SetView(VIEWS[ev.target.value]))
+
+    def show_design(self, p: Preset, selected: int) -> None:
+        """The robot chooser and the selected robot's (-1: the leader's) slot, start and heading."""
+        set_if_changed(self.robot, "options", robot_options(len(p.followers)))
+        set_if_changed(self.robot, "value", robot_name(selected))
+        if selected < 0:
+            pose, off = p.leader.pose, (0.0, 0.0)
+        else:
+            f = p.followers[selected]
+            pose, off = f.pose, tuple(round(x, 4) for x in f.offset)
+        set_if_changed(self.slot, "disabled", selected < 0)
+        set_if_changed(self.slot, "value", off)
+        set_if_changed(self.start, "value", (round(pose[0], 4), round(pose[1], 4)))
+        set_if_changed(self.heading, "value", round(math.degrees(pose[2]), 3))
+
+    def show_modes(self, drag_mode: str, resets: bool, show: dict[str, bool]) -> None:
+        """The drag mode's help (resets: editing a start pose now resets the run) and the Show toggles."""
+        extra = " Editing a start pose resets the run to t = 0." if drag_mode == "Start poses" and resets else ""
+        set_if_changed(self.drag_help, "content", f"Drag mode: **{drag_mode}**. {_DRAG_HELP[drag_mode]}{extra}")
+        set_if_changed(self.show, "options", tuple(f"{'☑' if show[k] else '☐'} {k.capitalize()}" for k in SHOW_KEYS))

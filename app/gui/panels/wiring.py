@@ -1,0 +1,41 @@
+"""How a panel's widgets reach the session: a callback posts an intent, and never raises."""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ..intents import Intent
+
+
+@dataclass(frozen=True)
+class Wiring:
+    """post: hand an intent to the session's worker; report: log a failure in a callback."""
+    post: Callable[[Intent], None]
+    report: Callable[[str, BaseException], None]
+
+    def callback(self, make: Callable[[Any], Intent | None]) -> Callable[[Any], Any]:
+        """A viser callback that posts make(event) for the user's events (None: nothing to post)."""
+        async def cb(ev: Any) -> None:
+            if ev.client is None:        # a change the server made itself
+                return
+            try:
+                intent = make(ev)
+            except Exception as e:
+                self.report("handling a GUI event", e)
+                return
+            if intent is not None:
+                self.post(intent)
+        return cb
+
+    def on_click(self, handle: Any, make: Callable[[Any], Intent | None]) -> None:
+        handle.on_click(self.callback(make))
+
+    def on_update(self, handle: Any, make: Callable[[Any], Intent | None]) -> None:
+        handle.on_update(self.callback(make))
+
+
+def set_if_changed(handle: Any, attr: str, value: Any) -> None:
+    """Assign a handle's property only when it differs (each assignment is a message to the page)."""
+    if getattr(handle, attr) != value:
+        setattr(handle, attr, value)

@@ -1,0 +1,59 @@
+"""Playing a live run in real time: speed, pacing and why a run stopped (no viser)."""
+from __future__ import annotations
+
+import time
+
+from .live import LiveRun
+from .panels.run_bar import SPEEDS
+
+STEP_BUDGET = 0.035      # s of stepping per worker iteration, so that drawing and intents keep their turn
+MAX_LAG = 0.5            # s: a run that cannot keep up re-anchors instead of building a debt
+
+
+class Player:
+    """Whether the run plays, at which speed (one of SPEEDS), and the anchor that paces it:
+    simulated time t should be anchor_t + (now - anchor_wall) x speed."""
+
+    def __init__(self, speed: str = "1x"):
+        self.playing = False
+        self.speed = speed
+        self._anchor: tuple[float, float] | None = None
+
+    def set_speed(self, speed: str) -> bool:
+        if speed not in SPEEDS:
+            return False
+        self.speed = speed
+        self._anchor = None
+        return True
+
+    def play(self) -> None:
+        self.playing = True
+        self._anchor = None
+
+    def stop(self) -> None:
+        self.playing = False
+
+    def _target(self, live: LiveRun) -> float:
+        now = time.perf_counter()
+        if self._anchor is None:
+            self._anchor = (now, live.sim.t)
+        wall, t0 = self._anchor
+        return t0 + (now - wall) * float(self.speed[:-1])
+
+    def advance(self, live: LiveRun) -> str | None:
+        """Step while the run is behind its pace (as fast as possible at 'max'), within STEP_BUDGET s.
+        Returns why the run stopped (divergence, end), None while it goes on."""
+        end = time.perf_counter() + STEP_BUDGET
+        while self.playing and time.perf_counter() < end:
+            if self.speed != "max" and live.sim.t >= self._target(live) - 1e-12:
+                break
+            if live.sim.done:
+                return "finished"
+            why = live.step()
+            if why is not None:
+                return why
+            if live.sim.done:
+                return "finished"
+        if self.speed != "max" and self.playing and self._target(live) - live.sim.t > MAX_LAG:
+            self._anchor = None
+        return None

@@ -1,0 +1,75 @@
+"""The predicted run: the whole run re-simulated in the background after each design change.
+
+Only the newest request counts: a newer request cancels the one being computed (checked after every
+period), and each finished run is handed to ``deliver`` with its generation number; the session's
+worker draws it (no viser here).
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import traceback
+from collections.abc import Callable
+
+import core
+from core import Result, Scenario
+
+
+class _Cancelled(Exception):
+    pass
+
+
+class Predictor:
+    """One background thread per session; ``request`` returns the generation number of the request."""
+
+    def __init__(self, deliver: Callable[[int, Result], None], name: str = "predict"):
+        self._deliver = deliver
+        self._cv = threading.Condition()
+        self._pending: tuple[int, Scenario] | None = None
+        self._gen = 0
+        self._closed = False
+        self.failures: list[str] = []
+        self.thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.thread.start()
+
+    def request(self, scenario: Scenario) -> int:
+        """Predict this scenario's run; cancels any older request."""
+        with self._cv:
+            self._gen += 1
+            self._pending = (self._gen, scenario)
+            self._cv.notify()
+            return self._gen
+
+    def close(self) -> None:
+        with self._cv:
+            self._closed = True
+            self._gen += 1
+            self._cv.notify()
+
+    def _stale(self, gen: int) -> bool:
+        return self._gen != gen or self._closed
+
+    def _run(self) -> None:
+        while True:
+            with self._cv:
+                while self._pending is None and not self._closed:
+                    self._cv.wait()
+                if self._closed or self._pending is None:
+                    return
+                gen, sc = self._pending
+                self._pending = None
+
+            def progress(k: int, n: int, gen: int = gen) -> None:
+                if self._stale(gen):
+                    raise _Cancelled()
+            try:
+                res = core.simulate(sc, progress=progress)
+            except _Cancelled:
+                continue
+            except Exception as e:   # a failed prediction never ends the session
+                self.failures.append(f"prediction: {type(e).__name__}: {e}")
+                print(f"[formation-designer] prediction failed: {e}", file=sys.stderr)
+                traceback.print_exc()
+                continue
+            if not self._stale(gen):
+                self._deliver(gen, res)

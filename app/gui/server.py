@@ -1,0 +1,117 @@
+"""The designer's server: one viser server, one Session per connected tab, and ``serve``."""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+import traceback
+import warnings
+from pathlib import Path
+
+import viser
+
+import core
+from core import Preset, PresetError, Scenario
+
+from . import design_edits as de
+from .session import Session
+
+# A tab closed while its worker was drawing a frame: viser warns about each message still queued for the
+# gone client. Expected and harmless (the session stops right after, Designer._on_disconnect).
+warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection", category=UserWarning)
+
+
+class Designer:
+    """The viser server and the sessions of the tabs connected to it (``sessions``, by client id)."""
+
+    def __init__(self, preset: Preset, host: str = "127.0.0.1", port: int = 8080):
+        self.preset = preset
+        self.server = viser.ViserServer(host=host, port=port, label="Formation Designer")
+        self.port = int(self.server.get_port())
+        self.host = host
+        self.sessions: dict[int, Session] = {}
+        self._lock = threading.Lock()
+        self.server.scene.configure_environment_map(None)
+        self.server.gui.configure_theme(show_share_button=False, control_width="large")
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
+        # The compiled kernels load (or, on a fresh machine, compile: ~10 s) on first use; do it now,
+        # not when the first student presses Play.
+        threading.Thread(target=_warm_up, args=(preset,), daemon=True, name="kernel-warm-up").start()
+
+    @property
+    def url(self) -> str:
+        h = self.host
+        if h in ("0.0.0.0", "::", ""):
+            h = "localhost"
+        if ":" in h:
+            h = f"[{h}]"
+        return f"http://{h}:{self.port}/"
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        try:
+            s = Session(self, client, self.preset)
+        except Exception:
+            traceback.print_exc()
+            return
+        with self._lock:
+            self.sessions[client.client_id] = s
+        if client.client_id not in self.server.get_clients():   # the tab closed while we were building
+            self._on_disconnect(client)
+
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            s = self.sessions.pop(client.client_id, None)
+        if s is not None:
+            s.close()
+
+    def stop(self) -> None:
+        """Close every session and stop the server."""
+        with self._lock:
+            ss = list(self.sessions.values())
+            self.sessions.clear()
+        for s in ss:
+            s.close()
+        self.server.stop()
+
+
+def _warm_up(preset: Preset) -> None:
+    try:
+        sc = Scenario.from_preset(preset)
+        core.simulate(sc, duration=3 * sc.T)
+    except Exception:
+        traceback.print_exc()
+
+
+def is_local(host: str) -> bool:
+    return host in ("127.0.0.1", "localhost", "::1")
+
+
+def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8080,
+          open_browser: bool = False, block: bool = True) -> Designer:
+    """Start the designer on host:port (127.0.0.1 unless asked) with the preset at preset_path (default:
+    the paper's Section VI case); block until Ctrl-C unless block is False."""
+    path = Path(preset_path) if preset_path is not None else de.DEFAULT_PRESET
+    p = core.read_preset(path)
+    errs = de.gui_limit_errors(p)
+    if errs:
+        raise PresetError(errs)
+    d = Designer(p, host=host, port=port)
+    if port not in (0, d.port):
+        print(f"Port {port} is busy; the designer uses port {d.port} instead.")
+    if not is_local(host):
+        print(f"WARNING: the designer listens on {host}: it is open to the network. Anyone who can reach "
+              f"this machine can use it. Use --host 127.0.0.1 to keep it local.")
+    print(f"Formation Designer: open {d.url} in a browser (preset: {p.name})")
+    sys.stdout.flush()
+    if open_browser:
+        import webbrowser
+        threading.Thread(target=webbrowser.open, args=(d.url,), daemon=True).start()
+    if block:
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            print("Stopping.")
+            d.stop()
+    return d

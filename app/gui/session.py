@@ -1,0 +1,324 @@
+"""One browser tab: its design, its live run, one worker thread that owns both and all drawing.
+
+GUI callbacks only post intents (``app.gui.intents``); the worker takes them from the queue, hands each
+to the handler its type maps to, advances the run at the chosen speed and draws at a few fixed rates.
+The predictor re-simulates the whole run in its own thread and posts the result back to the worker.
+
+The public surface, for the designer and for tests: ``post``, ``wait_idle``, ``close``, ``on_intent``;
+the state ``preset``, ``scenario``, ``live`` / ``sim``, ``view``, ``playing``, ``speed``, ``message``,
+``status``; the record of what was said and drawn (``notifications``, ``errors``, ``latencies``,
+``drag_events``, ``pred_*``); and ``views``, the handles a test may inspect.
+"""
+from __future__ import annotations
+
+import queue
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any, Literal
+
+import viser
+
+from core import Preset, Result, Scenario
+
+from . import intents as it
+from .designing import DesignHandlers
+from .live import LiveRun
+from .player import Player
+from .predictor import Predictor
+from .state import TypingBuffer, ViewState
+from .views import Views
+from .panels.wiring import Wiring
+
+SCENE_HZ, TRAIL_HZ, PLOT_HZ, STATUS_HZ = 25.0, 10.0, 4.0, 5.0
+# intents that leave typed values waiting (any other applies them first)
+_NO_FLUSH = (it.SlotDrag, it.StartDrag, it.SetSpeed, it.PredictionReady)
+NotifyColor = Literal["red", "orange", "blue", "green"]
+
+
+class Session(DesignHandlers):
+    """A tab's design and run. Only the worker thread changes them; other threads read and post."""
+
+    def __init__(self, designer: Any, client: viser.ClientHandle, preset: Preset):
+        self.designer = designer
+        self.client = client
+        self.client_id = client.client_id
+        self.preset = preset
+        self.scenario = Scenario.from_preset(preset)
+        self.live = LiveRun(self.scenario)
+        self.view = ViewState()
+        self.player = Player()
+        self.typing = TypingBuffer()
+        self.message = ""                                  # why the run stopped or that it finished
+        self.closed = False
+        self.errors: list[str] = []                        # internal errors (diagnosis, tests)
+        self.notifications: list[tuple[str, str]] = []    # (title, body) sent to the page
+        self.latencies: list[float] = []                   # drag end -> its prediction drawn, s
+        self.drag_events: list[tuple[str, int]] = []       # (phase, robot) of slot drags
+        self.pred_gen_requested = self.pred_gen_drawn = 0
+        self.pred_result: Result | None = None
+        self._drag_end: tuple[int, float] | None = None     # (generation, perf_counter at the drag's end)
+        self._last_pred = 0.0
+        self._observers: list[Callable[[it.Intent], None]] = []
+        self._dirty = {"scene", "plots", "status"}
+        self._q: queue.Queue[it.Intent] = queue.Queue()
+        self._handlers = self._handler_table()
+        wiring = Wiring(post=self.post, report=self.report)
+        self.views = Views(client, wiring, self._on_drag, preset, self.player.speed)
+        self.views.rebuild(preset, self.view)
+        self.views.fit_camera(preset, "run", self.live, None)
+        self.predictor = Predictor(lambda gen, res: self.post(it.PredictionReady(gen, res)),
+                                   name=f"predict-{self.client_id}")
+        self.show_design()
+        self._show_analysis()
+        self.worker = threading.Thread(target=self._work, name=f"session-{self.client_id}", daemon=True)
+        self.worker.start()
+        self.request_prediction()
+
+    # ------------------------------------------------------------------ public surface
+
+    @property
+    def sim(self):
+        return self.live.sim
+
+    @property
+    def sim_t(self) -> float:
+        return self.live.sim.t
+
+    @property
+    def sim_k(self) -> int:
+        return self.live.sim.k
+
+    @property
+    def poses(self):
+        """The followers' poses now, (M, 3) [m, m, rad] (a copy)."""
+        return self.live.sim.poses.copy()
+
+    @property
+    def playing(self) -> bool:
+        return self.player.playing
+
+    @property
+    def speed(self) -> str:
+        return self.player.speed
+
+    @property
+    def status(self) -> str:
+        """'running', 'finished', 'stopped (diverged)', 'ready' or 'paused'."""
+        sim = self.live.sim
+        if self.player.playing:
+            return "running"
+        if sim.done:
+            return "stopped (diverged)" if sim.stopped else "finished"
+        return "ready" if sim.k == 0 else "paused"
+
+    def preset_json(self) -> str:
+        return self.preset.to_json()
+
+    def post(self, intent: it.Intent) -> None:
+        """Hand an intent to the worker (from any thread)."""
+        if self.closed:
+            return
+        for fn in self._observers:
+            fn(intent)
+        self._q.put(intent)
+
+    def on_intent(self, fn: Callable[[it.Intent], None]) -> None:
+        """Call fn(intent) for every intent posted from now on, in the posting thread."""
+        self._observers.append(fn)
+
+    def wait_idle(self, timeout: float = 10.0) -> bool:
+        """Block until the worker has handled every intent posted so far."""
+        s = it.Sync()
+        self.post(s)
+        return s.done.wait(timeout)
+
+    def close(self) -> None:
+        """Stop the worker and the predictor (the tab closed)."""
+        if self.closed:
+            return
+        self._q.put(it.Stop())
+        self.closed = True
+        self.predictor.close()
+        if threading.current_thread() is not self.worker:
+            self.worker.join(timeout=5)
+
+    def spanning_text(self) -> str:
+        from .panels.graph import spanning_text
+        return spanning_text(self.scenario.A, self.scenario.B)
+
+    def notify(self, title: str, body: str, color: NotifyColor | None = None, seconds: float | None = 10.0) -> None:
+        """A notification in the page (and in ``notifications``)."""
+        self.notifications.append((title, body))
+        try:
+            self.client.add_notification(title, body, auto_close_seconds=seconds, color=color,
+                                         with_close_button=True)
+        except Exception:
+            pass
+
+    def report(self, where: str, e: BaseException) -> None:
+        """An internal error: logged, told to the user; the session keeps running."""
+        msg = f"{where}: {type(e).__name__}: {e}"
+        self.errors.append(msg)
+        print(f"[formation-designer] session {self.client_id}: {msg}", file=sys.stderr)
+        traceback.print_exc()
+        self.notify("Internal error", f"Something went wrong while {where}. The session keeps running. ({e})",
+                    color="red")
+
+    # ------------------------------------------------------------------ the worker
+
+    def _handler_table(self) -> dict[type, Callable[[Any], None]]:
+        return {
+            it.Play: self._play, it.Pause: self._pause, it.Step: self._step, it.Reset: self._reset,
+            it.SetSpeed: self._speed, it.Sync: lambda i: i.done.set(),
+            it.PredictionReady: self._prediction_ready, **self.design_handlers(),
+        }
+
+    def _take(self) -> list[it.Intent]:
+        """Every intent waiting; waits up to 40 ms for one while paused."""
+        out: list[it.Intent] = []
+        try:
+            out.append(self._q.get_nowait() if self.player.playing else self._q.get(timeout=0.04))
+            while True:
+                out.append(self._q.get_nowait())
+        except queue.Empty:
+            pass
+        return out
+
+    def _handle(self, intent: it.Intent) -> None:
+        if isinstance(intent, it.SetParam) and intent.typed:
+            self.typing.add(intent)
+            return
+        if not isinstance(intent, _NO_FLUSH):
+            self._apply_typed(force=True)
+        handler = self._handlers.get(type(intent))
+        if handler is None:
+            raise TypeError(f"no handler for {intent!r}")
+        handler(intent)
+
+    def _apply_typed(self, force: bool = False) -> None:
+        for intent in self.typing.take(force):
+            self._edit(intent)
+
+    def _work(self) -> None:
+        last = dict.fromkeys(("scene", "trail", "plots", "status"), 0.0)
+        while not self.closed:
+            try:
+                for intent in self._take():
+                    if isinstance(intent, it.Stop):
+                        return
+                    self._handle(intent)
+                self._apply_typed()
+                if self.player.playing:
+                    why = self.player.advance(self.live)
+                    self._dirty |= {"plots", "status"}
+                    if why is not None:
+                        self._run_ended(why)
+                if self.closed:          # the tab went away while this step ran: draw nothing more
+                    return
+                self._draw(last)
+                if self.player.playing:  # leave the GIL to the server thread (viser-notes G5)
+                    time.sleep(0.004 if self.player.speed != "max" else 0.002)
+            except Exception as e:
+                self.player.stop()
+                self.report("running the session", e)
+                time.sleep(0.1)
+
+    def _draw(self, last: dict[str, float]) -> None:
+        now = time.perf_counter()
+        playing = self.player.playing
+        if "scene" in self._dirty or (playing and now - last["scene"] >= 1 / SCENE_HZ):
+            trails = now - last["trail"] >= 1 / TRAIL_HZ or not playing
+            self.views.show_frame(self.live, self.view, trails)
+            last["scene"] = now
+            if trails:
+                last["trail"] = now
+            self._dirty.discard("scene")
+        if "plots" in self._dirty and now - last["plots"] >= 1 / PLOT_HZ:
+            self.views.show_plots(self.live)
+            last["plots"] = now
+            self._dirty.discard("plots")
+        if "status" in self._dirty and (not playing or now - last["status"] >= 1 / STATUS_HZ):
+            self.views.show_status(self.live, self.status, self.player.speed if playing else None, self.message)
+            last["status"] = now
+            self._dirty.discard("status")
+
+    # ------------------------------------------------------------------ the run
+
+    def new_run(self) -> None:
+        """A fresh run of the current design at t = 0."""
+        self.live = LiveRun(self.scenario)
+        self.message = ""
+        self._dirty |= {"scene", "plots", "status"}
+
+    def _run_ended(self, why: str) -> None:
+        self.player.stop()
+        sim = self.live.sim
+        if why == "finished":
+            self.message = f"Run finished at t = {sim.t:.1f} s."
+            late = self.live.divergence()
+            if late is not None:
+                self.message = f"Run finished at t = {sim.t:.1f} s, but it diverged: {late}"
+                self.notify("The run diverged", self.message, color="red", seconds=None)
+        else:
+            self.message = (f"Run stopped: {why}" if sim.stopped else
+                            f"Run stopped at t = {sim.t:.2f} s: {why}; the design diverges")
+            self.notify("The run diverged", self.message + ". Change the design and press Reset.", color="red",
+                        seconds=None)
+        self.show_design()
+
+    def _play(self, _: it.Play) -> None:
+        if self.live.sim.done:
+            if self.live.sim.stopped:
+                self.notify("Run stopped", "This run diverged; press Reset to start again.", color="orange")
+                return
+            self.new_run()
+        self.player.play()
+        self.message = ""
+        self.show_design()
+
+    def _pause(self, _: it.Pause) -> None:
+        self.player.stop()
+        self.show_design()
+
+    def _step(self, _: it.Step) -> None:
+        self.player.stop()
+        sim = self.live.sim
+        if sim.done and not sim.stopped:
+            self.new_run()
+        if self.live.sim.done:
+            return
+        why = self.live.step()
+        self._dirty |= {"scene", "plots", "status"}
+        if why is not None or self.live.sim.done:
+            self._run_ended(why or "finished")
+        self.show_design()
+
+    def _reset(self, _: it.Reset) -> None:
+        self.player.stop()
+        self.new_run()
+        self.show_design()
+
+    def _speed(self, i: it.SetSpeed) -> None:
+        if self.player.set_speed(i.speed):
+            self.views.panels.run.show_speed(i.speed)
+
+    # ------------------------------------------------------------------ the predicted run
+
+    def request_prediction(self) -> int:
+        """Re-simulate the current design in the background; returns the request's generation."""
+        self._last_pred = time.perf_counter()
+        self.pred_gen_requested = self.predictor.request(self.scenario)
+        self.views.panels.analysis.show_computing()
+        return self.pred_gen_requested
+
+    def _prediction_ready(self, i: it.PredictionReady) -> None:
+        if i.gen < self.pred_gen_drawn or i.result.scenario.M != self.scenario.M:
+            return
+        self.views.show_prediction(i.result, self.view.show["prediction"])
+        self.pred_gen_drawn, self.pred_result = i.gen, i.result
+        if self._drag_end is not None and i.gen >= self._drag_end[0]:
+            self.latencies.append(time.perf_counter() - self._drag_end[1])
+            self._drag_end = None

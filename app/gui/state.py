@@ -1,0 +1,55 @@
+"""What a session shows and how it is being edited: the view state and the typing buffer (no viser)."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .intents import SetParam
+
+TYPING_PAUSE = 0.6   # s: a typed value is applied once the user stops typing this long
+
+
+@dataclass
+class ViewState:
+    """selected: -1 the leader, else a follower (0-based); drag_mode: which gizmos the mouse drags; show:
+    trails / prediction / edges; follow: the camera follows the leader, at follow_offsets (look-at
+    offset from the leader, camera offset from the look-at, m); adj_row: the row of A edited beyond
+    MATRIX_MAX followers; held: gizmos a drag holds ('slot' | 'start', robot), left alone by redraws."""
+    selected: int = 0
+    drag_mode: str = "Slots"
+    show: dict[str, bool] = field(default_factory=lambda: {"trails": True, "prediction": True, "edges": True})
+    follow: bool = False
+    follow_offsets: tuple[np.ndarray, np.ndarray] | None = None
+    adj_row: int = 0
+    held: set[tuple[str, int | None]] = field(default_factory=set)
+
+    def clamp(self, M: int) -> None:
+        """Keep the selection and the edited row inside a formation of M followers."""
+        self.selected = min(self.selected, M - 1)
+        self.adj_row = min(self.adj_row, M - 1)
+
+
+class TypingBuffer:
+    """Keystrokes per preset path; a path's last value is due once typing has paused TYPING_PAUSE s."""
+
+    def __init__(self) -> None:
+        self._due: dict[str, tuple[float, SetParam]] = {}
+
+    def add(self, intent: SetParam) -> None:
+        self._due[intent.path] = (time.perf_counter() + TYPING_PAUSE, intent)
+
+    @property
+    def pending(self) -> set[str]:
+        return set(self._due)
+
+    def take(self, force: bool = False) -> list[SetParam]:
+        """The values due (all of them with force), removed from the buffer, as untyped SetParams."""
+        now = time.perf_counter()
+        out = []
+        for path, (due, intent) in list(self._due.items()):
+            if force or now >= due:
+                del self._due[path]
+                out.append(SetParam(intent.path, intent.value, typed=False))
+        return out

@@ -1,0 +1,166 @@
+"""Everything one tab shows: the scene and the panels, and how data reach their handles.
+
+Built once per client; the session's worker is the only caller. Updates that belong together are
+sent in one ``client.atomic()`` block.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+from core import Preset, Result, Scenario
+from core.analysis import Analysis
+
+from . import camera
+from .design_edits import bundled_presets
+from .live import LiveRun
+from .panels.analysis import AnalysisPanel
+from .panels.design import DesignPanel
+from .panels.graph import GraphPanel, spanning_text
+from .panels.params import ParamsPanel
+from .panels.plots import PLOT_POINTS, PlotsPanel
+from .panels.presets import PresetsPanel
+from .panels.run_bar import RunBar
+from .panels.wiring import Wiring
+from .scene import DragCallback, SceneView
+from .state import ViewState
+
+PRED_POINTS = 800        # points drawn per predicted path
+
+
+@dataclass
+class Panels:
+    """The panel's parts, top to bottom and tab by tab."""
+    run: RunBar
+    design: DesignPanel
+    graph: GraphPanel
+    params: ParamsPanel
+    analysis: AnalysisPanel
+    plots: PlotsPanel
+    presets: PresetsPanel
+
+
+def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Panels:
+    gui.configure_theme(control_width="large", show_share_button=False, dark_mode=False, brand_color=(30, 100, 190))
+    gui.set_panel_label("Formation Designer")
+    run = RunBar(gui, wiring, speed)
+    tabs = gui.add_tab_group()
+    M = len(p.followers)
+    with tabs.add_tab("Design", viser.Icon.PENCIL):
+        design = DesignPanel(gui, wiring, M)
+    with tabs.add_tab("Graph", viser.Icon.TOPOLOGY_STAR):
+        graph = GraphPanel(gui, wiring, M)
+    with tabs.add_tab("Parameters", viser.Icon.ADJUSTMENTS):
+        params = ParamsPanel(gui, wiring, p)
+    with tabs.add_tab("Analysis", viser.Icon.REPORT_ANALYTICS):
+        analysis = AnalysisPanel(gui)
+    with tabs.add_tab("Plots", viser.Icon.CHART_LINE):
+        plots = PlotsPanel(gui)
+    with tabs.add_tab("Presets", viser.Icon.FILE):
+        presets = PresetsPanel(gui, wiring, p, bundled_presets())
+    return Panels(run, design, graph, params, analysis, plots, presets)
+
+
+def prediction_paths(res: Result) -> list[np.ndarray]:
+    """The predicted run's paths, followers then the leader, (n, 2) m, decimated, runaway parts cut."""
+    from .live import decimate
+    idx = decimate(len(res.t), PRED_POINTS)
+    paths = [res.poses[idx, i, :2] for i in range(res.poses.shape[1])] + [res.leader[idx, :2]]
+    paths = [q[np.isfinite(q).all(axis=1)] for q in paths]
+    return [q[np.abs(q).max(axis=1) < 1e5] for q in paths]
+
+
+class Views:
+    """The scene (``scene``) and the panels (``panels``) of one client."""
+
+    def __init__(self, client: viser.ClientHandle, wiring: Wiring, on_drag: DragCallback, p: Preset, speed: str):
+        self.client = client
+        self.scene = SceneView(client.scene, on_drag)
+        self.panels = build_panels(client.gui, wiring, p, speed)
+        self.fit: camera.CameraFit | None = None
+
+    def rebuild(self, p: Preset, view: ViewState) -> None:
+        """New per-robot scene nodes, graph toggles and plots (a new robot count or a loaded preset)."""
+        view.held.clear()            # a drag of a removed gizmo never ends
+        self.scene.rebuild(p)
+        sc = Scenario.from_preset(p)
+        self.panels.graph.rebuild(sc.A, sc.B, view.adj_row)
+        self.panels.plots.rebuild(len(p.followers))
+
+    def show_design(self, p: Preset, sc: Scenario, view: ViewState, playing: bool, at_start: bool,
+                    pending: set[str]) -> None:
+        """Every panel and the design's part of the scene, from the design and the view state."""
+        pn = self.panels
+        with self.client.atomic():
+            pn.run.show_title(p)
+            pn.design.show_design(p, view.selected)
+            pn.design.show_modes(view.drag_mode, not (at_start and not playing), view.show)
+            pn.graph.show(sc.A, sc.B, view.adj_row)
+            pn.params.show(p, pending)
+            pn.presets.show(p, pending)
+            self.scene.show_design(p, view.drag_mode, playing, view.held)
+
+    def show_analysis(self, an: Analysis | None, lines: list[str]) -> None:
+        self.panels.analysis.show_analysis(an, lines)
+        if an is not None:
+            self.scene.mark_unreachable(set(an.unreachable))
+
+    def show_frame(self, live: LiveRun, view: ViewState, trails: bool) -> None:
+        """The robots, the edges and (trails=True) the trails now; the camera if it follows the leader."""
+        sim = live.sim
+        if sim.scenario.M != len(self.scene.robots):
+            return
+        with self.client.atomic():
+            self.scene.show_state(sim.poses, sim.leader, move_slots=view.follow or not any(
+                w == "slot" for w, _ in view.held))
+            self.scene.show_edges(sim.scenario.A, sim.scenario.B, sim.poses, sim.leader, view.show["edges"])
+            if view.follow and view.follow_offsets is not None:
+                # absolute pose every frame: relative updates would be lost to the client's camera echoes
+                look_off, cam_off = view.follow_offsets
+                look = np.r_[np.asarray(sim.leader[:2], float), 0.0] + look_off
+                self._camera(look + cam_off, look)
+            if trails:
+                self.scene.show_trails(live.trails() if view.show["trails"] else None)
+
+    def show_plots(self, live: LiveRun) -> None:
+        self.panels.plots.show(live.plot_data(PLOT_POINTS), live.scenario)
+
+    def show_status(self, live: LiveRun, state: str, speed: str | None, message: str) -> None:
+        sim, sc = live.sim, live.scenario
+        self.panels.run.show_status(sim.t, sc.duration, state, speed, spanning_text(sc.A, sc.B), message)
+        self.panels.analysis.show_run(sim.t, sim.k, sc.steps, live.shape_now(), live.consensus_now,
+                                      live.settling_time())
+
+    def show_prediction(self, res: Result | None, visible: bool) -> None:
+        """Draw a new predicted run (res), or only show / hide the one drawn (res None)."""
+        with self.client.atomic():
+            self.scene.show_prediction(None if res is None else prediction_paths(res), visible)
+        if res is not None:
+            self.panels.analysis.show_prediction(res)
+
+    # ------------------------------------------------------------------ camera
+
+    def _camera(self, position: np.ndarray, look_at: np.ndarray) -> None:
+        cam = self.client.camera
+        cam.position = tuple(float(x) for x in position)       # (moves look_at along)
+        cam.look_at = tuple(float(x) for x in look_at)
+
+    def fit_camera(self, p: Preset, kind: str, live: LiveRun, predicted: Result | None) -> camera.CameraFit:
+        """Put the camera straight above the whole run ('run'), the formation or the leader ('follow')."""
+        cam = self.client.camera
+        wh = (1280.0, 800.0)
+        if cam.image_width and cam.image_height:
+            wh = (float(cam.image_width), float(cam.image_height))
+        pred = None if predicted is None else predicted.poses[:, :, :2].reshape(-1, 2)
+        sim = live.sim
+        fit = camera.fit(p, kind, sim.leader[:2], sim.poses[:, :2], pred, self.scene.size, wh)
+        cam.up_direction = (0.0, 0.0, 1.0)
+        cam.fov = fit.fov
+        self._camera(fit.position, fit.look_at)
+        if fit.grid is not None:
+            g = fit.grid
+            self.scene.show_grid(g.center, g.width, g.cell, g.section)
+        self.fit = fit
+        return fit
