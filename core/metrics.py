@@ -25,9 +25,14 @@ def heading_error(poses: np.ndarray, leader: np.ndarray) -> np.ndarray:
     return np.abs((d + np.pi) % (2 * np.pi) - np.pi).max(axis=-1)
 
 
+def largest_error(e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
+    """Largest |e1| (rad) or |e2| component (m) over the followers: e1 (..., M), e2 (..., M, 2) -> (...)."""
+    return np.maximum(np.abs(e1).max(axis=-1, initial=0.0), np.abs(e2).max(axis=(-2, -1), initial=0.0))
+
+
 def consensus_error(result) -> np.ndarray:
     """Largest |e1|, |e2| component over followers at each time, (K+1,)."""
-    return np.maximum(np.abs(result.e1).max(axis=1), np.abs(result.e2).max(axis=(1, 2)))
+    return largest_error(result.e1, result.e2)
 
 
 def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float | None:
