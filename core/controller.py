@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kernels
 from .model import common_sign, propagate_xi_physical, transform, v_from_u2, with_leader
 from .qp import QP, relax_chain
 from .solvers import STEP, GpnnFactors, gpnn_factor, gpnn_iterate, solve_exact
-from . import kernels
 
 
 @dataclass
@@ -335,7 +335,7 @@ class Controller:
         if self.backend == "numba" and solver.gpnn:
             return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange)
         change = 0.0
-        for rnd in range(rounds):
+        for rnd in range(rounds):  # noqa: B007 (the round count is returned)
             du = solver.solve(c - self._neigh(Y) @ G)
             Ynew = Y0 + (Wd @ du[:, :, None])[:, :, 0]
             if not exchange:

@@ -82,8 +82,9 @@ def field_spec(path: str) -> FieldSpec:
         raise KeyError(f"{path}: not a single value")
     lo = hi = None
     lo_open = hi_open = False
+    bounds = (("gt", True, True), ("ge", True, False), ("lt", False, True), ("le", False, False))
     for m in meta:
-        for attr, is_lo, is_open in (("gt", True, True), ("ge", True, False), ("lt", False, True), ("le", False, False)):
+        for attr, is_lo, is_open in bounds:
             v = getattr(m, attr, None)
             if v is not None:
                 if is_lo:

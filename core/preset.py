@@ -12,8 +12,18 @@ import tempfile
 from pathlib import Path
 from typing import Annotated, Literal, Optional
 
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, FailFast, Field, Strict, StrictBool, ValidationError,
-                      field_validator, model_validator)
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    FailFast,
+    Field,
+    Strict,
+    StrictBool,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from .limits import MAX_FOLLOWERS, MAX_PRESET_BYTES, MAX_STEPS
 
@@ -102,7 +112,8 @@ class Mpc(_Model):
     N: Int = Field(3, ge=1, le=50, description="prediction horizon, steps")
     Nu: Int = Field(2, ge=1, le=50, description="control horizon, steps")
     Q: Num = Field(1e4, ge=1e-9, le=1e12, description="error weight (times identity)")
-    R: Num = Field(10.0, ge=1e-9, le=1e12, description="increment weight (times identity); larger is smoother and slower")
+    R: Num = Field(10.0, ge=1e-9, le=1e12,
+                   description="increment weight (times identity); larger is smoother and slower")
     alpha: Num = Field(1.0, gt=0, le=100.0, description="transform constant alpha")
     frame: Optional[Literal["world", "leader_start"]] = Field(
         None, description="coordinates of the transform (7): 'world' (default, as in the paper) or "
@@ -201,13 +212,13 @@ class Preset(_Model):
                 if len(e) not in (2, 3):
                     errs.append(f"{where}: expected [j, i] or [j, i, w], got {len(e)} numbers")
                     continue
-                j, i = e[0], e[1]
-                if j != int(j) or i != int(i):
+                src, dst = e[0], e[1]
+                if src != int(src) or dst != int(dst):
                     errs.append(f"{where}: follower numbers must be integers")
                     continue
-                if not (1 <= j <= M and 1 <= i <= M):
-                    errs.append(f"{where}: followers are numbered 1..{M}, got [{j:g}, {i:g}]")
-                elif i == j:
+                if not (1 <= src <= M and 1 <= dst <= M):
+                    errs.append(f"{where}: followers are numbered 1..{M}, got [{src:g}, {dst:g}]")
+                elif dst == src:
                     errs.append(f"{where}: an edge from a follower to itself is not allowed")
                 if len(e) == 3 and not e[2] > 0:
                     errs.append(f"{where}: weight {e[2]} must be > 0")
@@ -253,7 +264,7 @@ def _format_validation_error(err: ValidationError) -> list[str]:
         if e["type"] == "extra_forbidden":
             msg = "unknown key (not part of the preset format)"
         elif e["type"] == "float_type" and _not_a_number(e.get("input")):
-            msg = _not_a_number(e.get("input"))
+            msg = _not_a_number(e.get("input")) or msg
         elif e["type"] == "float_type" and type(e.get("input")) is int:
             msg = "the number is too large (a float reaches about 1.8e308)"
         elif e["type"] == "finite_number":
@@ -275,10 +286,10 @@ def _precheck(data: dict) -> list[str]:
     if isinstance(fol, list) and len(fol) > MAX_FOLLOWERS:
         errs.append(f"followers: {len(fol)} followers is more than the limit of {MAX_FOLLOWERS}")
     # Thousands of unknown keys would each give an error (pydantic has no fail-fast for objects).
-    objs = [("", data, Preset)]
-    for key, model in (("leader", Leader), ("graph", Graph), ("mpc", Mpc), ("limits", Limits),
-                       ("coordination", Coordination), ("solver", Solver)):
-        objs.append((key, data.get(key), model))
+    objs: list[tuple[str, object, type[BaseModel]]] = [("", data, Preset)]
+    for key, part in (("leader", Leader), ("graph", Graph), ("mpc", Mpc), ("limits", Limits),
+                      ("coordination", Coordination), ("solver", Solver)):
+        objs.append((key, data.get(key), part))
     if isinstance(fol, list):
         objs += [(f"followers.{i}", f, Follower) for i, f in enumerate(fol[:MAX_FOLLOWERS])]
     for where, obj, model in objs:

@@ -3,12 +3,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .controller import Controller, StepInfo
 from .history import Ring
 from .metrics import shape_error
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 from .model import unicycle_step, with_leader
 
 
@@ -20,7 +24,7 @@ class Result:
     e2 (K+1, M, 2), v and omega (K, M) applied over [t_k, t_k+1); rounds, iterations, max_iterations,
     residual, plan_change, relaxed, unsolved (K, 2) per subsystem [heading, lateral].
     """
-    scenario: object
+    scenario: Scenario
     t: np.ndarray
     poses: np.ndarray
     leader: np.ndarray
@@ -189,7 +193,7 @@ class Simulation:
             self.stopped = f"a robot ran away beyond {self.RUNAWAY:g} m at t = {self.t:.2f} s: the design diverged"
         return info
 
-    def run(self, progress=None) -> "Result":
+    def run(self, progress=None) -> Result:
         """Run to the end; progress(k, steps) is called after each period if given."""
         n = self.scenario.steps
         with np.errstate(all="ignore"):

@@ -127,8 +127,7 @@ def close_notifications(page):
 def upload(page, session, name, data: bytes, mime="application/json"):
     """Put a file into the hidden input of the session's 'Load JSON file' button (Presets tab)."""
     goto_tab(page, "Presets")
-    uid = session.upload_btn._impl.uuid
-    page.locator(f"[id='file_upload_{uid}']").set_input_files(
+    page.locator(f"[id='{session.views.panels.presets.upload_input_id}']").set_input_files(
         files=[{"name": name, "mimeType": mime, "buffer": data}])
 
 

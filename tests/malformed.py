@@ -6,7 +6,7 @@ problem), by the command line with exit code 2 and that message on stderr, and b
 notification. The corpus is reproducible: the generated part uses hypothesis with ``derandomize``.
 
 ``hand_written()`` and ``generated()`` give the two parts; ``browser_subset()`` a small, varied subset
-(44 cases, one of each kind) for the browser tests, checked against ``app.gui_design.parse_upload``.
+(44 cases, one of each kind) for the browser tests, checked against ``app.gui.design_edits.parse_upload``.
 """
 from __future__ import annotations
 

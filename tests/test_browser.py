@@ -46,9 +46,10 @@ def test_play_moves_robots_and_fills_plots(tab):
     assert s.sim_k > 0
     assert np.abs(s.poses - p0).max() > 1e-3, "robots did not move"
     # server-side plot data and the uPlot canvases in the page
-    wait_for(lambda: len(s.plots["e1"].data[0]) > 5, 20, what="plot data")
+    plots = s.views.panels.plots.plots
+    wait_for(lambda: len(plots["e1"].data[0]) > 5, 20, what="plot data")
     for k in ("e1", "e2a", "e2b", "v", "w", "shape", "iters", "rounds"):
-        d = s.plots[k].data
+        d = plots[k].data
         assert len(d[0]) > 5 and all(len(c) == len(d[0]) for c in d), k
     goto_tab(page, "Plots")
     wait_for(lambda: page.locator(".uplot canvas").count() >= 8, 20, what="uPlot canvases")
@@ -61,10 +62,11 @@ def test_play_moves_robots_and_fills_plots(tab):
 # ------------------------------------------------------------------------------------------ (3) + (8)
 
 def test_drag_slot_changes_offset_and_prediction_latency(tab):
-    from app.gui import GIZMO_PX, Z_SLOT_GIZMO
+    from app.gui import intents as it
+    from app.gui.look import GIZMO_PX, Z_SLOT_GIZMO
     page, s = tab
     reset(page, s)
-    s.post("fit")
+    s.post(it.SetView("run"))
     s.wait_idle()
     page.wait_for_timeout(800)
     wait_for(lambda: s.pred_gen_drawn == s.pred_gen_requested and s.pred_gen_drawn > 0, 60,
@@ -119,24 +121,25 @@ def test_unpinning_shows_no_spanning_tree(tab):
 
 def test_large_formation_edits_one_row_of_the_matrix(tab):
     """Beyond MATRIX_MAX followers the Graph tab lists every receiver's in-neighbours and edits one row,
-    chosen in 'Edit row' (guards Session._build_graph_rows / the 'adj_row' intent through the real page)."""
-    from app import gui_design as gd
+    chosen in 'Edit row' (guards GraphPanel.rebuild / the ChooseAdjRow intent through the real page)."""
+    from app.gui import design_edits as gd
+    from app.gui import intents as it
     page, s = tab
     label = next(lab for lab, path in gd.bundled_presets() if path.name == "large-16.json")
-    s.post("load_bundled", label)
+    s.post(it.LoadBundled(label))
     wait_for(lambda: s.wait_idle() and len(s.preset.followers) == 16, 30, what="the 16-robot preset")
     goto_tab(page, "Graph")
     page.get_by_text("R16\u00a0←\u00a0R8").first.wait_for()
     assert page.get_by_text("R3 ←", exact=True).count() == 0           # no row per receiver
     row(page, "Edit row").locator("input").first.click()
     page.get_by_role("option", name="R7", exact=True).click()
-    wait_for(lambda: s.adj_row_idx == [6], 20, what="row R7 chosen")
+    wait_for(lambda: s.views.panels.graph.rows_shown == [6], 20, what="row R7 chosen")
     row(page, "R7 ←").get_by_role("button", name="○12", exact=True).click()
     wait_for(lambda: gd.adjacency(s.preset)[6, 11] == 1, 20, what="R7 listening to R12")
     page.get_by_text("R7\u00a0←\u00a0R3,\u00a0R12").first.wait_for()
     row(page, "R7 ←").get_by_role("button", name="●12", exact=True).wait_for()
     assert not s.errors, s.errors
-    s.post("load_bundled", next(lab for lab, path in gd.bundled_presets() if path.name == "paper-section-vi.json"))
+    s.post(it.LoadBundled(next(lab for lab, path in gd.bundled_presets() if path.name == "paper-section-vi.json")))
     wait_for(lambda: s.wait_idle() and len(s.preset.followers) == 5, 30, what="the paper's preset again")
     goto_tab(page, "Design")
 
@@ -145,8 +148,7 @@ def test_large_formation_edits_one_row_of_the_matrix(tab):
 
 def _upload(page, s, name, data: bytes):
     goto_tab(page, "Presets")
-    uid = s.upload_btn._impl.uuid
-    page.locator(f"[id='file_upload_{uid}']").set_input_files(
+    page.locator(f"[id='{s.views.panels.presets.upload_input_id}']").set_input_files(
         files=[{"name": name, "mimeType": "application/json", "buffer": data}])
 
 

@@ -31,7 +31,7 @@ def _leader_relative_camera(s):
     moves /slots (the frame the slot gizmos hang under) to the leader, so a slot gizmo keeps a fixed place on
     the screen while the leader drives on. Projecting leader-relative points with this camera gives that
     place without racing the leader's motion or the client's camera echoes."""
-    look_off, cam_off = s._follow_ref
+    look_off, cam_off = s.view.follow_offsets
     cam = s.client.camera
     return SimpleNamespace(camera=SimpleNamespace(position=np.asarray(look_off, float) + np.asarray(cam_off, float),
                                                   wxyz=np.asarray(cam.wxyz, float), fov=float(cam.fov)))
@@ -78,24 +78,26 @@ def test_drag_slot_while_playing_retargets_the_running_simulation(tab, view):
     * the design's R1 offset moved by the mouse's displacement (left and up on the screen = -x, +y),
       within 15 %: the offset is relative to the leader, so the leader's motion must not leak into it;
       the other followers' offsets and every start pose are unchanged;
-    * the running simulation took the new pattern: s.sim.scenario and its controller hold R1's new offset
+    * the running simulation took the new pattern: s.sim.scenario holds R1's new offset and the running controller measures with it
       (within 1e-9) and the others' old ones;
     * consensus behaviour follows the new slot, 10 simulated seconds after the drag: consensus drives
       p_i - d_i to the leader's position (the transform (7) of core/model.py is taken of the pose shifted by
       the offset), so R1's position relative to the leader, p_1 - p_L, must end nearer the NEW offset than
       when the drag ended, within 30 % of the drag distance of it, and away from the old one; and R1's
-      consensus errors e1, e2 measured with the new offsets (s.sim.controller.measure, as recorded in the
+      consensus errors e1, e2 measured with the new offsets (Simulation.errors, as recorded in the
       run's history) must have at least halved since the drag ended (they decay with a time constant of
       about 5 s in this preset). These are read from the history after Pause, so poses and leader match.
     """
-    from app.gui import GIZMO_PX, Z_SLOT_GIZMO
+    from app.gui import intents as it
+    from app.gui.look import GIZMO_PX, Z_SLOT_GIZMO
+    from core.controller import Controller
     page, s = tab
     follow = view == "Follow leader"
     reset(page, s)
     # a longer run (setup, not under test): the 30 s of the paper's preset would leave a slow machine little
     # time after the drag; a duration edit at t = 0 only rebuilds the (unstarted) run
     duration0 = s.preset.duration
-    s.post("param", "Duration (s)", "duration", "float", 120.0)
+    s.post(it.SetParam("duration", 120.0))
     wait_for(lambda: s.wait_idle() and s.preset.duration == 120.0 and s.sim.scenario.duration == 120.0, 30,
              what="the longer run")
     before = json.loads(s.preset_json())
@@ -104,13 +106,14 @@ def test_drag_slot_while_playing_retargets_the_running_simulation(tab, view):
 
     if follow:   # wait until the browser really draws with the follow camera (it echoes the camera back)
         _view(page, "Follow leader")
-        wait_for(lambda: s.wait_idle() and s.follow and s._follow_ref is not None, 30, what="follow view")
-        height = float(s._follow_ref[1][2])
+        wait_for(lambda: s.wait_idle() and s.view.follow and s.view.follow_offsets is not None, 30,
+                 what="follow view")
+        height = float(s.view.follow_offsets[1][2])
         wait_for(lambda: abs(float(s.client.camera.position[2]) - height) < 1e-3, 30,
                  what="the browser camera in the follow view")
     else:
-        s.post("speed", "0.25x")
-        wait_for(lambda: s.wait_idle() and s.speed == "0.25x" and not s.follow, 30, what="0.25x")
+        s.post(it.SetSpeed("0.25x"))
+        wait_for(lambda: s.wait_idle() and s.speed == "0.25x" and not s.view.follow, 30, what="0.25x")
 
     # 1. play until the run has advanced
     click_run(page, "Play")
@@ -177,11 +180,14 @@ def test_drag_slot_while_playing_retargets_the_running_simulation(tab, view):
     assert s.sim is sim
     np.testing.assert_allclose(sim.scenario.offsets[0], off1, rtol=0, atol=1e-9)
     np.testing.assert_allclose(sim.scenario.offsets[1:], others0, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(sim.controller.offsets_ext[:-1], sim.scenario.offsets, rtol=0, atol=1e-9)
+    # the running controller measures with them: its errors are a fresh controller's for that scenario
+    _, _, e1_new, e2_new = Controller(sim.scenario).measure(sim.poses, sim.leader)
+    np.testing.assert_allclose(sim.errors[0], e1_new, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.errors[1], e2_new, rtol=0, atol=1e-12)
 
     # 3d. ten simulated seconds later R1 sits at the new slot
     if not follow:
-        s.post("speed", "1x")                 # not a reset: the same run goes on
+        s.post(it.SetSpeed("1x"))             # not a reset: the same run goes on
     t_end = s.sim_t
     wait_for(lambda: s.sim_t >= t_end + 10.0 or not s.playing, 240, what="10 more simulated seconds")
     assert s.playing and s.sim is sim, (s.message, s.sim_t)
@@ -195,7 +201,7 @@ def test_drag_slot_while_playing_retargets_the_running_simulation(tab, view):
     d_new = np.linalg.norm(rel - off1, axis=1)
     d_old = np.linalg.norm(rel - off0, axis=1)
     err = np.maximum(np.abs(res.e1[:, 0]), np.abs(res.e2[:, 0]).max(axis=1))   # R1's consensus errors
-    _, _, e1, e2 = sim.controller.measure(sim.poses, sim.leader)              # with the new offsets
+    e1, e2 = sim.errors                                                        # with the new offsets
     np.testing.assert_allclose([e1[0], *e2[0]], [res.e1[-1, 0], *res.e2[-1, 0]], rtol=0, atol=1e-12)
     jump = float(np.linalg.norm(moved))
     print(f"[live drag] t = {res.t[i_end]:.1f} -> {res.t[-1]:.1f} s: |p1 - pL - d_new| {d_new[i_end]:.4f} -> "
@@ -207,9 +213,9 @@ def test_drag_slot_while_playing_retargets_the_running_simulation(tab, view):
 
     # 4. clean state
     reset(page, s)
-    s.post("param", "Duration (s)", "duration", "float", float(duration0))
+    s.post(it.SetParam("duration", float(duration0)))
     wait_for(lambda: s.wait_idle() and s.preset.duration == duration0, 30, what="the duration restored")
     _view(page, "Whole run")
-    wait_for(lambda: s.wait_idle() and not s.follow, 30, what="the whole-run view")
-    s.post("speed", "1x")
+    wait_for(lambda: s.wait_idle() and not s.view.follow, 30, what="the whole-run view")
+    s.post(it.SetSpeed("1x"))
     assert not s.errors, s.errors

@@ -4,7 +4,7 @@ Each upload must give a red 'Refused: <file>' notification that names the proble
 byte-identical and keep the session alive; none may crash or hang the session. Added here: the limits
 that only the browser has (too many followers, too many steps, a file over the upload limit).
 
-Guards app.gui's upload path (gd.parse_upload: size limit, then core.parse_preset plus the browser
+Guards app.gui's upload path (design_edits.parse_upload: size limit, then core.parse_preset plus the browser
 limits, all errors caught and shown): without the size check the over-limit files are parsed (their
 notification then lacks 'upload limit'), without the browser limits the 61-follower or 20 010-step
 presets would be loaded (design changed), and an uncaught error would leave no notification.
@@ -75,8 +75,7 @@ def test_every_malformed_upload_is_refused_cleanly(browser, designer, tmp_path):
     page, s = open_page(browser, designer)
     try:
         goto_tab(page, "Presets")
-        uid = s.upload_btn._impl.uuid
-        file_input = page.locator(f"[id='file_upload_{uid}']")
+        file_input = page.locator(f"[id='{s.views.panels.presets.upload_input_id}']")
         before = s.preset_json()
         times, failures = [], []
         # a few cases first, one of each kind, also checked in the page: the notification is shown and

@@ -64,27 +64,25 @@ async def _set_text(page, label, value):
     await box.press("Tab")          # blur: the value is sent; the session applies it after a typing pause
 
 
-def _record_posts(s):
-    """Note when each intent reaches the session (the GUI callbacks call self.post)."""
-    orig = s.post
-    s._posted = []
+_POSTED: dict[int, list[tuple[str, float]]] = {}
 
-    def post(*intent):
-        s._posted.append((intent[0], time.time()))
-        orig(*intent)
-    s.post = post
+
+def _record_posts(s):
+    """Note when each intent reaches the session (the GUI callbacks post through Session.post)."""
+    posted = _POSTED[s.client_id] = []
+    s.on_intent(lambda intent: posted.append((type(intent).__name__.lower(), time.time())))
 
 
 async def _timed_click(page, s, button, effect, what, samples):
     """Click a Run button, wait for effect(); append (button, click->effect, event->effect,
     callback->effect) to samples."""
     await page.evaluate("() => { window.__lastClickEpochMs = null; }")
-    n = len(s._posted)
+    n = len(_POSTED[s.client_id])
     t0 = time.time()
     await row(page, "Run").get_by_role("button", name=button, exact=True).click(timeout=120_000)
     t_eff = await async_wait_for(effect, 120, what=what)
     ev = await page.evaluate("() => window.__lastClickEpochMs")
-    posted = [t for k, t in s._posted[n:] if k == button.lower()]
+    posted = [t for k, t in _POSTED[s.client_id][n:] if k == button.lower()]
     samples.append((button, t_eff - t0, None if ev is None else max(0.0, t_eff - ev / 1000.0),
                     max(0.0, t_eff - posted[0]) if posted else None))
     print(f"[load] {s.client_id} {button}: " + " / ".join("-" if x is None else f"{x:.2f} s" for x in samples[-1][1:]),
@@ -298,6 +296,7 @@ def test_a_pending_typed_value_is_not_overwritten_by_another_fields_edit():
     import viser
 
     from app.gui import Session
+    from app.gui import intents as it
     from test_gui_session import FakeClient
 
     import core
@@ -305,21 +304,22 @@ def test_a_pending_typed_value_is_not_overwritten_by_another_fields_edit():
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     s = Session(types.SimpleNamespace(server=server), FakeClient(server), preset)
     try:
-        s.post("param_typed", "R: increment weight", "mpc.R", "text", "12")
+        name_box = s.views.panels.presets.name
+        s.post(it.SetParam("mpc.R", "12", typed=True))
         time.sleep(0.3)
-        s.name_t.value = "Typed name"            # what the browser's box holds (client=None: no event)
-        s.post("param_typed", "Name", "name", "str", "Typed name")
+        name_box.value = "Typed name"            # what the browser's box holds (client=None: no event)
+        s.post(it.SetParam("name", "Typed name", typed=True))
         end = time.monotonic() + 10
         while s.preset.mpc.R != 12 and time.monotonic() < end:    # R applied, Name still pending
             time.sleep(0.01)
         assert s.preset.mpc.R == 12
         if s.preset.name != "Typed name":
-            assert s.name_t.value == "Typed name", "the pending Name was overwritten by the R edit"
+            assert name_box.value == "Typed name", "the pending Name was overwritten by the R edit"
         while s.preset.name != "Typed name" and time.monotonic() < end:
             time.sleep(0.01)
         s.wait_idle()
-        assert s.preset.name == "Typed name" and s.name_t.value == "Typed name"
-        assert s.param_widgets["mpc.R"][0].value == "12"
+        assert s.preset.name == "Typed name" and name_box.value == "Typed name"
+        assert s.views.panels.params.widgets["mpc.R"].value == "12"
     finally:
         s.close()
         server.stop()

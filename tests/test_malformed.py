@@ -77,7 +77,7 @@ def test_corpus_covers_the_issue_categories():
 
 def test_browser_subset_is_refused_by_the_upload_path():
     """The browser tests upload these: the upload parser refuses each with the expected text."""
-    from app.gui_design import parse_upload
+    from app.gui.design_edits import parse_upload
     subset = malformed.browser_subset()
     assert len(subset) >= 30 and any(malformed.over_gui_upload(c) for c in subset)
     for cid, raw, expected in subset:

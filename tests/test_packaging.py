@@ -96,3 +96,21 @@ def test_installed_cli_checks_bundled_preset(installed):
     p = py(installed, "-m", "app.cli", "check", paper)
     assert p.returncode == 0, p.stderr
     assert "valid preset" in p.stdout
+
+
+def test_installed_designer_serves_bundled_presets(installed):
+    # serve() opens the installed paper preset; the Presets tab lists the installed files
+    site, _, _ = installed
+    code = ("import json, app.gui as g, app.gui.design_edits as de\n"
+            "d = g.serve(port=0, block=False)\n"
+            "try:\n"
+            "    print(json.dumps({'gui': g.__file__, 'preset': d.preset.name, 'default': str(de.DEFAULT_PRESET),\n"
+            "                      'bundled': [str(p) for _, p in de.bundled_presets()]}))\n"
+            "finally:\n"
+            "    d.stop()\n")
+    p = py(installed, code=code)
+    assert p.returncode == 0, p.stderr
+    got = json.loads(next(ln for ln in p.stdout.splitlines() if ln.startswith("{")))
+    assert inside(got["gui"], site) and inside(got["default"], site), got
+    assert got["preset"] == "Paper, Section VI"
+    assert len(got["bundled"]) >= 10 and all(inside(b, site) for b in got["bundled"]), got["bundled"]

@@ -160,7 +160,7 @@ def test_preset_name_and_description_are_text_not_html(tab):
     assert page.locator("script", has_text="__pwned").count() == 0
     assert page.locator("b", has_text="bold").count() == 0 and page.locator("strong", has_text="bold").count() == 0
     # the Name box holds the raw string
-    assert s.name_t.value == XSS_NAME
+    assert s.views.panels.presets.name.value == XSS_NAME
     close_notifications(page)
     goto_tab(page, "Design")
 
@@ -196,19 +196,20 @@ def test_upload_file_name_never_becomes_a_server_path(tab, tmp_path):
 @pytest.mark.browser
 def test_bundled_presets_are_only_files_in_presets_folder(tab):
     # guards: the 'load_bundled' handler matches the label against the list it found itself
-    from app import gui_design as gd
+    from app.gui import design_edits as gd
+    from app.gui import intents as it
     page, s = tab
     presets = (ROOT / "presets").resolve()
-    assert s.bundled, "no bundled presets found"
-    for label, path in s.bundled:
+    bundled = gd.bundled_presets()
+    assert bundled, "no bundled presets found"
+    for label, path in bundled:
         assert path.resolve().parent == presets and path.is_file(), path
-    assert tuple(s.bundled_dd.options) == tuple(lbl for lbl, _ in s.bundled)
-    assert [lbl for lbl, _ in s.bundled] == [lbl for lbl, _ in gd.bundled_presets()]
+    assert tuple(s.views.panels.presets.bundled.options) == tuple(lbl for lbl, _ in bundled)
     # a forged value (a hostile client can send any dropdown value) is refused, the design unchanged
     before = s.preset_json()
     n = len(s.notifications)
     for forged in ("../core/limits.py", str(PAPER), "/etc/passwd", "paper-section-vi.json", "../../x"):
-        s.post("load_bundled", forged)
+        s.post(it.LoadBundled(forged))
     s.wait_idle()
     assert s.preset_json() == before
     titles = [t for t, _ in s.notifications[n:]]

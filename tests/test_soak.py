@@ -37,19 +37,21 @@ SAMPLE_EVERY = 10.0
 
 def _lengths(s):
     from app.gui import HISTORY_CAP
+    n = s.live.lengths()
     return {
-        "hist": max(len(v) for v in s.hist.values()),
-        "trail": max(len(tr) for tr in s.trails),
-        "sim_record": max([len(s.sim._t)] + [len(v) for v in s.sim._rec.values()]),
-        "cons": len(s.cons_t),
+        "hist": n["record"],              # what the plots are drawn from: the engine's record
+        "trail": n["trail"],
+        "sim_record": max(n["record"], n["inputs"]),
+        "cons": n["consensus"],
         "notifications": len(s.notifications),
-        "queue": s.q.qsize(),
+        "queue": s.pending_intents,
         "cap_hist": HISTORY_CAP,
     }
 
 
 def test_soak_continuous_simulation(tmp_path, capfd):
     from app.gui import HISTORY_CAP, SPEEDS, TRAIL_CAP, serve
+    from app.gui import intents as it
     from core.limits import GUI_MAX_STEPS
 
     if not os.path.exists(CHROMIUM):
@@ -72,7 +74,7 @@ def test_soak_continuous_simulation(tmp_path, capfd):
             P["duration"] = GUI_MAX_STEPS * P["mpc"]["T"]
             upload(page, s, "soak.json", json.dumps(P).encode())
             wait_for(lambda: s.preset.name == "Soak", 30, what="the soak preset")
-            s.post("speed", SOAK_SPEED)
+            s.post(it.SetSpeed(SOAK_SPEED))
             s.wait_idle()
             close_notifications(page)
             page.evaluate(CLICK_PROBE_JS)

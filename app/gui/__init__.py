@@ -8,7 +8,7 @@ no viser), ``player`` (pacing), ``predictor`` (the predicted run, no viser), ``v
 """
 from .live import HISTORY_CAP, TRAIL_CAP
 from .panels.graph import MATRIX_MAX
-from .panels.run_bar import SPEEDS
+from .player import SPEEDS
 from .server import Designer, serve
 from .session import Session
 from .text import md_escape, safe_filename

@@ -14,7 +14,7 @@ from core.fields import field_spec
 
 from . import design_edits as de
 from . import intents as it
-from .panels.params import parse, short_label
+from .parameters import parse, short_label
 from .text import robot_name
 
 
@@ -55,24 +55,24 @@ def edit_for(intent: it.Intent, selected: int) -> Edit | None:
     match intent:
         case it.SetParam():
             return _param(intent)
-        case it.EditSlot(xy=xy) if robot is not None:
-            return Edit("Slot offset", lambda p: de.set_offset(p, robot, xy))
+        case it.EditSlot(xy=xy) if selected >= 0:
+            return Edit("Slot offset", lambda p: de.set_offset(p, selected, xy))
         case it.EditStart(xy=xy):
             return Edit("Start x, y", lambda p: de.set_start_xy(p, robot, xy))
         case it.EditHeading(degrees=deg):
             return _heading(deg, robot)
-        case it.SlotDrag(robot=i, xy=xy):
-            return Edit("Slot", lambda p: de.set_offset(p, i, xy))
-        case it.StartDrag(robot=i, xy=xy):
-            return Edit("Start pose", lambda p: de.set_start_xy(p, i, xy))
-        case it.ToggleEdge(receiver=i, sender=j):
-            return Edit(f"Edge {robot_name(j)} → {robot_name(i)}", lambda p: de.toggle_edge(p, i, j))
-        case it.TogglePin(follower=i):
-            return Edit("Pinning B", lambda p: de.toggle_pin(p, i))
+        case it.SlotDrag(robot=k, xy=xy):
+            return Edit("Slot", lambda p: de.set_offset(p, k, xy))
+        case it.StartDrag(robot=start, xy=xy):
+            return Edit("Start pose", lambda p: de.set_start_xy(p, start, xy))
+        case it.ToggleEdge(receiver=dst, sender=src):
+            return Edit(f"Edge {robot_name(src)} → {robot_name(dst)}", lambda p: de.toggle_edge(p, dst, src))
+        case it.TogglePin(follower=pinned):
+            return Edit("Pinning B", lambda p: de.toggle_pin(p, pinned))
         case it.SetTopology(kind=kind):
             return Edit("Topology", lambda p: de.set_topology(p, kind))
         case it.AddFollower():
             return Edit("Add follower", de.add_follower)
-        case it.RemoveSelected() if robot is not None:
-            return Edit("Remove follower", lambda p: de.remove_follower(p, robot))
+        case it.RemoveSelected() if selected >= 0:
+            return Edit("Remove follower", lambda p: de.remove_follower(p, selected))
     return None

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass, field
-from typing import Literal, Union
+from typing import Literal
 
 from core import Result
 
@@ -180,7 +180,7 @@ class Stop:
     """Ends the worker (the tab closed)."""
 
 
-Intent = Union[Play, Pause, Step, Reset, SetSpeed, SetDragMode, ToggleShow, SetView, Select, SlotDrag, StartDrag,
-               EditSlot, EditStart, EditHeading, SetParam, ToggleEdge, TogglePin, ChooseAdjRow, SetTopology,
-               AddFollower, RemoveSelected, LoadBundled, Upload, SavePreset, DownloadCsv, PredictionReady, Sync,
-               Stop]
+Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | SetView | Select | SlotDrag | StartDrag
+          | EditSlot | EditStart | EditHeading | SetParam | ToggleEdge | TogglePin | ChooseAdjRow | SetTopology
+          | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | PredictionReady | Sync
+          | Stop)

@@ -10,8 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core import Scenario, Simulation
-from core import metrics
+from core import Scenario, Simulation, metrics
 from core.history import Ring
 from core.limits import GUI_MAX_STEPS
 

@@ -82,7 +82,7 @@ def segments(paths: list[np.ndarray], cols: list[RGB], z: float) -> tuple[np.nda
     """Polylines (each (K, 2) m) to line segments (S, 2, 3) float32 and colours (S, 2, 3) uint8; the flag
     says whether there is anything to draw (else one dummy segment)."""
     segs, cs = [], []
-    for pth, c in zip(paths, cols):
+    for pth, c in zip(paths, cols, strict=True):
         if len(pth) < 2:
             continue
         p3 = np.c_[pth, np.full(len(pth), z)]

@@ -4,7 +4,8 @@ from __future__ import annotations
 import time
 
 from .live import LiveRun
-from .panels.run_bar import SPEEDS
+
+SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x", "max")
 
 STEP_BUDGET = 0.035      # s of stepping per worker iteration, so that drawing and intents keep their turn
 MAX_LAG = 0.5            # s: a run that cannot keep up re-anchors instead of building a debt

@@ -15,8 +15,20 @@ import viser
 from core import Preset
 
 from . import look
-from .look import ARROW_F, ARROW_V, GIZMO_PX, LEADER_COLOR, RING_F, RING_V, WARN_COLOR, Z_BODY, Z_SLOT
-from .look import Z_SLOT_GIZMO, Z_START_GIZMO, yaw_wxyz
+from .look import (
+    ARROW_F,
+    ARROW_V,
+    GIZMO_PX,
+    LEADER_COLOR,
+    RING_F,
+    RING_V,
+    WARN_COLOR,
+    Z_BODY,
+    Z_SLOT,
+    Z_SLOT_GIZMO,
+    Z_START_GIZMO,
+    yaw_wxyz,
+)
 
 # (which gizmo: 'slot' or 'start', robot (None: the leader's start), phase, xy m, perf_counter time)
 DragCallback = Callable[[str, "int | None", str, tuple[float, float], float], None]
@@ -128,7 +140,7 @@ class SceneView:
         s = look.body_size(p)
         resized = abs(s - self.size) > 1e-9
         show_starts = drag_mode == "Start poses" and not playing
-        for i, (f, r) in enumerate(zip(p.followers, self.robots)):
+        for i, (f, r) in enumerate(zip(p.followers, self.robots, strict=True)):
             if ("slot", i) not in held:
                 r.slot.position = (f.offset[0], f.offset[1], Z_SLOT_GIZMO)
             if ("start", i) not in held:
@@ -172,7 +184,7 @@ class SceneView:
         self.leader_body.wxyz = yaw_wxyz(float(leader[2]))
         if move_slots:
             self.slot_root.position = (float(leader[0]), float(leader[1]), 0.0)
-        for r, (x, y, th) in zip(self.robots, poses.tolist()):
+        for r, (x, y, th) in zip(self.robots, poses.tolist(), strict=True):
             r.frame.position = (x, y, 0.0)
             r.body.wxyz = yaw_wxyz(th)
 

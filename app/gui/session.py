@@ -17,20 +17,21 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
+from functools import partial
 from typing import Any, Literal
 
 import viser
 
 from core import Preset, Result, Scenario
 
+from . import designing
 from . import intents as it
-from .designing import DesignHandlers
 from .live import LiveRun
+from .panels.wiring import Wiring
 from .player import Player
 from .predictor import Predictor
 from .state import TypingBuffer, ViewState
 from .views import Views
-from .panels.wiring import Wiring
 
 SCENE_HZ, TRAIL_HZ, PLOT_HZ, STATUS_HZ = 25.0, 10.0, 4.0, 5.0
 # intents that leave typed values waiting (any other applies them first)
@@ -38,7 +39,7 @@ _NO_FLUSH = (it.SlotDrag, it.StartDrag, it.SetSpeed, it.PredictionReady)
 NotifyColor = Literal["red", "orange", "blue", "green"]
 
 
-class Session(DesignHandlers):
+class Session:
     """A tab's design and run. Only the worker thread changes them; other threads read and post."""
 
     def __init__(self, designer: Any, client: viser.ClientHandle, preset: Preset):
@@ -66,13 +67,13 @@ class Session(DesignHandlers):
         self._q: queue.Queue[it.Intent] = queue.Queue()
         self._handlers = self._handler_table()
         wiring = Wiring(post=self.post, report=self.report)
-        self.views = Views(client, wiring, self._on_drag, preset, self.player.speed)
+        self.views = Views(client, wiring, partial(designing.on_drag, self), preset, self.player.speed)
         self.views.rebuild(preset, self.view)
         self.views.fit_camera(preset, "run", self.live, None)
         self.predictor = Predictor(lambda gen, res: self.post(it.PredictionReady(gen, res)),
                                    name=f"predict-{self.client_id}")
-        self.show_design()
-        self._show_analysis()
+        designing.show_design(self)
+        designing.show_analysis(self)
         self.worker = threading.Thread(target=self._work, name=f"session-{self.client_id}", daemon=True)
         self.worker.start()
         self.request_prediction()
@@ -113,6 +114,11 @@ class Session(DesignHandlers):
         if sim.done:
             return "stopped (diverged)" if sim.stopped else "finished"
         return "ready" if sim.k == 0 else "paused"
+
+    @property
+    def pending_intents(self) -> int:
+        """Intents posted and not yet taken by the worker."""
+        return self._q.qsize()
 
     def preset_json(self) -> str:
         return self.preset.to_json()
@@ -173,7 +179,7 @@ class Session(DesignHandlers):
         return {
             it.Play: self._play, it.Pause: self._pause, it.Step: self._step, it.Reset: self._reset,
             it.SetSpeed: self._speed, it.Sync: lambda i: i.done.set(),
-            it.PredictionReady: self._prediction_ready, **self.design_handlers(),
+            it.PredictionReady: self._prediction_ready, **designing.handlers(self),
         }
 
     def _take(self) -> list[it.Intent]:
@@ -200,7 +206,7 @@ class Session(DesignHandlers):
 
     def _apply_typed(self, force: bool = False) -> None:
         for intent in self.typing.take(force):
-            self._edit(intent)
+            designing.edit(self, intent)
 
     def _work(self) -> None:
         last = dict.fromkeys(("scene", "trail", "plots", "status"), 0.0)
@@ -267,7 +273,7 @@ class Session(DesignHandlers):
                             f"Run stopped at t = {sim.t:.2f} s: {why}; the design diverges")
             self.notify("The run diverged", self.message + ". Change the design and press Reset.", color="red",
                         seconds=None)
-        self.show_design()
+        designing.show_design(self)
 
     def _play(self, _: it.Play) -> None:
         if self.live.sim.done:
@@ -277,11 +283,11 @@ class Session(DesignHandlers):
             self.new_run()
         self.player.play()
         self.message = ""
-        self.show_design()
+        designing.show_design(self)
 
     def _pause(self, _: it.Pause) -> None:
         self.player.stop()
-        self.show_design()
+        designing.show_design(self)
 
     def _step(self, _: it.Step) -> None:
         self.player.stop()
@@ -294,12 +300,12 @@ class Session(DesignHandlers):
         self._dirty |= {"scene", "plots", "status"}
         if why is not None or self.live.sim.done:
             self._run_ended(why or "finished")
-        self.show_design()
+        designing.show_design(self)
 
     def _reset(self, _: it.Reset) -> None:
         self.player.stop()
         self.new_run()
-        self.show_design()
+        designing.show_design(self)
 
     def _speed(self, i: it.SetSpeed) -> None:
         if self.player.set_speed(i.speed):

@@ -144,8 +144,8 @@ class Views:
 
     def _camera(self, position: np.ndarray, look_at: np.ndarray) -> None:
         cam = self.client.camera
-        cam.position = tuple(float(x) for x in position)       # (moves look_at along)
-        cam.look_at = tuple(float(x) for x in look_at)
+        cam.position = np.asarray(position, float)       # (moves look_at along)
+        cam.look_at = np.asarray(look_at, float)
 
     def fit_camera(self, p: Preset, kind: str, live: LiveRun, predicted: Result | None) -> camera.CameraFit:
         """Put the camera straight above the whole run ('run'), the formation or the leader ('follow')."""

@@ -12,8 +12,8 @@ from ..text import robot_name
 from .wiring import Wiring, set_if_changed
 
 DRAG_MODES = ("Slots", "Start poses", "Off")
-SHOW_KEYS = ("trails", "prediction", "edges")
-VIEWS = {"Whole run": "run", "Formation": "formation", "Follow leader": "follow"}
+SHOW_KEYS: tuple[it.ShowKey, ...] = ("trails", "prediction", "edges")
+VIEWS: dict[str, it.ViewKind] = {"Whole run": "run", "Formation": "formation", "Follow leader": "follow"}
 _DRAG_HELP = {
     "Slots": "Drag the coloured **slot** handles (around the leader) to change the pattern; works while running.",
     "Start poses": "Drag the square handle of a robot to move its **start position**; set its heading with "
@@ -25,6 +25,10 @@ _DRAG_HELP = {
 def robot_options(M: int) -> tuple[str, ...]:
     """'Leader', 'R1', ..., 'RM': the robot choosers' options (index k - 1 is robot k - 1, -1 the leader)."""
     return tuple(robot_name(i) for i in range(-1, M))
+
+
+def _xy(v: tuple[float, ...]) -> tuple[float, float]:
+    return float(v[0]), float(v[1])
 
 
 class DesignPanel:
@@ -39,9 +43,9 @@ class DesignPanel:
         wiring.on_update(self.robot, lambda ev: it.Select(self.robot.options.index(ev.target.value) - 1))
         self.slot = gui.add_vector2("Slot offset (m)", (0.0, 0.0), step=0.01,
                                     hint="Where this follower should sit relative to the leader")
-        wiring.on_update(self.slot, lambda ev: it.EditSlot(tuple(map(float, ev.target.value))))
+        wiring.on_update(self.slot, lambda ev: it.EditSlot(_xy(ev.target.value)))
         self.start = gui.add_vector2("Start x, y (m)", (0.0, 0.0), step=0.05)
-        wiring.on_update(self.start, lambda ev: it.EditStart(tuple(map(float, ev.target.value))))
+        wiring.on_update(self.start, lambda ev: it.EditStart(_xy(ev.target.value)))
         self.heading = gui.add_number("Start heading (deg)", 0.0, step=1.0)
         wiring.on_update(self.heading, lambda ev: it.EditHeading(float(ev.target.value)))
         self.followers = gui.add_button_group("Followers", ("Add follower", "Remove selected"))
@@ -61,7 +65,7 @@ class DesignPanel:
             pose, off = p.leader.pose, (0.0, 0.0)
         else:
             f = p.followers[selected]
-            pose, off = f.pose, tuple(round(x, 4) for x in f.offset)
+            pose, off = f.pose, (round(f.offset[0], 4), round(f.offset[1], 4))
         set_if_changed(self.slot, "disabled", selected < 0)
         set_if_changed(self.slot, "value", off)
         set_if_changed(self.start, "value", (round(pose[0], 4), round(pose[1], 4)))

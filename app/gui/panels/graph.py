@@ -1,6 +1,9 @@
 """The Graph tab: the spanning-tree line, adjacency A as toggles, pinning B, one edge, named topologies."""
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 import viser
 
@@ -95,12 +98,15 @@ class GraphPanel:
                 self.rows_shown = [chosen_row]
             for k, i in enumerate(self.rows_shown):
                 bg = gui.add_button_group(f"R{i + 1} ←", row_labels(i, A))
-                wiring.on_click(bg, lambda ev, k=k: self.toggle_intent(k, ev.target.value))
+                wiring.on_click(bg, self._toggler(k))
                 self.rows.append(bg)
         with self.pin_folder:
             self.pins = gui.add_button_group("Leader →", pin_labels(B))
             pins = self.pins
             wiring.on_click(pins, lambda ev: it.TogglePin(pins.options.index(ev.target.value)))
+
+    def _toggler(self, k: int) -> Callable[[Any], it.Intent | None]:
+        return lambda ev: self.toggle_intent(k, ev.target.value)
 
     def toggle_intent(self, k: int, label: str) -> it.Intent | None:
         """What clicking the button labelled label in shown row k asks (None: the row's own robot)."""
@@ -113,7 +119,7 @@ class GraphPanel:
         if self.row_chooser is not None:
             self.rows_shown = [chosen_row]
             set_if_changed(self.row_chooser, "value", self.row_chooser.options[chosen_row])
-        for i, bg in zip(self.rows_shown, self.rows):
+        for i, bg in zip(self.rows_shown, self.rows, strict=True):
             set_if_changed(bg, "options", row_labels(i, A))
             set_if_changed(bg, "label", f"R{i + 1} ←")
         if self.listing is not None:

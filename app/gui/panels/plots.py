@@ -19,7 +19,6 @@ from ..look import color, css
 
 PLOT_POINTS = 600        # samples sent per plot update (decimated)
 Columns = tuple[np.ndarray, list[np.ndarray]]      # x, then one array per series
-_LIMIT = {"stroke": "rgb(220,20,30)", "width": 1.5, "dash": (6.0, 4.0)}
 _PAIR = ("rgb(31,119,180)", "rgb(255,127,14)")
 
 
@@ -28,11 +27,12 @@ def _followers(M: int) -> list[uplot.Series]:
 
 
 def _limits(*labels: str) -> Callable[[int], list[uplot.Series]]:
-    return lambda M: _followers(M) + [uplot.Series(label=lb, **_LIMIT) for lb in labels]  # type: ignore[arg-type]
+    return lambda M: _followers(M) + [uplot.Series(label=lb, stroke="rgb(220,20,30)", width=1.5, dash=(6.0, 4.0))
+                                      for lb in labels]
 
 
 def _subsystems(M: int) -> list[uplot.Series]:
-    return [uplot.Series(label=lb, stroke=c, width=2) for lb, c in zip(("heading", "lateral"), _PAIR)]
+    return [uplot.Series(label=lb, stroke=c, width=2) for lb, c in zip(("heading", "lateral"), _PAIR, strict=True)]
 
 
 def _cols(a: np.ndarray) -> list[np.ndarray]:

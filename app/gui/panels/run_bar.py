@@ -1,16 +1,18 @@
 """Top of the panel: the design's title, the run's status, Play / Pause / Step / Reset and the speed."""
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import viser
 
 from core import Preset
 
 from .. import intents as it
+from ..player import SPEEDS
 from ..text import md_escape
 from .wiring import Wiring, set_if_changed
 
-SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x", "max")
-_RUN = {"Play": it.Play, "Pause": it.Pause, "Step": it.Step, "Reset": it.Reset}
+_RUN: dict[str, Callable[[], it.Intent]] = {"Play": it.Play, "Pause": it.Pause, "Step": it.Step, "Reset": it.Reset}
 
 
 class RunBar:
