@@ -438,3 +438,106 @@ def test_large_formation_graph_editor_shows_lists_and_one_row(session):
     s.wait_idle()
     assert len(g.rows) == 5 and g.listing is None and g.rows_shown == [0, 1, 2, 3, 4]
 
+
+
+# ---------------------------------------------------------------------------------- the parts
+
+def test_parameter_editors_come_from_the_schema(session):
+    # guards parameters.hint / ParamsPanel: kind, choices, bounds and descriptions from core.fields
+    from app.gui.parameters import PARAMS, hint
+    from core.fields import field_spec
+    from core.simulate import RESET_FIELDS
+    w = session.views.panels.params.widgets
+    assert set(w) == {q.path for q in PARAMS}
+    for q in PARAMS:
+        spec = field_spec(q.path)
+        h = hint(spec)
+        if spec.description:
+            assert spec.description[1:] in h, (q.path, h)
+        if spec.bounds_text():
+            assert spec.bounds_text() in h, (q.path, h)
+        assert ("resets the run" in h) == (q.path in RESET_FIELDS), q.path
+        if spec.kind == "choice":
+            assert tuple(w[q.path].options) == spec.choices, q.path
+    assert hint(field_spec("mpc.N")) == "Prediction horizon, steps; 1 <= N <= 50; changing it resets the run"
+
+
+def test_edit_for_maps_intents_to_edits(paper_preset):
+    from app.gui.editing import edit_for
+    assert edit_for(it.Play(), 0) is None
+    assert edit_for(it.EditSlot((0.1, 0.2)), -1) is None             # the leader has no slot
+    e = edit_for(it.EditSlot((0.1, 0.2)), 2)
+    assert e.title == "Slot offset" and tuple(e.apply(paper_preset).followers[2].offset) == (0.1, 0.2)
+    e = edit_for(it.EditHeading(90.0), -1)
+    assert abs(e.apply(paper_preset).leader.pose[2] - np.pi / 2) < 1e-12
+    e = edit_for(it.SetParam("mpc.Q", "1e3"), 0)
+    assert e.title == "Q" and e.apply(paper_preset).mpc.Q == 1000.0
+    e = edit_for(it.SetParam("limits.v_min", " "), 0)               # empty: back to -v_max
+    assert e.apply(gd.set_field(paper_preset, "limits.v_min", -1.0)).limits.v_min is None
+    with pytest.raises(PresetError, match=r"mpc.N: '2.5' is not a whole number"):
+        edit_for(it.SetParam("mpc.N", "2.5"), 0).apply(paper_preset)
+    assert edit_for(it.ToggleEdge(receiver=1, sender=0), 0).title == "Edge R1 → R2"
+
+
+def test_plots_show_the_engine_record(session):
+    # what the user sees in the e1 and v plots is the engine's own record (no second history)
+    s = session
+    for _ in range(6):
+        s.post(it.Step())
+    s.wait_idle()
+    plots = s.views.panels.plots.plots
+    _wait(lambda: len(plots["e1"].data[0]) == 7, 5)
+    e1 = s.sim.history("e1")
+    data = plots["e1"].data
+    np.testing.assert_allclose(data[0], s.sim.history("t"))
+    f = 1.0 if "(rad)" in plots["e1"].title else (1e3 if "(mrad)" in plots["e1"].title else 1e6)
+    for i in range(e1.shape[1]):
+        np.testing.assert_allclose(data[1 + i], e1[:, i] * f)
+    v = plots["v"].data
+    V = np.array(v[1:6]).T                                     # (samples, followers)
+    np.testing.assert_allclose(V[1:], s.sim.history("v"))      # the inputs applied up to each time
+    assert np.all(V[0] == 0)                                   # none before the first step
+    np.testing.assert_allclose(v[6], s.scenario.v_max)
+    np.testing.assert_allclose(v[7], s.scenario.v_min)
+
+
+def test_live_stop_uses_the_engine_rule(session):
+    # the designer stops a run by core.metrics.divergence on its own record, with the rule's reason
+    from core import metrics
+    s = session
+    s.post(it.SetParam("coordination.scheme", "hold"))
+    s.post(it.SetSpeed("max"))
+    s.post(it.Play())
+    _wait(lambda: not s.playing and s.sim_k > 0, timeout=120)
+    s.wait_idle()
+    res = s.sim.result()
+    why = metrics.divergence(res.t, metrics.consensus_error(res), s.scenario.e_max)
+    assert why is not None and why in s.message, (why, s.message)
+    assert s.status == "paused" and s.live.divergence() == why
+
+
+def test_prediction_failure_is_reported_by_the_worker(session, monkeypatch):
+    import core as core_mod
+    s = session
+
+    def boom(*a, **k):
+        raise RuntimeError("no prediction today")
+    monkeypatch.setattr(core_mod, "simulate", boom)
+    s.post(it.SetParam("mpc.R", "123"))
+    _wait(lambda: any("no prediction today" in e for e in s.errors), 30)
+    assert s.notifications[-1][0] == "Internal error"
+    s.post(it.Step())
+    assert s.wait_idle() and s.sim_k == 1                # the session goes on
+
+
+def test_camera_fit_frames_the_run(paper_preset):
+    from app.gui import camera
+    p = paper_preset
+    L = np.array(p.leader.pose[:2])
+    fit = camera.fit(p, "run", L, np.zeros((5, 2)), None, 0.1, (1280.0, 800.0))
+    pts = np.vstack([camera.leader_path(p), [f.pose[:2] for f in p.followers]])
+    half_h = fit.height * np.tan(fit.fov / 2)                # half the visible height at the ground, m
+    assert np.all(np.abs(pts[:, 1] - fit.look_at[1]) <= half_h)
+    assert fit.grid is not None and fit.grid.width >= np.ptp(pts, axis=0).max()
+    close = camera.fit(p, "formation", L, L + np.array([f.offset for f in p.followers]), None, 0.1)
+    assert close.height < fit.height and close.grid is None

@@ -170,6 +170,13 @@ class PredictionReady:
 
 
 @dataclass(frozen=True)
+class PredictionFailed:
+    """The predictor's run of generation gen raised error."""
+    gen: int
+    error: BaseException
+
+
+@dataclass(frozen=True)
 class Sync:
     """Sets the event once every intent posted before it has been handled (tests)."""
     done: threading.Event = field(default_factory=threading.Event, compare=False)
@@ -182,5 +189,5 @@ class Stop:
 
 Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | SetView | Select | SlotDrag | StartDrag
           | EditSlot | EditStart | EditHeading | SetParam | ToggleEdge | TogglePin | ChooseAdjRow | SetTopology
-          | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | PredictionReady | Sync
-          | Stop)
+          | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | PredictionReady
+          | PredictionFailed | Sync | Stop)

@@ -6,9 +6,7 @@ worker draws it (no viser here).
 """
 from __future__ import annotations
 
-import sys
 import threading
-import traceback
 from collections.abc import Callable
 
 import core
@@ -22,13 +20,15 @@ class _Cancelled(Exception):
 class Predictor:
     """One background thread per session; ``request`` returns the generation number of the request."""
 
-    def __init__(self, deliver: Callable[[int, Result], None], name: str = "predict"):
+    def __init__(self, deliver: Callable[[int, Result], None], fail: Callable[[int, BaseException], None],
+                 name: str = "predict"):
+        """deliver(gen, result) a finished run; fail(gen, error) a run that raised (both from this thread)."""
         self._deliver = deliver
+        self._fail = fail
         self._cv = threading.Condition()
         self._pending: tuple[int, Scenario] | None = None
         self._gen = 0
         self._closed = False
-        self.failures: list[str] = []
         self.thread = threading.Thread(target=self._run, name=name, daemon=True)
         self.thread.start()
 
@@ -67,9 +67,7 @@ class Predictor:
             except _Cancelled:
                 continue
             except Exception as e:   # a failed prediction never ends the session
-                self.failures.append(f"prediction: {type(e).__name__}: {e}")
-                print(f"[formation-designer] prediction failed: {e}", file=sys.stderr)
-                traceback.print_exc()
+                self._fail(gen, e)
                 continue
             if not self._stale(gen):
                 self._deliver(gen, res)

@@ -35,7 +35,7 @@ from .views import Views
 
 SCENE_HZ, TRAIL_HZ, PLOT_HZ, STATUS_HZ = 25.0, 10.0, 4.0, 5.0
 # intents that leave typed values waiting (any other applies them first)
-_NO_FLUSH = (it.SlotDrag, it.StartDrag, it.SetSpeed, it.PredictionReady)
+_NO_FLUSH = (it.SlotDrag, it.StartDrag, it.SetSpeed, it.PredictionReady, it.PredictionFailed)
 NotifyColor = Literal["red", "orange", "blue", "green"]
 
 
@@ -71,6 +71,7 @@ class Session:
         self.views.rebuild(preset, self.view)
         self.views.fit_camera(preset, "run", self.live, None)
         self.predictor = Predictor(lambda gen, res: self.post(it.PredictionReady(gen, res)),
+                                   lambda gen, e: self.post(it.PredictionFailed(gen, e)),
                                    name=f"predict-{self.client_id}")
         designing.show_design(self)
         designing.show_analysis(self)
@@ -169,7 +170,7 @@ class Session:
         msg = f"{where}: {type(e).__name__}: {e}"
         self.errors.append(msg)
         print(f"[formation-designer] session {self.client_id}: {msg}", file=sys.stderr)
-        traceback.print_exc()
+        traceback.print_exception(e)
         self.notify("Internal error", f"Something went wrong while {where}. The session keeps running. ({e})",
                     color="red")
 
@@ -179,7 +180,8 @@ class Session:
         return {
             it.Play: self._play, it.Pause: self._pause, it.Step: self._step, it.Reset: self._reset,
             it.SetSpeed: self._speed, it.Sync: lambda i: i.done.set(),
-            it.PredictionReady: self._prediction_ready, **designing.handlers(self),
+            it.PredictionReady: self._prediction_ready,
+            it.PredictionFailed: lambda i: self.report("predicting the run", i.error), **designing.handlers(self),
         }
 
     def _take(self) -> list[it.Intent]:
