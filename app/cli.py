@@ -43,6 +43,7 @@ class BadInput(Exception):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse's own errors: usage + message, exit 2 (no traceback)
+        """Print a message to stderr and return the exit code 2 (bad input)."""
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 

@@ -49,6 +49,7 @@ class SubQP:
 
     @property
     def erows(self) -> slice:
+        """The rows of the stacked constraints that bound the errors."""
         n = self.H.shape[1]
         return slice(n, n + self.S.shape[1])
 
@@ -90,6 +91,7 @@ class SubSolver:
         return f, Z, Pt
 
     def solve(self, efree: np.ndarray) -> np.ndarray:
+        """Every robot's QP for these free responses efree; the increments (M, N_u)."""
         sc = self.sc
         if self.gpnn:
             ef = efree[:, :, None]
@@ -261,6 +263,7 @@ class Controller:
         return Xi_free, X, z3_now
 
     def lateral_problem(self, z, zL, e2, plan, omega, info):
+        """Subsystem 2 (xi = [z2, z3]) of every robot with the planned omega: its QPs and free responses."""
         sc = self.sc
         M, N, Nu, T = sc.M, sc.N, sc.Nu, sc.T
         Xi_free, X, z3_now = self.lateral_model(z, plan)

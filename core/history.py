@@ -49,9 +49,3 @@ class Ring:
             v = np.concatenate([a[self._i:], a[: self._i]])
         v.flags.writeable = False
         return v
-
-    def last(self) -> np.ndarray:
-        """The newest sample."""
-        if self._a is None:
-            raise IndexError("empty history")
-        return self._a[(self._i - 1) % self.cap]

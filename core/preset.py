@@ -84,17 +84,20 @@ WeightList = Annotated[list[Weight], _FailFast()]
 
 
 class Leader(_Model):
+    """The leader: start pose and constant twist (v m/s, omega rad/s)."""
     pose: Pose = Field(description="[x m, y m, theta rad]")
     v: Num = Field(ge=-BIG, le=BIG, description="linear speed, m/s")
     omega: Num = Field(ge=-BIG, le=BIG, description="angular speed, rad/s (0 violates Assumption 1)")
 
 
 class Follower(_Model):
+    """A follower: start pose and slot in the pattern (m, relative to the leader)."""
     pose: Pose = Field(description="initial [x m, y m, theta rad]")
     offset: Offset = Field(description="slot (p_x, p_y) in the pattern, m")
 
 
 class Graph(_Model):
+    """Who listens to whom: A (matrix) or edges (list), and the leader's pinning B."""
     A: Optional[Annotated[list[WeightList], _FailFast()]] = Field(None, description="A[i][j] >= 0: i receives from j")
     edges: Optional[Annotated[list[NumList], _FailFast()]] = Field(
         None, description="[j, i] or [j, i, w]: follower i receives from j (1-based)")
@@ -108,6 +111,7 @@ class Graph(_Model):
 
 
 class Mpc(_Model):
+    """The NMPC: sampling period T (s), horizons N and N_u, weights Q and R, alpha, the frame."""
     T: Num = Field(0.1, gt=0, le=10.0, description="sampling period, s")
     N: Int = Field(3, ge=1, le=50, description="prediction horizon, steps")
     Nu: Int = Field(2, ge=1, le=50, description="control horizon, steps")
@@ -127,6 +131,7 @@ class Mpc(_Model):
 
 
 class Limits(_Model):
+    """Bounds on v (m/s), omega (rad/s), their increments per step and the errors."""
     v_max: Num = Field(10.0, gt=0, le=1e6, description="largest speed, m/s")
     v_min: Optional[Num] = Field(None, ge=-1e6, description="smallest speed, m/s; empty: -v_max")
     omega_max: Num = Field(5.0, gt=0, le=1e6, description="largest turn rate, rad/s")
@@ -142,10 +147,12 @@ class Limits(_Model):
 
     @property
     def v_lower(self) -> float:
+        """The lower speed bound, m/s: v_min, or -v_max if unset."""
         return -self.v_max if self.v_min is None else self.v_min
 
 
 class Coordination(_Model):
+    """How neighbours' plans are used: scheme, exchange rounds and tolerance."""
     scheme: Literal["exchange", "hold", "drop"] = Field(
         "exchange", description="exchange: plans broadcast and re-solved; hold: neighbours' last inputs; "
         "drop: neighbours ignored")
@@ -154,6 +161,7 @@ class Coordination(_Model):
 
 
 class Solver(_Model):
+    """The QP solver: the GPNN or DAQP (exact), tolerance, iterations, warm start."""
     method: Literal["gpnn", "exact"] = Field("gpnn", description="gpnn: the paper's neural network; exact: DAQP")
     tol: Num = Field(1e-10, gt=0, le=1.0, description="GPNN stopping tolerance on the projection residual")
     max_iter: Int = Field(200000, ge=1, le=10_000_000, description="GPNN iterations per QP at most")
@@ -161,6 +169,7 @@ class Solver(_Model):
 
 
 class Preset(_Model):
+    """A whole design, as saved and loaded (JSON, schema_version 1)."""
     schema_version: Int
     name: str = Field(max_length=200)
     description: str = Field("", max_length=10000)
@@ -391,8 +400,10 @@ def _file_mode(p: Path) -> int:
 
 
 def save_preset(preset: Preset, path) -> None:
+    """Write a preset's canonical JSON atomically."""
     atomic_write(path, preset.to_json())
 
 
 def finite(x: float) -> bool:
+    """Whether x is a finite number."""
     return math.isfinite(x)

@@ -46,6 +46,7 @@ class Result:
 
     @property
     def steps(self) -> int:
+        """Periods recorded (K)."""
         return len(self.v)
 
 
@@ -107,10 +108,12 @@ class Simulation:
 
     @property
     def t(self) -> float:
+        """Simulated time now, s."""
         return self.k * self.scenario.T
 
     @property
     def done(self) -> bool:
+        """Whether the run is over (its end reached or stopped)."""
         return self.stopped is not None or self.k >= self.scenario.steps
 
     @property

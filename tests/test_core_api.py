@@ -22,7 +22,6 @@ def test_ring_keeps_the_last_samples_in_order():
         r.append([k, -k])
         assert len(r) == min(k + 1, 4)
         np.testing.assert_array_equal(r.view()[:, 0], np.arange(k - 3, k + 1))
-        assert r.last()[0] == k
     with pytest.raises(ValueError):
         r.view()[0, 0] = 5          # views are read-only
 

@@ -31,6 +31,7 @@ class CameraFit:
 
     @property
     def position(self) -> np.ndarray:
+        """The camera's position, m: above look_at at height, a hair south."""
         return self.look_at + np.array([0.0, -0.01 * self.height, self.height])
 
 

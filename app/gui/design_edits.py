@@ -38,6 +38,7 @@ def get_field(p: Preset, path: str) -> object:
 
 
 def gui_limit_errors(p: Preset) -> list[str]:
+    """The browser's limits a preset exceeds (followers, steps), as 'field: problem' lines."""
     errs = []
     M = len(p.followers)
     if M > GUI_MAX_FOLLOWERS:
@@ -67,6 +68,7 @@ def parse_upload(content: bytes) -> Preset:
 
 
 def adjacency(p: Preset) -> np.ndarray:
+    """The preset's adjacency matrix A (M, M) as an array (A[i, j] > 0: i receives from j)."""
     M = len(p.followers)
     return np.array(p.adjacency(), dtype=float).reshape(M, M)
 
@@ -107,6 +109,7 @@ def set_field(p: Preset, path: str, value) -> Preset:
 
 
 def set_offset(p: Preset, i: int, xy) -> Preset:
+    """Follower i's slot (0-based) at xy = (p_x, p_y) m from the leader."""
     def fn(d):
         d["followers"][i]["offset"] = [float(xy[0]), float(xy[1])]
     return edit(p, fn)
@@ -121,6 +124,7 @@ def set_start_xy(p: Preset, i: int | None, xy) -> Preset:
 
 
 def set_start_heading(p: Preset, i: int | None, theta: float) -> Preset:
+    """The start heading theta (rad) of follower i, or of the leader (i None)."""
     def fn(d):
         node = d["leader"] if i is None else d["followers"][i]
         node["pose"] = [float(node["pose"][0]), float(node["pose"][1]), float(theta)]
@@ -184,6 +188,7 @@ def topology(M: int, kind: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def set_topology(p: Preset, kind: str) -> Preset:
+    """A and B replaced by a named topology (see topology)."""
     A, B = topology(len(p.followers), kind)
     return edit(p, lambda d: _with_graph(d, A, B))
 
@@ -235,6 +240,7 @@ def add_follower(p: Preset) -> Preset:
 
 
 def remove_follower(p: Preset, i: int) -> Preset:
+    """Follower i (0-based) removed with its rows and columns of A and its entry of B."""
     M = len(p.followers)
     if M <= 1:
         raise PresetError(["followers: a formation needs at least one follower"])
@@ -276,4 +282,5 @@ def bundled_presets(folder: Path | None = None) -> list[tuple[str, Path]]:
 
 
 def json_equal(a: Preset, b: Preset) -> bool:
+    """Whether two presets save to the same JSON."""
     return json.loads(a.to_json()) == json.loads(b.to_json())

@@ -55,6 +55,7 @@ def show_design(s: Session) -> None:
     s._dirty.add("status")
 
 def show_analysis(s: Session) -> None:
+    """The design analysis in words and the unreachable followers marked in the scene."""
     try:
         an = analyze(s.scenario)
         s.views.show_analysis(an, an.sentences(s.scenario.scheme))

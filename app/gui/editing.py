@@ -20,6 +20,7 @@ from .text import robot_name
 
 @dataclass(frozen=True)
 class Edit:
+    """An edit of the design: its title in messages and the pure function that makes it."""
     title: str                        # names the edit in a refusal: 'Refused: <title>'
     apply: Callable[[Preset], Preset]
 

@@ -25,6 +25,7 @@ class Play:
 
 @dataclass(frozen=True)
 class Pause:
+    """Stop advancing the run (it stays where it is)."""
     pass
 
 
@@ -40,26 +41,31 @@ class Reset:
 
 @dataclass(frozen=True)
 class SetSpeed:
+    """Simulated seconds per wall-clock second: one of player.SPEEDS ('max': as fast as possible)."""
     speed: str               # one of session.SPEEDS
 
 
 @dataclass(frozen=True)
 class SetDragMode:
+    """Which gizmos the mouse drags: the slots, the start poses, or none."""
     mode: DragMode
 
 
 @dataclass(frozen=True)
 class ToggleShow:
+    """Show or hide the trails, the predicted run or the edge arrows."""
     what: ShowKey
 
 
 @dataclass(frozen=True)
 class SetView:
+    """The camera over the whole run, close on the formation, or following the leader."""
     kind: ViewKind
 
 
 @dataclass(frozen=True)
 class Select:
+    """The robot the Design tab edits."""
     robot: int               # -1: the leader
 
 
@@ -117,6 +123,7 @@ class ToggleEdge:
 
 @dataclass(frozen=True)
 class TogglePin:
+    """The leader starts or stops talking to follower (0-based)."""
     follower: int
 
 
@@ -128,37 +135,44 @@ class ChooseAdjRow:
 
 @dataclass(frozen=True)
 class SetTopology:
+    """Replace A and B by a named topology."""
     kind: str                # one of design_edits.TOPOLOGIES
 
 
 @dataclass(frozen=True)
 class AddFollower:
+    """One more follower at a free slot (design_edits.add_follower)."""
     pass
 
 
 @dataclass(frozen=True)
 class RemoveSelected:
+    """Remove the selected follower."""
     pass
 
 
 @dataclass(frozen=True)
 class LoadBundled:
+    """Load one of the bundled presets, by its label."""
     label: str               # as listed in the Presets tab
 
 
 @dataclass(frozen=True)
 class Upload:
+    """Load an uploaded preset file (name as the browser gave it, content bytes)."""
     name: str
     content: bytes
 
 
 @dataclass(frozen=True)
 class SavePreset:
+    """Download the design as JSON."""
     pass
 
 
 @dataclass(frozen=True)
 class DownloadCsv:
+    """Download the run so far as trajectory.csv."""
     pass
 
 

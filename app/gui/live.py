@@ -53,6 +53,7 @@ class LiveRun:
 
     @property
     def scenario(self) -> Scenario:
+        """The scenario the run uses now."""
         return self.sim.scenario
 
     @property
@@ -90,6 +91,7 @@ class LiveRun:
         return metrics.settling_time(self._cons_t.view(), self._cons.view(), tol)
 
     def shape_now(self) -> float:
+        """The shape error now, m."""
         return float(self.sim.history("shape")[-1])
 
     def trails(self) -> list[np.ndarray]:

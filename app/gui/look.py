@@ -27,6 +27,7 @@ def color(i: int) -> RGB:
 
 
 def css(c: RGB) -> str:
+    """An RGB colour as CSS text."""
     return f"rgb({c[0]},{c[1]},{c[2]})"
 
 

@@ -21,6 +21,7 @@ class Player:
         self._anchor: tuple[float, float] | None = None
 
     def set_speed(self, speed: str) -> bool:
+        """Play at speed from now on (False: not one of SPEEDS, nothing changed)."""
         if speed not in SPEEDS:
             return False
         self.speed = speed
@@ -28,10 +29,12 @@ class Player:
         return True
 
     def play(self) -> None:
+        """Start playing, paced from now."""
         self.playing = True
         self._anchor = None
 
     def stop(self) -> None:
+        """Stop playing."""
         self.playing = False
 
     def _target(self, live: LiveRun) -> float:

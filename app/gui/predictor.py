@@ -41,6 +41,7 @@ class Predictor:
             return self._gen
 
     def close(self) -> None:
+        """End the thread; a run being computed is dropped."""
         with self._cv:
             self._closed = True
             self._gen += 1

@@ -232,6 +232,7 @@ class SceneView:
         self.prediction.visible = visible and self._has_prediction
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
+        """The ground grid centred at center (m), width m, cells and sections m."""
         g = self.grid
         g.position = (center[0], center[1], 0.0)
         g.width = width

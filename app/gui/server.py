@@ -41,6 +41,7 @@ class Designer:
 
     @property
     def url(self) -> str:
+        """The address to open in a browser."""
         h = self.host
         if h in ("0.0.0.0", "::", ""):
             h = "localhost"
@@ -84,6 +85,7 @@ def _warm_up(preset: Preset) -> None:
 
 
 def is_local(host: str) -> bool:
+    """Whether host is a loopback address (no warning needed)."""
     return host in ("127.0.0.1", "localhost", "::1")
 
 

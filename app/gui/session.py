@@ -83,14 +83,17 @@ class Session:
 
     @property
     def sim(self):
+        """The live Simulation (read it from the worker, or while paused)."""
         return self.live.sim
 
     @property
     def sim_t(self) -> float:
+        """Simulated time now, s."""
         return self.live.sim.t
 
     @property
     def sim_k(self) -> int:
+        """Periods simulated so far."""
         return self.live.sim.k
 
     @property
@@ -100,10 +103,12 @@ class Session:
 
     @property
     def playing(self) -> bool:
+        """Whether the run is playing."""
         return self.player.playing
 
     @property
     def speed(self) -> str:
+        """The chosen speed, one of SPEEDS."""
         return self.player.speed
 
     @property
@@ -122,6 +127,7 @@ class Session:
         return self._q.qsize()
 
     def preset_json(self) -> str:
+        """The design as its canonical JSON text (what Save writes)."""
         return self.preset.to_json()
 
     def post(self, intent: it.Intent) -> None:
@@ -153,6 +159,7 @@ class Session:
             self.worker.join(timeout=5)
 
     def spanning_text(self) -> str:
+        """The Graph tab's spanning-tree line for the current design."""
         from .panels.graph import spanning_text
         return spanning_text(self.scenario.A, self.scenario.B)
 

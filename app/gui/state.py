@@ -38,10 +38,12 @@ class TypingBuffer:
         self._due: dict[str, tuple[float, SetParam]] = {}
 
     def add(self, intent: SetParam) -> None:
+        """Note a keystroke: its value is due TYPING_PAUSE s from now."""
         self._due[intent.path] = (time.perf_counter() + TYPING_PAUSE, intent)
 
     @property
     def pending(self) -> set[str]:
+        """The preset paths with typed values not yet applied."""
         return set(self._due)
 
     def take(self, force: bool = False) -> list[SetParam]:

@@ -43,6 +43,7 @@ class Panels:
 
 
 def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Panels:
+    """The panel of one client: run bar on top, then the tabs, each built once."""
     gui.configure_theme(control_width="large", show_share_button=False, dark_mode=False, brand_color=(30, 100, 190))
     gui.set_panel_label("Formation Designer")
     run = RunBar(gui, wiring, speed)
@@ -103,6 +104,7 @@ class Views:
             self.scene.show_design(p, view.drag_mode, playing, view.held)
 
     def show_analysis(self, an: Analysis | None, lines: list[str]) -> None:
+        """The analysis in words; unreachable followers ringed in the scene."""
         self.panels.analysis.show_analysis(an, lines)
         if an is not None:
             self.scene.mark_unreachable(set(an.unreachable))
@@ -125,9 +127,11 @@ class Views:
                 self.scene.show_trails(live.trails() if view.show["trails"] else None)
 
     def show_plots(self, live: LiveRun) -> None:
+        """Every plot from the live run's record."""
         self.panels.plots.show(live.plot_data(PLOT_POINTS), live.scenario)
 
     def show_status(self, live: LiveRun, state: str, speed: str | None, message: str) -> None:
+        """The status line and 'this run so far'."""
         sim, sc = live.sim, live.scenario
         self.panels.run.show_status(sim.t, sc.duration, state, speed, spanning_text(sc.A, sc.B), message)
         self.panels.analysis.show_run(sim.t, sim.k, sc.steps, live.shape_now(), live.consensus_now,

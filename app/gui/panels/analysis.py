@@ -39,6 +39,7 @@ class AnalysisPanel:
                        f"- settling time (all errors < 1e-2 from then on): {st}")
 
     def show_computing(self) -> None:
+        """Say that a new predicted run is being computed."""
         set_if_changed(self.prediction, "content", "*Predicted run: computing…*")
 
     def show_prediction(self, res: Result) -> None:

@@ -31,6 +31,7 @@ def row_labels(i: int, A: np.ndarray) -> tuple[str, ...]:
 
 
 def pin_labels(B: np.ndarray) -> tuple[str, ...]:
+    """B as toggle labels: '●i' pinned, '○i' not."""
     return tuple(("●" if b > 0 else "○") + f"{i + 1}" for i, b in enumerate(B))
 
 

@@ -41,6 +41,7 @@ def _cols(a: np.ndarray) -> list[np.ndarray]:
 
 @dataclass(frozen=True)
 class PlotSpec:
+    """One plot: key, title, unit (None: fixed title), its series for M followers, its data."""
     key: str
     title: str
     unit: str | None                                  # None: the title is fixed
@@ -79,6 +80,7 @@ def scaled(values: list[np.ndarray]) -> tuple[float, str]:
 
 
 def title_of(spec: PlotSpec, prefix: str) -> str:
+    """A plot's title with its unit and prefix."""
     return spec.title if spec.unit is None else f"{spec.title} ({prefix}{spec.unit})"
 
 

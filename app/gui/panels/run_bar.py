@@ -28,6 +28,7 @@ class RunBar:
         wiring.on_update(self.speed, lambda ev: it.SetSpeed(ev.target.value))
 
     def show_title(self, p: Preset) -> None:
+        """The design's name, robot count, scheme and solver."""
         set_if_changed(self.title, "content", f"### {md_escape(p.name)}\n{len(p.followers)} followers · scheme "
                                               f"*{p.coordination.scheme}* · solver *{p.solver.method}*")
 
@@ -40,4 +41,5 @@ class RunBar:
         set_if_changed(self.status, "content", "\n\n".join(lines))
 
     def show_speed(self, speed: str) -> None:
+        """The speed chooser shows speed."""
         set_if_changed(self.speed, "value", speed)

@@ -29,9 +29,11 @@ class Wiring:
         return cb
 
     def on_click(self, handle: Any, make: Callable[[Any], Intent | None]) -> None:
+        """Post make(event) when the handle is clicked."""
         handle.on_click(self.callback(make))
 
     def on_update(self, handle: Any, make: Callable[[Any], Intent | None]) -> None:
+        """Post make(event) when the user changes the handle's value."""
         handle.on_update(self.callback(make))
 
 
