@@ -12,6 +12,12 @@ Each robot's QP (37), as NOTES items 4-6 read it: decision du (N_u,) = input inc
          du_min <= du <= du_max                              (N_u rows)
 Between exchange rounds only e_free changes, so everything else is factored once per step.
 Arrays are robot-first (M, ...).
+
+A QP that cannot be solved as posed (README, 'When a bound cannot be met'): the rows give way in a
+fixed priority, increments never, input bounds first (widened to the reachable edge before solving,
+qp.relax_chain), error bounds last (dropped for the step when the measured error is already at e_max,
+or when the QP is not solved within the step's iteration budget: then re-solved without them, from
+y = 0 with a fresh budget, once per robot and step). StepInfo counts every deviation over all rounds.
 """
 from __future__ import annotations
 
@@ -34,7 +40,10 @@ class StepInfo:
     residual: list = field(default_factory=lambda: [0.0, 0.0])    # largest final solver residual
     plan_change: list = field(default_factory=lambda: [0.0, 0.0]) # last exchange round's largest change
     relaxed: list = field(default_factory=lambda: [0, 0])         # QPs whose input bounds were unreachable
-    unsolved: list = field(default_factory=lambda: [0, 0])        # QPs not solved to tolerance
+    unsolved: list = field(default_factory=lambda: [0, 0])        # QP solves (robot x round) not solved as posed
+    relaxed_rows: list = field(default_factory=lambda: [0, 0])    # input-bound rows widened to the reachable edge
+    dropped_rows: list = field(default_factory=lambda: [0, 0])    # error-bound rows dropped for the step
+    failed: list = field(default_factory=lambda: [0, 0])          # solves whose applied result missed tolerance
 
 
 @dataclass
@@ -46,6 +55,7 @@ class SubQP:
     l0: np.ndarray    # (M, m) bounds for e_free = 0
     h0: np.ndarray
     Q: float
+    dropped: np.ndarray | None = None   # (M,) bool: error rows already dropped (measured error at e_max)
 
     @property
     def erows(self) -> slice:
@@ -53,11 +63,15 @@ class SubQP:
         n = self.H.shape[1]
         return slice(n, n + self.S.shape[1])
 
-    def qp(self, efree: np.ndarray) -> QP:
-        """The explicit QP for a given free response (for the exact solver and for tests)."""
+    def qp(self, efree: np.ndarray, dropped=None) -> QP:
+        """The explicit QP for a given free response (for the exact solver and for tests); the error
+        rows of the robots in `dropped` (M,) bool are left out (infinite bounds)."""
         l, h = self.l0.copy(), self.h0.copy()
         l[:, self.erows] -= efree
         h[:, self.erows] -= efree
+        if dropped is not None and dropped.any():
+            l[dropped, self.erows] = -np.inf
+            h[dropped, self.erows] = np.inf
         r = 2.0 * self.Q * (np.swapaxes(self.S, 1, 2) @ efree[:, :, None])[:, :, 0]
         return QP(self.H, r, self.A, l, h)
 
@@ -68,6 +82,10 @@ class SubSolver:
     def __init__(self, sub: SubQP, sc, y0, factors=None):
         self.sub, self.sc = sub, sc
         self.gpnn = sc.method == "gpnn"
+        M = sub.H.shape[0]
+        self.dropped = np.zeros(M, dtype=bool) if sub.dropped is None else sub.dropped.copy()
+        self.budget = int(sc.max_iter if getattr(sc, "step_budget", None) is None else sc.step_budget)
+        self.remaining = np.full(M, self.budget, dtype=np.int64)   # GPNN iterations left this step, per robot
         if self.gpnn:
             f, self.Z, self.Pt = factors if factors is not None else self.factor(sub)
             self.f = f
@@ -79,6 +97,7 @@ class SubSolver:
         self.max_iterations = 0
         self.residual = 0.0
         self.unsolved = 0
+        self.failed = 0
 
     @staticmethod
     def factor(sub: SubQP):
@@ -91,24 +110,53 @@ class SubSolver:
         return f, Z, Pt
 
     def solve(self, efree: np.ndarray) -> np.ndarray:
-        """Every robot's QP for these free responses efree; the increments (M, N_u)."""
+        """Every robot's QP for these free responses efree (one round); the increments (M, N_u).
+
+        A QP not solved as posed (GPNN: within min(max_iter, the rest of its step budget); DAQP: reported
+        infeasible) loses its error rows for the rest of the step and is solved again without them (the
+        GPNN from y = 0 with a fresh budget); the round's counts go into unsolved and failed."""
         sc = self.sc
+        tol = sc.solver_tol
         if self.gpnn:
             ef = efree[:, :, None]
             rho = (self.Pt @ ef)[:, :, 0]
-            y, it, res = gpnn_iterate(self.f.phi, self.f.step, rho, self.ls, self.hs, self.y,
-                                      sc.solver_tol, sc.max_iter)
+            phi, step = self.f.phi, self.f.step
+            y, it, res = gpnn_iterate(phi, step, rho, self.ls, self.hs, self.y, tol,
+                                      np.minimum(sc.max_iter, self.remaining))
+            self.remaining -= it
+            bad = ~(res <= tol)
+            retry = np.flatnonzero(bad & ~self.dropped)
+            if len(retry):
+                self.dropped[retry] = True
+                er = self.sub.erows
+                self.ls[retry, er] = -np.inf
+                self.hs[retry, er] = np.inf
+                self.remaining[retry] = self.budget
+                y2, it2, res2 = gpnn_iterate(phi[retry], step[retry], rho[retry], self.ls[retry], self.hs[retry],
+                                             np.zeros_like(y[retry]), tol, min(sc.max_iter, self.budget))
+                y[retry], res[retry] = y2, res2
+                it[retry] += it2
+                self.remaining[retry] -= it2
             self.y = y
             du = (self.Z @ ef)[:, :, 0] + (self.f.theta @ y[:, :, None])[:, :, 0]
-            ok = res <= sc.solver_tol
         else:
-            sol = solve_exact(self.sub.qp(efree))
-            du, it, res, ok = sol.x, sol.iterations, sol.residual, sol.ok
+            sol = solve_exact(self.sub.qp(efree, self.dropped))
+            bad = ~sol.ok
+            retry = np.flatnonzero(bad & ~self.dropped)
+            if len(retry):
+                self.dropped[retry] = True
+                again = solve_exact(self.sub.qp(efree, self.dropped).take(retry))
+                for name in ("x", "y", "residual", "ok"):
+                    getattr(sol, name)[retry] = getattr(again, name)
+                sol.iterations[retry] += again.iterations
+            du, it, res = sol.x, sol.iterations, sol.residual
             self.y = sol.y
+        ok = (res <= tol) if self.gpnn else sol.ok
         self.iterations += int(it.sum())
         self.max_iterations = max(self.max_iterations, int(it.max()))
-        self.residual = float(res.max())
-        self.unsolved = int((~ok).sum())
+        self.residual = float(np.max([self.residual, res.max()]))     # over all rounds; NaN propagates
+        self.unsolved += int(bad.sum())
+        self.failed += int((~ok).sum())
         return du
 
     def coordinate(self, csr, c, G, Y0, Wd, Y, rounds: int, exchange: bool):
@@ -116,14 +164,16 @@ class SubSolver:
         sc = self.sc
         f = self.f
         c_ = np.ascontiguousarray
-        du, Ynew, nr, change, it_sum, it_max, res, uns = kernels.coordinate(
+        self.ls, self.hs = c_(self.ls), c_(self.hs)     # the kernel drops error rows in place
+        du, Ynew, nr, change, it_sum, it_max, res, uns, fail = kernels.coordinate(
             csr[0], csr[1], csr[2], c_(c), c_(G), c_(self.Pt), c_(self.Z), c_(f.theta), c_(f.phi),
-            c_(f.step[:, 0]), c_(self.ls), c_(self.hs), self.y, c_(Y0), c_(Wd), Y.copy(),
-            rounds, exchange, sc.coord_tol, sc.solver_tol, sc.max_iter)
+            c_(f.step[:, 0]), self.ls, self.hs, self.y, c_(Y0), c_(Wd), Y.copy(),
+            rounds, exchange, sc.coord_tol, sc.solver_tol, sc.max_iter, self.dropped, self.remaining, self.budget)
         self.iterations += int(it_sum)
         self.max_iterations = max(self.max_iterations, int(it_max))
-        self.residual = float(res)
-        self.unsolved = int(uns)
+        self.residual = float(np.max([self.residual, res]))
+        self.unsolved += int(uns)
+        self.failed += int(fail)
         return du, Ynew, int(nr), float(change)
 
     def duals(self):
@@ -194,8 +244,11 @@ class Controller:
         return self.sc.A @ X if self.has_edges else np.zeros_like(X)
 
     def _sub(self, S, H, A, lo_abs, hi_abs, u_prev, dmax, erows_on, info, which) -> SubQP:
+        lo_in, hi_in = lo_abs, hi_abs
         lo_abs, hi_abs, relaxed = relax_chain(lo_abs, hi_abs, u_prev, -dmax, dmax)
         info.relaxed[which] = int(relaxed.sum())
+        if relaxed.any():
+            info.relaxed_rows[which] = int(((lo_abs != lo_in) | (hi_abs != hi_in)).sum())
         M, q, Nu = S.shape
         emax = self.sc.e_max if erows_on.all() else np.where(erows_on, self.sc.e_max, np.inf)[:, None]
         l0 = np.empty((M, 2 * Nu + q))
@@ -207,7 +260,7 @@ class Controller:
         h0[:, Nu:Nu + q] = emax
         l0[:, Nu + q:] = -dmax
         h0[:, Nu + q:] = dmax
-        return SubQP(S, H, A, l0, h0, self.sc.Q)
+        return SubQP(S, H, A, l0, h0, self.sc.Q, ~erows_on)
 
     def measure(self, poses, leader_pose):
         """Transformed states and consensus errors: z (M, 3), zL (3,), e1 (M,), e2 (M, 2)."""
@@ -355,3 +408,5 @@ class Controller:
         info.max_iterations[which] = solver.max_iterations
         info.residual[which] = solver.residual
         info.unsolved[which] = solver.unsolved
+        info.failed[which] = solver.failed
+        info.dropped_rows[which] = int(solver.dropped.sum()) * solver.sub.S.shape[1]

@@ -5,6 +5,9 @@ reference in controller.py does (same formulas, same stopping rules); tests comp
 Per round and robot i (Jacobi: every robot reads the neighbours' previous broadcast Y):
     e_free_i = c_i - (sum_j a_ij Y_j) @ G
     GPNN:   w = phi_i y + Pt_i e_free_i,  g = K(w - y) - w,  y += step_i g   until max|g| <= tol
+            (at most min(max_iter, what is left of the robot's step budget) Euler steps; a QP not solved
+            within them loses its error rows and is re-solved from y = 0 with a fresh budget, once per
+            step: the infeasibility policy of controller.py)
     du_i = Z_i e_free_i + theta_i y
     Y'_i = Y0_i + Wd_i du_i                        (the plan or predicted trajectory it broadcasts)
 """
@@ -21,8 +24,37 @@ except ImportError:          # the numpy reference still works
     HAVE_NUMBA = False
 
 
+def _gpnn_run(i, phi, step, rho, ls, hs, y, w, g, tol, allow):
+    """Robot i's network from its current y until max|g| <= tol or `allow` Euler steps; (steps, residual)."""
+    m = phi.shape[1]
+    k = 0
+    while True:
+        res = 0.0
+        for r in range(m):
+            s = rho[r]
+            for t in range(m):
+                s += phi[i, r, t] * y[i, t]
+            w[r] = s
+        for r in range(m):
+            u = w[r] - y[i, r]
+            if u < ls[i, r]:
+                u = ls[i, r]
+            elif u > hs[i, r]:
+                u = hs[i, r]
+            gr = u - w[r]
+            g[r] = gr
+            if abs(gr) > res:
+                res = abs(gr)
+        if not res > tol or k >= allow:
+            return k, res
+        st = step[i]
+        for r in range(m):
+            y[i, r] += st * g[r]
+        k += 1
+
+
 def _coordinate(indptr, indices, weights, c, G, Pt, Z, theta, phi, step, ls, hs, y,
-                Y0, Wd, Y, rounds, exchange, coord_tol, tol, max_iter):
+                Y0, Wd, Y, rounds, exchange, coord_tol, tol, max_iter, dropped, remaining, budget):
     M, q = c.shape
     p = Y.shape[1]
     m = phi.shape[1]
@@ -38,11 +70,10 @@ def _coordinate(indptr, indices, weights, c, G, Pt, Z, theta, phi, step, ls, hs,
     it_max = 0
     res_max = 0.0
     unsolved = 0
+    failed = 0
     change = 0.0
     done_rounds = 0
     for rnd in range(rounds):
-        res_max = 0.0
-        unsolved = 0
         for i in range(M):
             for a in range(p):
                 nb[a] = 0.0
@@ -61,37 +92,28 @@ def _coordinate(indptr, indices, weights, c, G, Pt, Z, theta, phi, step, ls, hs,
                 for b in range(q):
                     s += Pt[i, r, b] * ef[b]
                 rho[r] = s
-            k = 0
-            while True:
-                res = 0.0
-                for r in range(m):
-                    s = rho[r]
-                    for t in range(m):
-                        s += phi[i, r, t] * y[i, t]
-                    w[r] = s
-                for r in range(m):
-                    u = w[r] - y[i, r]
-                    if u < ls[i, r]:
-                        u = ls[i, r]
-                    elif u > hs[i, r]:
-                        u = hs[i, r]
-                    gr = u - w[r]
-                    g[r] = gr
-                    if abs(gr) > res:
-                        res = abs(gr)
-                if not res > tol or k >= max_iter:
-                    break
-                st = step[i]
-                for r in range(m):
-                    y[i, r] += st * g[r]
-                k += 1
+            k, res = _gpnn_run(i, phi, step, rho, ls, hs, y, w, g, tol, min(max_iter, remaining[i]))
+            remaining[i] -= k
+            if not res <= tol:                 # not solved as posed within the budget
+                unsolved += 1
+                if not dropped[i]:             # the error rows give way; re-solved cold with a fresh budget
+                    dropped[i] = True
+                    for r in range(n, n + q):
+                        ls[i, r] = -np.inf
+                        hs[i, r] = np.inf
+                    for r in range(m):
+                        y[i, r] = 0.0
+                    remaining[i] = budget
+                    k2, res = _gpnn_run(i, phi, step, rho, ls, hs, y, w, g, tol, min(max_iter, budget))
+                    remaining[i] -= k2
+                    k += k2
+                if not res <= tol:
+                    failed += 1
             it_sum += k
             if k > it_max:
                 it_max = k
-            if res > res_max:
+            if res > res_max or res != res:
                 res_max = res
-            if not res <= tol:
-                unsolved += 1
             for l in range(n):
                 s = 0.0
                 for b in range(q):
@@ -116,7 +138,7 @@ def _coordinate(indptr, indices, weights, c, G, Pt, Z, theta, phi, step, ls, hs,
                 Y[i, a] = Ynew[i, a]
         if change < coord_tol:
             break
-    return du, Ynew, done_rounds, change, it_sum, it_max, res_max, unsolved
+    return du, Ynew, done_rounds, change, it_sum, it_max, res_max, unsolved, failed
 
 
 # The compiled kernels below are None without numba; callers check HAVE_NUMBA (or the backend) first.
@@ -265,6 +287,7 @@ factor: Any
 lateral_model: Any
 propagate_xi: Any
 if HAVE_NUMBA:
+    _gpnn_run = numba.njit(cache=True)(_gpnn_run)
     propagate_xi = numba.njit(cache=True)(_propagate_xi)
     _mm = numba.njit(cache=True)(_mm)
     _lam_max_small = numba.njit(cache=True)(_lam_max_small)

@@ -106,6 +106,25 @@ def diverged(result) -> tuple[bool, str | None]:
     return why is not None, why
 
 
+def deviations(result) -> dict:
+    """Every departure from the QPs as posed, over the run (README, 'When a bound cannot be met'), per
+    subsystem [heading, lateral]: input-bound rows widened to the reachable edge (and the QPs concerned),
+    error-bound rows dropped, QP solves not solved as posed (all exchange rounds counted), solves whose
+    applied result missed the tolerance even without error rows, and the steps with any of them."""
+    def per(a) -> list[int]:
+        return [int(x) for x in np.asarray(a).reshape(-1, 2).sum(axis=0)]
+    keys = ("relaxed_rows", "relaxed", "dropped_rows", "unsolved", "failed")
+    steps = np.zeros(result.steps, dtype=bool)
+    for k in keys:
+        steps |= np.asarray(getattr(result, k)).reshape(-1, 2).any(axis=1)
+    out = {"relaxed_input_rows": per(result.relaxed_rows), "relaxed_qps": per(result.relaxed),
+           "dropped_error_rows": per(result.dropped_rows), "unsolved_qps": per(result.unsolved),
+           "failed_qps": per(result.failed), "steps_affected": int(steps.sum())}
+    first = np.flatnonzero(steps)
+    out["first_step"] = int(first[0]) if len(first) else None
+    return out
+
+
 def summarize(result, analysis=None) -> dict:
     """The summary.json content (see README)."""
     sc = result.scenario
@@ -157,6 +176,7 @@ def summarize(result, analysis=None) -> dict:
             "relaxed_qps": int(result.relaxed.sum()),
             "unsolved_qps": int(result.unsolved.sum()),
             "max_residual": float(result.residual.max()) if result.steps else 0.0,
+            "deviations": deviations(result),
         },
         "analysis": None if analysis is None else {
             "heading_loop_spectral_radius": analysis.heading_loop_spectral_radius,

@@ -165,6 +165,9 @@ class Solver(_Model):
     method: Literal["gpnn", "exact"] = Field("gpnn", description="gpnn: the paper's neural network; exact: DAQP")
     tol: Num = Field(1e-10, gt=0, le=1.0, description="GPNN stopping tolerance on the projection residual")
     max_iter: Int = Field(200000, ge=1, le=10_000_000, description="GPNN iterations per QP at most")
+    step_budget: Optional[Int] = Field(
+        None, ge=1, le=10_000_000, description="GPNN iterations of one robot's QP per step, over all exchange "
+        "rounds, at most (then the QP counts as unsolved and its error bounds give way); empty: max_iter")
     warm_start: StrictBool = Field(True, description="start each GPNN from the previous step's duals")
 
 

@@ -42,6 +42,12 @@ class Scenario:
     duration: float
     F: np.ndarray = field(repr=False)
     origin: np.ndarray = field(default_factory=lambda: np.zeros(2))   # of the transform's coordinates, m
+    step_budget: int | None = None    # GPNN iterations of one robot's QP per step (all rounds); None: max_iter
+
+    @property
+    def iter_budget(self) -> int:
+        """GPNN iterations one robot's QP may take in one step over all rounds (solver.step_budget or max_iter)."""
+        return self.max_iter if self.step_budget is None else self.step_budget
 
     @property
     def M(self) -> int:
@@ -70,6 +76,7 @@ class Scenario:
             domega_max=lim.domega_max, e_max=lim.e_max,
             scheme=co.scheme, max_rounds=co.max_rounds, coord_tol=co.tol,
             method=so.method, solver_tol=so.tol, max_iter=so.max_iter, warm_start=so.warm_start,
+            step_budget=so.step_budget,
             duration=p.duration, F=pinned_laplacian(A, B),
             origin=np.array(p.leader.pose[:2], dtype=float) if mpc.frame == "leader_start" else np.zeros(2),
         )

@@ -22,7 +22,8 @@ class Result:
 
     t (K+1,), poses (K+1, M, 3), leader (K+1, 3), z (K+1, M, 3), zL (K+1, 3), e1 (K+1, M),
     e2 (K+1, M, 2), v and omega (K, M) applied over [t_k, t_k+1); rounds, iterations, max_iterations,
-    residual, plan_change, relaxed, unsolved (K, 2) per subsystem [heading, lateral].
+    residual, plan_change, relaxed, unsolved, relaxed_rows, dropped_rows, failed (K, 2) per subsystem
+    [heading, lateral], each step's StepInfo (counts over all of its exchange rounds).
     """
     scenario: Scenario
     t: np.ndarray
@@ -41,6 +42,9 @@ class Result:
     plan_change: np.ndarray
     relaxed: np.ndarray
     unsolved: np.ndarray
+    relaxed_rows: np.ndarray
+    dropped_rows: np.ndarray
+    failed: np.ndarray
     stopped: str | None       # why the run stopped early (non-finite or runaway state), else None
     wall_time_s: float
 
@@ -52,7 +56,8 @@ class Result:
 
 NUMERICAL_ERRORS = (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError, ValueError)
 
-_STAT_FIELDS = ("rounds", "iterations", "max_iterations", "residual", "plan_change", "relaxed", "unsolved")
+_STAT_FIELDS = ("rounds", "iterations", "max_iterations", "residual", "plan_change", "relaxed", "unsolved",
+                "relaxed_rows", "dropped_rows", "failed")
 
 
 def reset_reason(old, new) -> str | None:

@@ -65,25 +65,27 @@ def gpnn_factor(H: np.ndarray, A: np.ndarray) -> GpnnFactors:
     return GpnnFactors(Hinv, d, phi, theta, As, (STEP / lam)[:, None])
 
 
-def gpnn_iterate(phi, step, rho, ls, hs, y, tol: float, max_iter: int):
+def gpnn_iterate(phi, step, rho, ls, hs, y, tol: float, max_iter):
     """Euler-integrate the scaled dual networks until each robot's residual max|K(w - y) - w| <= tol.
 
-    phi (M, m, m), step (M, 1), rho/ls/hs/y (M, m) scaled. Robots that have converged stop (their
-    network is frozen) while the others go on. Returns y, iterations (M,), residual (M,).
+    phi (M, m, m), step (M, 1), rho/ls/hs/y (M, m) scaled; max_iter: the iterations allowed, one number
+    or one per robot (M,). Robots that have converged or used their allowance stop (their network is
+    frozen) while the others go on. Returns y, iterations (M,), residual (M,).
     """
     M = rho.shape[0]
     y = y.copy()
     iters = np.zeros(M, dtype=np.int64)
     res = np.empty(M)
+    limit = np.broadcast_to(np.asarray(max_iter, dtype=np.int64), (M,))
     w = (phi @ y[:, :, None])[:, :, 0] + rho
     g = np.clip(w - y, ls, hs) - w
     r = np.abs(g).max(axis=1)
-    todo = r > tol
+    todo = (r > tol) & (limit > 0)
     res[:] = r
-    if not todo.any() or max_iter <= 0:
+    if not todo.any():
         return y, iters, res
     idx = np.flatnonzero(todo)
-    P, st, rh, lo, hi, ya, ga = phi[idx], step[idx], rho[idx], ls[idx], hs[idx], y[idx], g[idx]
+    P, st, rh, lo, hi, ya, ga, lim = phi[idx], step[idx], rho[idx], ls[idx], hs[idx], y[idx], g[idx], limit[idx]
     k = 0
     while True:
         ya = ya + st * ga
@@ -91,9 +93,7 @@ def gpnn_iterate(phi, step, rho, ls, hs, y, tol: float, max_iter: int):
         w = (P @ ya[:, :, None])[:, :, 0] + rh
         ga = np.clip(w - ya, lo, hi) - w
         ra = np.abs(ga).max(axis=1)
-        done = ra <= tol
-        if k >= max_iter:
-            done[:] = True
+        done = (ra <= tol) | (k >= lim)
         if done.any():
             fin = idx[done]
             y[fin] = ya[done]
@@ -103,7 +103,8 @@ def gpnn_iterate(phi, step, rho, ls, hs, y, tol: float, max_iter: int):
             if not keep.any():
                 break
             idx = idx[keep]
-            P, st, rh, lo, hi, ya, ga = P[keep], st[keep], rh[keep], lo[keep], hi[keep], ya[keep], ga[keep]
+            P, st, rh, lo, hi = P[keep], st[keep], rh[keep], lo[keep], hi[keep]
+            ya, ga, lim = ya[keep], ga[keep], lim[keep]
     return y, iters, res
 
 
