@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -198,7 +199,32 @@ def test_exact_solver_option(tmp_path):
     out = tmp_path / "o"
     p = cli("run", PAPER, "--out", out, "--duration", 0.5, "--solver", "exact")
     assert p.returncode == 0, p.stderr
-    assert summary(out)["solver"]["method"] == "exact"
+    s = summary(out)
+    assert s["solver"]["method"] == "exact"
+    g = tmp_path / "g"
+    assert cli("run", PAPER, "--out", g, "--duration", 0.5).returncode == 0
+    # DAQP's active-set iterations, not the GPNN's Euler steps; the same trajectory to the GPNN's accuracy
+    assert s["solver"]["iterations"] != summary(g)["solver"]["iterations"]
+
+    def rows(d):
+        return np.array([[float(x) for x in r[2:5]] for r in list(csv.reader((d / "trajectory.csv").open()))[1:]])
+    a, b = rows(out), rows(g)
+    assert a.shape == b.shape and np.abs(a - b).max() < 1e-8
+    assert "QPs as posed: every QP solved as posed" in p.stdout
+
+
+def test_exact_solver_option_uses_daqp(tmp_path, monkeypatch):
+    """In process: --solver exact routes every QP through core.solvers.solve_exact."""
+    from app.cli import main
+    from core import controller as ctl
+    calls = []
+    real = ctl.solve_exact
+    monkeypatch.setattr(ctl, "solve_exact", lambda qp: calls.append(qp.batch) or real(qp))
+    assert main(["run", str(PAPER), "--out", str(tmp_path / "o"), "--duration", "0.3", "--solver", "exact"]) == 0
+    assert len(calls) >= 2 * 3
+    calls.clear()
+    assert main(["run", str(PAPER), "--out", str(tmp_path / "g"), "--duration", "0.3"]) == 0
+    assert calls == []
 
 
 def test_grid_preset_few_steps(tmp_path):
@@ -214,7 +240,6 @@ def _fake_result(K=300, M=1000, seed=0):
     """A Result-shaped object (1000 followers x 300 steps) for the writers, without simulating."""
     import types
 
-    import numpy as np
     from core import read_preset
     from core.scenario import Scenario
     rng = np.random.default_rng(seed)

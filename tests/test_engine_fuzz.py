@@ -17,7 +17,8 @@ from core.metrics import summarize
 from core.simulate import Simulation
 
 RESULT_ARRAYS = ("t", "poses", "leader", "z", "zL", "e1", "e2", "v", "omega", "rounds", "iterations",
-                 "max_iterations", "residual", "plan_change", "relaxed", "unsolved")
+                 "max_iterations", "residual", "plan_change", "relaxed", "unsolved", "relaxed_rows",
+                 "dropped_rows", "failed")
 
 FUZZ = settings(max_examples=20, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -183,6 +184,14 @@ BREAKDOWNS = {
 }
 
 
+# What each does now: stops with a numerical breakdown, or runs to its end and diverges beyond e_max
+# with its failed QPs counted (the two 2623 rad/s cases broke the linear algebra while an unsolved
+# heading QP's diverged dual became omega; since the infeasibility policy its QP is re-solved without
+# error rows, stays unsolved within max_iter = 200 and is reported as failed).
+BREAKDOWN_EXPECTED = {"follower-heading-1e6-rad": "breakdown", "leader-omega-2623-eigvals": "failed QPs",
+                      "leader-omega-2623-alpha-100-singular": "failed QPs"}
+
+
 @pytest.mark.parametrize("name", sorted(BREAKDOWNS))
 def test_numerical_breakdown_is_a_divergence(name):
     """Absurd designs that break the linear algebra stop the run as a divergence (Simulation.step)."""
@@ -190,8 +199,13 @@ def test_numerical_breakdown_is_a_divergence(name):
     with np.errstate(all="ignore"):
         r = core.simulate(sc)
     s = check_result(sc, r)
-    if r.stopped:      # a breakdown stops the run: it must read as a divergence with its reason
-        assert s["diverged"] and r.stopped in s["diverged_reason"]
+    assert s["diverged"] and not s["converged"]
+    if BREAKDOWN_EXPECTED[name] == "breakdown":
+        assert r.stopped and "numerical breakdown" in r.stopped and r.stopped in s["diverged_reason"]
+        assert r.steps == 0
+    else:
+        assert r.stopped is None and r.steps == sc.steps and "exceeded e_max" in s["diverged_reason"]
+        assert s["solver"]["deviations"]["failed_qps"][0] == sc.M == r.failed[0, 0]
 
 
 @settings(max_examples=12, deadline=None, derandomize=True, database=None,
@@ -257,8 +271,8 @@ def test_unstable_design_is_reported_as_diverged():
     sc = _paper(leader={"v": 1e6}, solver={"max_iter": 2000})
     r = core.simulate(sc)
     s = check_result(sc, r)
-    if r.stopped:      # a breakdown stops the run: it must read as a divergence with its reason
-        assert s["diverged"] and r.stopped in s["diverged_reason"]
+    assert r.stopped and "ran away" in r.stopped and 0 < r.steps < sc.steps
+    assert s["diverged"] and r.stopped in s["diverged_reason"]
 
 
 @pytest.mark.parametrize("changes", [
