@@ -18,6 +18,10 @@ import scipy.sparse.linalg as spla
 from .graph import f_eigenvalues, hops_from_leader, unreachable_followers
 
 DENSE_LIMIT = 300
+# A radius this close to 1 is 1: without a spanning tree F has an eigenvalue 0 and the heading loop one
+# eigenvalue 1, which the eigensolver returns as 1 +- 1e-8 (measured 1.0000000098 on the paper's graph
+# with B = 0); reading that as "> 1, diverges, raise R" blamed the weights for what the graph does.
+MARGINAL_TOL = 1e-6
 
 
 @dataclass
@@ -63,12 +67,12 @@ class Analysis:
         rho = self.heading_loop_spectral_radius
         if rho is None or not np.isfinite(rho):
             out.append("Heading loop: not analysed (the eigenvalue computation did not converge).")
-        elif rho > 1 + 1e-9:
+        elif rho > 1 + MARGINAL_TOL:
             fix = ("Use 'exchange', or raise R (smoother increments)." if scheme != "exchange"
                    else "Raise R (smoother increments) or change the graph.")
             out.append(f"Heading loop: spectral radius {rho:.3f} > 1 under '{scheme}'. This design DIVERGES: "
                        "each robot's guess of its neighbours' turning is wrong enough to amplify errors. " + fix)
-        elif rho >= 1 - 1e-9:
+        elif rho >= 1 - MARGINAL_TOL:
             why = (" because the leader cannot reach some followers: their common heading offset is never "
                    "corrected" if not self.spanning_tree else "")
             out.append(f"Heading loop: spectral radius 1 (marginal){why}. Some heading errors never decay.")

@@ -59,3 +59,19 @@ def test_transient_gain_flags_string_unstable_chains(paper):
     assert summarize(core.simulate(hold), a)["diverged"]
     ex = analyze(chain)
     assert ex.transient_gain < 2
+
+
+def test_no_spanning_tree_is_blamed_on_the_graph_not_on_R():
+    # issue 9: hold R = 1000 with B = 0 gave "spectral radius 1.000 > 1 ... DIVERGES ... raise R"
+    import json
+    from pathlib import Path
+    d = json.loads((Path(__file__).resolve().parents[1] / "presets" / "paper-hold-r1000.json").read_text())
+    d["graph"]["B"] = [0] * len(d["followers"])
+    for scheme in ("hold", "exchange"):
+        d["coordination"]["scheme"] = scheme
+        sc = core.scenario_from_dict(d)
+        an = analyze(sc)
+        assert abs(an.heading_loop_spectral_radius - 1) < 1e-6
+        heading = next(x for x in an.sentences(scheme) if x.startswith("Heading loop"))
+        assert "marginal" in heading and "cannot reach" in heading, heading
+        assert "DIVERGES" not in heading and "raise R" not in heading, heading

@@ -513,7 +513,7 @@ def test_live_stop_uses_the_engine_rule(session):
     res = s.sim.result()
     why = metrics.divergence(res.t, metrics.consensus_error(res), s.scenario.e_max)
     assert why is not None and why in s.message, (why, s.message)
-    assert s.status == "paused" and s.live.divergence() == why
+    assert s.status == "stopped: diverging" and s.live.divergence() == why
 
 
 def test_prediction_failure_is_reported_by_the_worker(session, monkeypatch):
@@ -541,3 +541,59 @@ def test_camera_fit_frames_the_run(paper_preset):
     assert fit.grid is not None and fit.grid.width >= np.ptp(pts, axis=0).max()
     close = camera.fit(p, "formation", L, L + np.array([f.offset for f in p.followers]), None, 0.1)
     assert close.height < fit.height and close.grid is None
+
+
+# ---------------------------------------------------------------------------------- a lecture's bugs (issue 9)
+
+def _diverge(s):
+    s.post(it.SetParam("coordination.scheme", "hold"))   # R = 10: diverges
+    s.post(it.SetSpeed("max"))
+    s.post(it.Play())
+    _wait(lambda: not s.playing and s.sim_k > 0, timeout=120)
+    s.wait_idle()
+
+
+def test_a_diverging_run_can_be_watched(session):
+    s = session
+    _diverge(s)
+    k = s.sim_k
+    assert s.status == "stopped: diverging" and "diverges" in s.message
+    assert "Press Play to watch it diverge" in s.notifications[-1][1]
+    n = len(s.notifications)
+    s.post(it.Play())                          # watch it: the run goes on, no new toast at every step
+    s.wait_idle()
+    _wait(lambda: s.sim_k > k + 30 or not s.playing, 60)
+    assert s.sim_k > k + 30 and s.status in ("running (diverging)", "finished", "stopped (diverged)"), s.status
+    assert not any(t == "The run diverged" for t, _ in s.notifications[n:])
+    s.post(it.Reset())
+    s.wait_idle()
+    assert s.status == "ready" and not s.diverging and not s.message
+
+
+def test_raising_R_clears_the_divergence_message(session):
+    s = session
+    _diverge(s)
+    assert "diverges" in s.message
+    s.post(it.SetParam("mpc.R", "1000"))           # now it converges: what was said no longer holds
+    s.wait_idle()
+    assert s.message == "" and s.status == "paused"
+    s.post(it.Play())
+    s.wait_idle()
+    _wait(lambda: s.sim_t > 5 or not s.playing, 60)
+    assert s.playing or s.sim.done, s.message
+
+
+def test_dragging_a_slot_selects_that_robot(session):
+    s = session
+    assert s.view.selected == 0
+    s.post(it.SlotDrag(3, "start", tuple(s.preset.followers[3].offset), time.perf_counter()))
+    s.wait_idle()
+    d = s.views.panels.design
+    assert s.view.selected == 3 and d.robot.value == "R4"
+    assert tuple(d.slot.value) == tuple(round(x, 4) for x in s.preset.followers[3].offset)
+    s.post(it.SlotDrag(3, "end", (0.3, -0.2), time.perf_counter()))
+    s.wait_idle()
+    assert tuple(d.slot.value) == (0.3, -0.2)
+    s.post(it.StartDrag(None, "start", tuple(s.preset.leader.pose[:2]), time.perf_counter()))
+    s.wait_idle()
+    assert s.view.selected == -1 and d.robot.value == "Leader"

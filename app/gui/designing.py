@@ -108,6 +108,7 @@ def set_design(s: Session, new: Preset, loaded: bool = False, drag: bool = False
         s.new_run()
     else:
         s.live.reconfigure(s.scenario)
+        s.run_changed_live()
     if loaded or len(old.followers) != len(new.followers):
         s.view.clamp(len(new.followers))
         s.views.rebuild(new, s.view)
@@ -136,6 +137,8 @@ def _drag(s: Session, key: tuple[str, int | None], i: it.SlotDrag | it.StartDrag
     # fight the mouse: measured, a 0.36 m slot drag landed 1.1 m away. So held gizmos are left alone.
     if i.phase == "start":
         s.view.held.add(key)
+        s.view.selected = -1 if i.robot is None else i.robot      # the Design tab shows what is dragged
+        show_design(s)
         return
     if i.phase == "end":
         s.view.held.discard(key)

@@ -50,6 +50,7 @@ class LiveRun:
         self._cons = Ring(GUI_MAX_STEPS + 1)
         self._note_error()
         self.start_error = self.consensus_now   # what growth is judged against
+        self.watching = False                   # the user chose to watch a diverging run go on
 
     @property
     def scenario(self) -> Scenario:
@@ -66,10 +67,13 @@ class LiveRun:
         self._cons.append(self.consensus_now)
 
     def step(self) -> str | None:
-        """Advance one period; the reason if the run has diverged (the run stays where it is), else None."""
+        """Advance one period; the reason if the run has diverged (the run stays where it is), else None.
+        While ``watching``, only an engine stop (a run that cannot go on) is a reason."""
         info = self.sim.step()
         if info is not None:
             self._note_error()
+        if self.watching and not self.sim.stopped:
+            return None
         return self.divergence()
 
     def divergence(self) -> str | None:
@@ -83,6 +87,7 @@ class LiveRun:
         growth is judged from the error it leaves."""
         self.sim.reconfigure(scenario)
         self.start_error = max(self.start_error, self.consensus_now)
+        self.watching = False
 
     def settling_time(self, tol: float = metrics.CONVERGED_TOL) -> float | None:
         """Settling time of the run so far (s), None if not settled (or before the first step)."""

@@ -53,6 +53,7 @@ class Session:
         self.player = Player()
         self.typing = TypingBuffer()
         self.message = ""                                  # why the run stopped or that it finished
+        self._diverging = False
         self.closed = False
         self.errors: list[str] = []                        # internal errors (diagnosis, tests)
         self.notifications: list[tuple[str, str]] = []    # (title, body) sent to the page
@@ -112,13 +113,21 @@ class Session:
         return self.player.speed
 
     @property
+    def diverging(self) -> bool:
+        """Whether the run was stopped (or is watched going on) although the divergence rule says it diverges."""
+        return self._diverging
+
+    @property
     def status(self) -> str:
-        """'running', 'finished', 'stopped (diverged)', 'ready' or 'paused'."""
+        """'running', 'running (diverging)', 'finished', 'stopped (diverged)', 'stopped: diverging',
+        'ready' or 'paused'."""
         sim = self.live.sim
         if self.player.playing:
-            return "running"
+            return "running (diverging)" if self._diverging else "running"
         if sim.done:
             return "stopped (diverged)" if sim.stopped else "finished"
+        if self._diverging:
+            return "stopped: diverging"
         return "ready" if sim.k == 0 else "paused"
 
     @property
@@ -266,7 +275,15 @@ class Session:
         """A fresh run of the current design at t = 0."""
         self.live = LiveRun(self.scenario)
         self.message = ""
+        self._diverging = False
         self._dirty |= {"scene", "plots", "status"}
+
+    def run_changed_live(self) -> None:
+        """The design changed under a running run: what was said about the old design no longer holds."""
+        if self.message:
+            self.message = ""
+            self._diverging = False
+            self._dirty.add("status")
 
     def _run_ended(self, why: str) -> None:
         self.player.stop()
@@ -277,11 +294,15 @@ class Session:
             if late is not None:
                 self.message = f"Run finished at t = {sim.t:.1f} s, but it diverged: {late}"
                 self.notify("The run diverged", self.message, color="red", seconds=None)
-        else:
-            self.message = (f"Run stopped: {why}" if sim.stopped else
-                            f"Run stopped at t = {sim.t:.2f} s: {why}; the design diverges")
+        elif sim.stopped:
+            self.message = f"Run stopped: {why}"
             self.notify("The run diverged", self.message + ". Change the design and press Reset.", color="red",
                         seconds=None)
+        else:
+            self._diverging = True
+            self.message = f"Run stopped at t = {sim.t:.2f} s: {why}; the design diverges"
+            self.notify("The run diverged", self.message + ". Press Play to watch it diverge, or change the design "
+                        "and press Reset.", color="red", seconds=None)
         designing.show_design(self)
 
     def _play(self, _: it.Play) -> None:
@@ -290,8 +311,11 @@ class Session:
                 self.notify("Run stopped", "This run diverged; press Reset to start again.", color="orange")
                 return
             self.new_run()
+        if self._diverging:        # the user asked to watch: the run goes on until the engine stops it
+            self.live.watching = True
+        else:
+            self.message = ""
         self.player.play()
-        self.message = ""
         designing.show_design(self)
 
     def _pause(self, _: it.Pause) -> None:
@@ -305,6 +329,8 @@ class Session:
             self.new_run()
         if self.live.sim.done:
             return
+        if self._diverging:
+            self.live.watching = True
         why = self.live.step()
         self._dirty |= {"scene", "plots", "status"}
         if why is not None or self.live.sim.done:
