@@ -444,3 +444,19 @@ def test_paper_presets_unchanged_by_the_policy(name):
     assert s["solver"]["max_iterations_one_qp"] == b["max_it"] and s["max"]["v"] == b["vmax"]
     assert s["solver"]["deviations"]["steps_affected"] == 0
     assert json.loads(sc.preset.to_json()).get("solver", {}).get("step_budget") is None
+
+
+def test_summary_reports_the_last_sample_under_its_names(paper):
+    """summarize's 'final' block is the last sample's metrics, 'max' the peaks, under the documented keys."""
+    r = core.simulate(paper.with_preset_changes(duration=1.0))
+    s = metrics.summarize(r)
+    fin = s["final"]
+    assert set(fin) == {"e1_max", "e2_max", "shape_error", "centroid_error", "heading_error"}
+    assert fin["e1_max"] == float(np.abs(r.e1[-1]).max()) != float(np.abs(r.e1[-2]).max())
+    assert fin["e2_max"] == float(np.abs(r.e2[-1]).max()) != float(np.abs(r.e2[-2]).max())
+    he = metrics.heading_error(r.poses, r.leader)
+    assert fin["heading_error"] == float(he[-1]) and he[-1] != he[-2] and he[-1] != he[1]
+    assert float(metrics.heading_error(r.poses[-1], r.leader[-2])) != fin["heading_error"]
+    assert set(s["max"]) == {"v", "omega", "dv", "domega"}
+    assert s["max"]["omega"] == float(np.abs(r.omega).max())
+    assert s["max"]["dv"] == float(np.abs(np.diff(np.vstack([np.zeros((1, r.scenario.M)), r.v]), axis=0)).max())
