@@ -493,12 +493,21 @@ def test_plots_show_the_engine_record(session):
     f = 1.0 if "(rad)" in plots["e1"].title else (1e3 if "(mrad)" in plots["e1"].title else 1e6)
     for i in range(e1.shape[1]):
         np.testing.assert_allclose(data[1 + i], e1[:, i] * f)
+    _wait(lambda: len(plots["rounds"].data[0]) == 7, 5)            # the last plot of the same update
     v = plots["v"].data
     V = np.array(v[1:6]).T                                     # (samples, followers)
     np.testing.assert_allclose(V[1:], s.sim.history("v"))      # the inputs applied up to each time
     assert np.all(V[0] == 0)                                   # none before the first step
-    np.testing.assert_allclose(v[6], s.scenario.v_max)
-    np.testing.assert_allclose(v[7], s.scenario.v_min)
+    # the limits (+-10 m/s) are far beyond the signal (|v| < 3.3 m/s): not drawn, named in the title
+    assert np.isnan(v[6]).all() and np.isnan(v[7]).all()
+    assert plots["v"].title == "v (m/s) with limits; limits 10 / -10 m/s off scale"
+    s.post(it.SetParam("limits.v_max", 2.0))                   # now the bound binds: drawn
+    for _ in range(3):
+        s.post(it.Step())
+    s.wait_idle()
+    _wait(lambda: not np.isnan(plots["v"].data[6]).any(), 5)
+    np.testing.assert_allclose(plots["v"].data[6], 2.0)
+    assert plots["v"].title == "v (m/s) with limits; limits -10 m/s off scale"      # v_min = -10 stays
 
 
 def test_live_stop_uses_the_engine_rule(session):

@@ -140,6 +140,8 @@ async def _main(designer, out, samples, tmp_path, t_start):
         # every tab presses Play at about the same time (timed too), then all progress
         await asyncio.gather(*(_timed_click(p, s, "Play", lambda s=s: s.playing, f"{s.client_id} play", samples)
                                for p, s in zip(pages, sessions)))
+        # playing is set when the worker takes the intent; its first period follows in the same iteration
+        await async_wait_for(lambda: all(s.sim_t > 0 for s in sessions), 30, what="every run under way")
         t1, w1 = [s.sim_t for s in sessions], time.monotonic()
         await asyncio.sleep(5.0)
         t2, w2 = [s.sim_t for s in sessions], time.monotonic()

@@ -54,9 +54,7 @@ def fit(p: Preset, kind: str, leader_xy: np.ndarray, poses_xy: np.ndarray, predi
     offs = np.array([f.offset for f in p.followers], float).reshape(-1, 2)
     L = np.asarray(leader_xy, float)
     if kind in ("formation", "follow"):
-        pts = [L[None, :], L + offs]
-        if kind == "formation":
-            pts.append(np.asarray(poses_xy, float))
+        pts = [L[None, :], L + offs, np.asarray(poses_xy, float)]     # the slots and where the robots are
     else:
         pts = [leader_path(p), np.array([f.pose[:2] for f in p.followers], float),
                np.array(p.leader.pose[:2], float) + offs]

@@ -256,6 +256,47 @@ def remove_follower(p: Preset, i: int) -> Preset:
     return edit(p, fn)
 
 
+# ---------------------------------------------------------------- pattern templates
+
+TEMPLATES = ("Line", "V", "Wedge", "Circle", "Grid")
+
+
+def template_offsets(kind: str, M: int, spacing: float) -> np.ndarray:
+    """Slots (M, 2) m of a named shape around the leader (at the origin), neighbours spacing m apart:
+    Line: a column behind (-y); V: two arms at 45 degrees; Wedge: rows of 2, 3, ... behind; Circle: a ring
+    around the leader; Grid: rows of ceil(sqrt(M)) behind."""
+    if not (math.isfinite(spacing) and spacing > 0):
+        raise PresetError([f"spacing: {spacing:g} m; give a spacing > 0"])
+    k = np.arange(M)
+    kind_l = kind.lower()
+    if kind_l == "line":
+        return np.c_[np.zeros(M), -(k + 1) * spacing]
+    if kind_l == "v":
+        arm, side = k // 2 + 1, np.where(k % 2 == 0, -1.0, 1.0)
+        return np.c_[side * arm * spacing * math.sqrt(0.5), -arm * spacing * math.sqrt(0.5)]
+    if kind_l == "wedge":
+        rows = [(r, j) for r in range(1, M + 1) for j in range(r + 1)][:M]
+        return np.array([((j - r / 2) * spacing, -r * spacing) for r, j in rows], float)
+    if kind_l == "circle":
+        radius = spacing / (2 * math.sin(math.pi / M)) if M > 1 else spacing
+        a = math.pi / 2 + 2 * math.pi * k / M
+        return np.c_[radius * np.cos(a), radius * np.sin(a)]
+    if kind_l == "grid":
+        c = math.ceil(math.sqrt(M))
+        return np.c_[(k % c - (c - 1) / 2) * spacing, -(k // c + 1) * spacing]
+    raise PresetError([f"pattern: unknown shape {kind!r}; choose one of {', '.join(TEMPLATES)}"])
+
+
+def set_pattern(p: Preset, kind: str, spacing: float) -> Preset:
+    """Every follower's slot from a template (start poses and graph unchanged)."""
+    offs = template_offsets(kind, len(p.followers), float(spacing))
+
+    def fn(d):
+        for f, o in zip(d["followers"], offs, strict=True):
+            f["offset"] = [round(float(o[0]), 6), round(float(o[1]), 6)]
+    return edit(p, fn)
+
+
 # ---------------------------------------------------------------- presets on disk
 
 def bundled_presets(folder: Path | None = None) -> list[tuple[str, Path]]:

@@ -23,7 +23,7 @@ from . import design_edits as de
 from . import intents as it
 from .editing import edit_for
 from .live import HISTORY_CAP
-from .text import safe_filename
+from .text import robot_name, safe_filename
 
 if TYPE_CHECKING:
     from .session import Session
@@ -38,7 +38,9 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
         it.AddFollower: _add_follower, it.RemoveSelected: _remove_selected, it.SlotDrag: _slot_drag,
         it.StartDrag: _start_drag, it.LoadBundled: _load_bundled, it.Upload: _upload, it.SavePreset: _save,
         it.DownloadCsv: _download_csv, it.SetDragMode: _drag_mode, it.ToggleShow: _toggle_show,
-        it.SetView: _set_view, it.Select: _select, it.ChooseAdjRow: _adj_row,
+        it.SetView: _set_view, it.Select: _select, it.ChooseAdjRow: _adj_row, it.Undo: _undo, it.Redo: _redo,
+        it.SetPresentation: _presentation, it.SetLogScale: _log_scale, it.ApplyTemplate: _template,
+        it.ClickRobot: _click_robot,
         **dict.fromkeys((it.SetParam, it.EditSlot, it.EditStart, it.EditHeading, it.ToggleEdge, it.TogglePin,
                          it.SetTopology), edit),
     }
@@ -50,8 +52,8 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
 def show_design(s: Session) -> None:
     """Every panel and the design's part of the scene, from the current design."""
     s.view.clamp(len(s.preset.followers))
-    s.views.show_design(s.preset, s.scenario, s.view, s.player.playing,
-                           s.live.sim.k == 0, s.typing.pending)
+    s.views.show_design(s.preset, s.scenario, s.view, s.player.playing, s.live.sim.k == 0, s.typing.pending,
+                        s.undo.counts)
     s._dirty.add("status")
 
 def show_analysis(s: Session) -> None:
@@ -76,6 +78,8 @@ def edit(s: Session, intent: it.Intent, drag: bool = False) -> bool:
         s.notify(f"Refused: {e.title}", "The design is unchanged.\n" + "\n".join(lines), color="red")
         show_design(s)                 # the widget shows the design's value again
         return False
+    if not drag:                       # a drag was saved for undo when it started
+        s.undo.push(s.preset)
     set_design(s, new, drag=drag)
     return True
 
@@ -136,6 +140,7 @@ def _drag(s: Session, key: tuple[str, int | None], i: it.SlotDrag | it.StartDrag
     # gizmo's parent; redrawing a held gizmo (or moving /slots under a held slot in a fixed view) would
     # fight the mouse: measured, a 0.36 m slot drag landed 1.1 m away. So held gizmos are left alone.
     if i.phase == "start":
+        s.undo.push(s.preset)                                      # a whole drag is one undo step
         s.view.held.add(key)
         s.view.selected = -1 if i.robot is None else i.robot      # the Design tab shows what is dragged
         show_design(s)
@@ -172,6 +177,7 @@ def _load_bundled(s: Session, i: it.LoadBundled) -> None:
         s.notify("Could not load the preset", "\n".join(e.errors if isinstance(e, PresetError) else [str(e)]),
                     color="red")
         return
+    s.undo.push(s.preset)
     set_design(s, p, loaded=True)
     s.notify("Preset loaded", p.name, color="green", seconds=4)
 
@@ -182,6 +188,7 @@ def _upload(s: Session, i: it.Upload) -> None:
         s.notify(f"Refused: {i.name}", "The file was not loaded; the design is unchanged.\n"
                     + "\n".join(e.errors[:12]) + ("\n…" if len(e.errors) > 12 else ""), color="red", seconds=None)
         return
+    s.undo.push(s.preset)
     set_design(s, p, loaded=True)
     s.notify("Preset loaded", f"{i.name}: {p.name}", color="green", seconds=4)
 
@@ -232,3 +239,63 @@ def _adj_row(s: Session, i: it.ChooseAdjRow) -> None:
     if s.views.panels.graph.row_chooser is not None and 0 <= i.receiver < len(s.preset.followers):
         s.view.adj_row = i.receiver
         show_design(s)
+
+
+# ------------------------------------------------------------------ undo, templates, clicks, the look
+
+def _undo(s: Session, _: it.Undo) -> None:
+    p = s.undo.undo(s.preset)
+    if p is None:
+        s.notify("Nothing to undo", "This is the design the session started with.", color="blue", seconds=3)
+    else:
+        set_design(s, p)
+
+
+def _redo(s: Session, _: it.Redo) -> None:
+    p = s.undo.redo(s.preset)
+    if p is None:
+        s.notify("Nothing to redo", "No undone edit to redo.", color="blue", seconds=3)
+    else:
+        set_design(s, p)
+
+
+def _template(s: Session, i: it.ApplyTemplate) -> None:
+    try:
+        new = de.set_pattern(s.preset, i.kind, i.spacing)
+    except PresetError as e:
+        s.notify(f"Refused: {i.kind} pattern", "The design is unchanged.\n" + "\n".join(e.errors), color="red")
+        return
+    s.undo.push(s.preset)
+    set_design(s, new)
+
+
+def _click_robot(s: Session, i: it.ClickRobot) -> None:
+    """First click: the sender; second: the receiver, and the edge (or the leader's pin) is toggled."""
+    first = s.view.edge_from
+    if first == "none":
+        if i.robot is None or i.robot < len(s.preset.followers):
+            s.view.edge_from = i.robot
+            show_design(s)
+            s.notify("Edge from " + robot_name(i.robot), "Click the robot that should listen to it (click it again "
+                     "to cancel).", color="blue", seconds=4)
+        return
+    s.view.edge_from = "none"
+    show_design(s)
+    if i.robot is None or i.robot == first or i.robot >= len(s.preset.followers):
+        return                                   # cancelled, or the leader listens to nobody
+    edit(s, it.TogglePin(i.robot) if first is None else it.ToggleEdge(receiver=i.robot, sender=first))
+
+
+def _presentation(s: Session, i: it.SetPresentation) -> None:
+    s.view.presentation = i.on
+    s.views.set_presentation(i.on, s.preset)
+    s.views.panels.plots.rebuild(len(s.preset.followers))     # the new plot size
+    _set_view(s, it.SetView("follow" if i.on else "run"))      # the formation large on the screen
+    show_design(s)
+    s._dirty |= {"scene", "plots"}
+
+
+def _log_scale(s: Session, i: it.SetLogScale) -> None:
+    s.view.log_scale = i.on
+    s.views.panels.plots.set_log(i.on, len(s.preset.followers))
+    s._dirty.add("plots")

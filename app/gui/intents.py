@@ -10,6 +10,8 @@ import threading
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numpy as np
+
 from core import Result
 
 DragPhase = Literal["start", "update", "end"]
@@ -177,10 +179,48 @@ class DownloadCsv:
 
 
 @dataclass(frozen=True)
+class Undo:
+    """Back to the design before the last edit (a whole drag is one edit)."""
+
+
+@dataclass(frozen=True)
+class Redo:
+    """Forward again to the design an Undo left."""
+
+
+@dataclass(frozen=True)
+class SetPresentation:
+    """Presentation mode (projector): larger text and labels, thicker bodies, arrows and lines."""
+    on: bool
+
+
+@dataclass(frozen=True)
+class SetLogScale:
+    """Plots of |errors| and GPNN iterations on a logarithmic scale."""
+    on: bool
+
+
+@dataclass(frozen=True)
+class ApplyTemplate:
+    """Replace the pattern's slots by a named shape (design_edits.TEMPLATES), spacing m between robots."""
+    kind: str
+    spacing: float
+
+
+@dataclass(frozen=True)
+class ClickRobot:
+    """A robot's body clicked in the scene (None: the leader): the first click picks the sender, the
+    second the receiver, and the edge between them is toggled."""
+    robot: int | None
+
+
+@dataclass(frozen=True)
 class PredictionReady:
-    """The predictor finished generation gen (posted by the predictor thread)."""
+    """The predictor finished generation gen (posted by the predictor thread): the run, and the heading
+    loop's spectral radius at each predictor.SWEEP_R (None: not computed)."""
     gen: int
     result: Result
+    radii: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -203,5 +243,6 @@ class Stop:
 
 Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | SetView | Select | SlotDrag | StartDrag
           | EditSlot | EditStart | EditHeading | SetParam | ToggleEdge | TogglePin | ChooseAdjRow | SetTopology
-          | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | PredictionReady
-          | PredictionFailed | Sync | Stop)
+          | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | Undo | Redo
+          | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | PredictionReady | PredictionFailed | Sync
+          | Stop)

@@ -45,11 +45,12 @@ class Player:
         return t0 + (now - wall) * float(self.speed[:-1])
 
     def advance(self, live: LiveRun) -> str | None:
-        """Step while the run is behind its pace (as fast as possible at 'max'), within STEP_BUDGET s.
-        Returns why the run stopped (divergence, end), None while it goes on."""
+        """Step while the run is behind its pace (as fast as possible at 'max'), within STEP_BUDGET s; the
+        run is a period ahead of the clock, so Play moves the robots at once. Returns why the run stopped
+        (divergence, end), None while it goes on."""
         end = time.perf_counter() + STEP_BUDGET
         while self.playing and time.perf_counter() < end:
-            if self.speed != "max" and live.sim.t >= self._target(live) - 1e-12:
+            if self.speed != "max" and live.sim.t >= self._target(live) + live.scenario.T - 1e-12:
                 break
             if live.sim.done:
                 return "finished"

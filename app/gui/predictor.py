@@ -1,4 +1,5 @@
-"""The predicted run: the whole run re-simulated in the background after each design change.
+"""The predicted run: the whole run re-simulated in the background after each design change, and the
+heading loop's spectral radius against R (the stability curve) for the same design.
 
 Only the newest request counts: a newer request cancels the one being computed (checked after every
 period), and each finished run is handed to ``deliver`` with its generation number; the session's
@@ -9,8 +10,14 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
+import numpy as np
+
 import core
 from core import Result, Scenario
+from core.analysis import radius_sweep
+
+SWEEP_R = np.logspace(0, 5, 41)      # R values of the stability curve
+SWEEP_MAX_FOLLOWERS = 30            # beyond, one curve costs seconds: not drawn
 
 
 class _Cancelled(Exception):
@@ -20,9 +27,11 @@ class _Cancelled(Exception):
 class Predictor:
     """One background thread per session; ``request`` returns the generation number of the request."""
 
-    def __init__(self, deliver: Callable[[int, Result], None], fail: Callable[[int, BaseException], None],
+    def __init__(self, deliver: Callable[[int, Result, np.ndarray | None], None],
+                 fail: Callable[[int, BaseException], None],
                  name: str = "predict"):
-        """deliver(gen, result) a finished run; fail(gen, error) a run that raised (both from this thread)."""
+        """deliver(gen, result, radii) a finished run and the radius at each SWEEP_R (None: too many robots);
+        fail(gen, error) a run that raised (both called from this thread)."""
         self._deliver = deliver
         self._fail = fail
         self._cv = threading.Condition()
@@ -65,10 +74,12 @@ class Predictor:
                     raise _Cancelled()
             try:
                 res = core.simulate(sc, progress=progress)
+                radii = (radius_sweep(sc, SWEEP_R, cancelled=lambda gen=gen: self._stale(gen))
+                         if sc.M <= SWEEP_MAX_FOLLOWERS else None)
             except _Cancelled:
                 continue
             except Exception as e:   # a failed prediction never ends the session
                 self._fail(gen, e)
                 continue
             if not self._stale(gen):
-                self._deliver(gen, res)
+                self._deliver(gen, res, radii)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
@@ -32,6 +33,8 @@ from .look import (
 
 # (which gizmo: 'slot' or 'start', robot (None: the leader's start), phase, xy m, perf_counter time)
 DragCallback = Callable[[str, "int | None", str, tuple[float, float], float], None]
+ClickCallback = Callable[["int | None"], None]      # a robot's body clicked (None: the leader)
+LABEL_SCALE = 1.25
 
 
 @dataclass
@@ -56,9 +59,11 @@ def _gizmo(sc: viser.SceneApi, name: str, xy, z: float, visible: bool = True) ->
 class SceneView:
     """The scene handles of one client and the drawing the session's worker asks for."""
 
-    def __init__(self, scene: viser.SceneApi, on_drag: DragCallback):
+    def __init__(self, scene: viser.SceneApi, on_drag: DragCallback, on_click: ClickCallback):
         self.sc = sc = scene
         self._on_drag = on_drag
+        self._on_click = on_click
+        self.emphasis = 1.0          # presentation mode: bodies, arrows, lines and labels larger
         sc.set_up_direction("+z")
         sc.configure_environment_map(None)
         sc.add_light_ambient("/light/ambient", intensity=1.4)
@@ -77,8 +82,9 @@ class SceneView:
         self.leader_frame = sc.add_frame("/leader", show_axes=False)
         self.leader_body = sc.add_mesh_simple("/leader/body", ARROW_V, ARROW_F, color=LEADER_COLOR,
                                               flat_shading=True, side="double", position=(0, 0, Z_BODY))
-        self.leader_label = sc.add_label("/leader/label", "L", anchor="bottom-center", font_screen_scale=1.25,
-                                         position=(0, 0.3, 0.05))
+        self.leader_label = sc.add_label("/leader/label", "L", anchor="bottom-center",
+                                         font_screen_scale=LABEL_SCALE, position=(0, 0.3, 0.05))
+        self._clickable(self.leader_body, None)
         self.robots: list[RobotNodes] = []
         self.leader_start: viser.TransformControlsHandle | None = None
         self.leader_start_ghost: viser.MeshHandle | None = None
@@ -94,6 +100,20 @@ class SceneView:
                               time.perf_counter())
         tc.on_update(on_update)
 
+    def _clickable(self, body: viser.MeshHandle, robot: int | None) -> None:
+        async def on_click(ev: Any) -> None:
+            if ev.client is not None:
+                self._on_click(robot)
+        body.on_click(on_click)
+
+    def set_emphasis(self, factor: float) -> None:
+        """Bodies, arrows and lines factor times thicker, labels larger (applied by the next show_design)."""
+        self.emphasis = factor
+        self.trails.line_width = 3.5 * factor
+        self.prediction.line_width = 2.5 * factor
+        for lab in [self.leader_label, *(r.label for r in self.robots)]:
+            lab.font_screen_scale = LABEL_SCALE * (1 + (factor - 1) * 1.5)
+
     def rebuild(self, p: Preset) -> None:
         """(Re)create every per-follower node (after the robot count changed or a preset was loaded)."""
         for r in self.robots:        # removing a parent removes its children
@@ -102,7 +122,8 @@ class SceneView:
         if self.leader_start is not None:
             self.leader_start.remove()
         sc = self.sc
-        s = self.size = look.body_size(p)
+        s = self.size = look.body_size(p) * self.emphasis
+        label_scale = LABEL_SCALE * (1 + (self.emphasis - 1) * 1.5)
         self.robots = []
         for i, f in enumerate(p.followers):
             c = look.color(i)
@@ -112,8 +133,9 @@ class SceneView:
                                       side="double", scale=s, position=(0, 0, Z_BODY), wxyz=yaw_wxyz(f.pose[2]))
             warn = sc.add_mesh_simple(f"/robots/{name}/warn", RING_V, RING_F, color=WARN_COLOR, side="double",
                                       scale=1.7 * s, position=(0, 0, Z_SLOT + 0.001), visible=False)
-            label = sc.add_label(f"/robots/{name}/label", name, anchor="bottom-center", font_screen_scale=1.25,
+            label = sc.add_label(f"/robots/{name}/label", name, anchor="bottom-center", font_screen_scale=label_scale,
                                  position=(0, 0.55 * s, 0.05))
+            self._clickable(body, i)
             slot = _gizmo(sc, f"/slots/{name}", f.offset, Z_SLOT_GIZMO)
             ghost = sc.add_mesh_simple(f"/slots/{name}/ghost", RING_V, RING_F, color=c, side="double", opacity=0.75,
                                        scale=1.3 * s, position=(0, 0, Z_SLOT - Z_SLOT_GIZMO))
@@ -137,7 +159,7 @@ class SceneView:
 
     def show_design(self, p: Preset, drag_mode: str, playing: bool, held: set[tuple[str, int | None]]) -> None:
         """Slots, start gizmos and body sizes from the design; gizmos the mouse holds are left alone."""
-        s = look.body_size(p)
+        s = look.body_size(p) * self.emphasis
         resized = abs(s - self.size) > 1e-9
         show_starts = drag_mode == "Start poses" and not playing
         for i, (f, r) in enumerate(zip(p.followers, self.robots, strict=True)):

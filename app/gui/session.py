@@ -30,7 +30,7 @@ from .live import LiveRun
 from .panels.wiring import Wiring
 from .player import Player
 from .predictor import Predictor
-from .state import TypingBuffer, ViewState
+from .state import TypingBuffer, UndoHistory, ViewState
 from .views import Views
 
 SCENE_HZ, TRAIL_HZ, PLOT_HZ, STATUS_HZ = 25.0, 10.0, 4.0, 5.0
@@ -52,6 +52,7 @@ class Session:
         self.view = ViewState()
         self.player = Player()
         self.typing = TypingBuffer()
+        self.undo = UndoHistory()
         self.message = ""                                  # why the run stopped or that it finished
         self._diverging = False
         self.closed = False
@@ -68,10 +69,11 @@ class Session:
         self._q: queue.Queue[it.Intent] = queue.Queue()
         self._handlers = self._handler_table()
         wiring = Wiring(post=self.post, report=self.report)
-        self.views = Views(client, wiring, partial(designing.on_drag, self), preset, self.player.speed)
+        self.views = Views(client, wiring, partial(designing.on_drag, self), lambda r: self.post(it.ClickRobot(r)),
+                           preset, self.player.speed)
         self.views.rebuild(preset, self.view)
         self.views.fit_camera(preset, "run", self.live, None)
-        self.predictor = Predictor(lambda gen, res: self.post(it.PredictionReady(gen, res)),
+        self.predictor = Predictor(lambda gen, res, radii: self.post(it.PredictionReady(gen, res, radii)),
                                    lambda gen, e: self.post(it.PredictionFailed(gen, e)),
                                    name=f"predict-{self.client_id}")
         designing.show_design(self)
@@ -359,6 +361,7 @@ class Session:
         if i.gen < self.pred_gen_drawn or i.result.scenario.M != self.scenario.M:
             return
         self.views.show_prediction(i.result, self.view.show["prediction"])
+        self.views.panels.analysis.show_stability(i.radii, self.scenario.R, self.scenario.scheme)
         self.pred_gen_drawn, self.pred_result = i.gen, i.result
         if self._drag_end is not None and i.gen >= self._drag_end[0]:
             self.latencies.append(time.perf_counter() - self._drag_end[1])

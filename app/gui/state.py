@@ -3,8 +3,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
+
+from core import Preset
 
 from .intents import SetParam
 
@@ -24,11 +27,47 @@ class ViewState:
     follow_offsets: tuple[np.ndarray, np.ndarray] | None = None
     adj_row: int = 0
     held: set[tuple[str, int | None]] = field(default_factory=set)
+    presentation: bool = False
+    log_scale: bool = False
+    edge_from: int | None | Literal["none"] = "none"    # a first robot clicked for an edge ('none': none yet)
 
     def clamp(self, M: int) -> None:
         """Keep the selection and the edited row inside a formation of M followers."""
         self.selected = min(self.selected, M - 1)
         self.adj_row = min(self.adj_row, M - 1)
+
+
+class UndoHistory:
+    """Designs before (undo) and after (redo) the current one, at most ``cap`` each."""
+
+    def __init__(self, cap: int = 100) -> None:
+        self.cap = cap
+        self._back: list[Preset] = []
+        self._forward: list[Preset] = []
+
+    def push(self, before: Preset) -> None:
+        """An edit is about to replace ``before``: it can be undone; what was undone is forgotten."""
+        if self._back and self._back[-1] is before:
+            return
+        self._back = (self._back + [before])[-self.cap:]
+        self._forward.clear()
+
+    def undo(self, current: Preset) -> Preset | None:
+        if not self._back:
+            return None
+        self._forward.append(current)
+        return self._back.pop()
+
+    def redo(self, current: Preset) -> Preset | None:
+        if not self._forward:
+            return None
+        self._back.append(current)
+        return self._forward.pop()
+
+    @property
+    def counts(self) -> tuple[int, int]:
+        """(steps that can be undone, steps that can be redone)."""
+        return len(self._back), len(self._forward)
 
 
 class TypingBuffer:

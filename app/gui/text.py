@@ -19,7 +19,7 @@ def safe_filename(name: str, suffix: str = ".json") -> str:
     return stem + suffix
 
 
-def robot_name(i: int) -> str:
+def robot_name(i: int | None) -> str:
     """'Leader' for -1 (or None), else 'R1'..'RM' for follower i (0-based)."""
     return "Leader" if i is None or i < 0 else f"R{i + 1}"
 

@@ -19,15 +19,26 @@ from .live import LiveRun
 from .panels.analysis import AnalysisPanel
 from .panels.design import DesignPanel
 from .panels.graph import GraphPanel, spanning_text
+from .panels.help import HelpPanel
 from .panels.params import ParamsPanel
 from .panels.plots import PLOT_POINTS, PlotsPanel
 from .panels.presets import PresetsPanel
 from .panels.run_bar import RunBar
 from .panels.wiring import Wiring
-from .scene import DragCallback, SceneView
+from .scene import ClickCallback, DragCallback, SceneView
 from .state import ViewState
+from .text import robot_name
 
 PRED_POINTS = 800        # points drawn per predicted path
+EMPHASIS = 1.6           # presentation mode: bodies, arrows and lines this much thicker
+# Presentation mode: Mantine's font sizes up (the whole panel scales with them), for the back of a room.
+PRESENTATION_CSS = """<style>
+:root { --mantine-font-size-xs: 15px; --mantine-font-size-sm: 17px; --mantine-font-size-md: 19px;
+        --mantine-font-size-lg: 22px; --mantine-font-size-xl: 26px; }
+.mantine-Button-label, .mantine-Input-input, .mantine-InputWrapper-label, .mantine-Tabs-tabLabel,
+.mantine-Text-root, .mantine-TypographyStylesProvider-root { font-size: 17px !important; }
+.u-title { font-size: 18px !important; } .u-legend { font-size: 15px !important; }
+</style>"""
 
 
 @dataclass
@@ -40,6 +51,7 @@ class Panels:
     analysis: AnalysisPanel
     plots: PlotsPanel
     presets: PresetsPanel
+    help: HelpPanel
 
 
 def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Panels:
@@ -57,11 +69,14 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
         params = ParamsPanel(gui, wiring, p)
     with tabs.add_tab("Analysis", viser.Icon.REPORT_ANALYTICS):
         analysis = AnalysisPanel(gui)
-    with tabs.add_tab("Plots", viser.Icon.CHART_LINE):
-        plots = PlotsPanel(gui)
+    plots_tab = tabs.add_tab("Plots", viser.Icon.CHART_LINE)
+    with plots_tab:
+        plots = PlotsPanel(gui, wiring, plots_tab)
     with tabs.add_tab("Presets", viser.Icon.FILE):
         presets = PresetsPanel(gui, wiring, p, bundled_presets())
-    return Panels(run, design, graph, params, analysis, plots, presets)
+    with tabs.add_tab("Help", viser.Icon.HELP):
+        help_ = HelpPanel(gui)
+    return Panels(run, design, graph, params, analysis, plots, presets, help_)
 
 
 def prediction_paths(res: Result) -> list[np.ndarray]:
@@ -76,9 +91,11 @@ def prediction_paths(res: Result) -> list[np.ndarray]:
 class Views:
     """The scene (``scene``) and the panels (``panels``) of one client."""
 
-    def __init__(self, client: viser.ClientHandle, wiring: Wiring, on_drag: DragCallback, p: Preset, speed: str):
+    def __init__(self, client: viser.ClientHandle, wiring: Wiring, on_drag: DragCallback, on_click: ClickCallback,
+                 p: Preset, speed: str):
         self.client = client
-        self.scene = SceneView(client.scene, on_drag)
+        self.scene = SceneView(client.scene, on_drag, on_click)
+        self.presentation_css = client.gui.add_html(PRESENTATION_CSS, visible=False)
         self.panels = build_panels(client.gui, wiring, p, speed)
         self.fit: camera.CameraFit | None = None
 
@@ -90,14 +107,22 @@ class Views:
         self.panels.graph.rebuild(sc.A, sc.B, view.adj_row)
         self.panels.plots.rebuild(len(p.followers))
 
+    def set_presentation(self, on: bool, p: Preset) -> None:
+        """Presentation mode on or off: the page's text and the scene's bodies, arrows, lines and labels."""
+        self.presentation_css.visible = on
+        self.scene.set_emphasis(EMPHASIS if on else 1.0)
+        self.panels.plots.aspect = 2.2 if on else 1.6
+
     def show_design(self, p: Preset, sc: Scenario, view: ViewState, playing: bool, at_start: bool,
-                    pending: set[str]) -> None:
+                    pending: set[str], undo: tuple[int, int]) -> None:
         """Every panel and the design's part of the scene, from the design and the view state."""
         pn = self.panels
         with self.client.atomic():
             pn.run.show_title(p)
             pn.design.show_design(p, view.selected)
             pn.design.show_modes(view.drag_mode, not (at_start and not playing), view.show)
+            pn.design.show_legend(None if self.fit is None or self.fit.grid is None else self.fit.grid.cell, undo,
+                                  None if view.edge_from == "none" else robot_name(view.edge_from))
             pn.graph.show(sc.A, sc.B, view.adj_row)
             pn.params.show(p, pending)
             pn.presets.show(p, pending)

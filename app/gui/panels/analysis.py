@@ -1,10 +1,12 @@
 """The Analysis tab: the design analysis in words, this run so far, and the predicted run."""
 from __future__ import annotations
 
+import numpy as np
 import viser
+import viser.uplot as uplot
 
 from core import Result, metrics
-from core.analysis import Analysis
+from core.analysis import Analysis, boundary_crossings
 
 from ..text import md_escape
 from .wiring import set_if_changed
@@ -17,6 +19,16 @@ class AnalysisPanel:
         self.analysis = gui.add_markdown("")
         self.run_so_far = gui.add_markdown("")
         self.prediction = gui.add_markdown("*Predicted run: computing...*")
+        self.stability = gui.add_uplot(
+            (np.array([1.0, 1e5]), np.array([np.nan, np.nan]), np.ones(2), np.array([np.nan, np.nan])),
+            (uplot.Series(label="R"), uplot.Series(label="spectral radius", stroke="rgb(31,119,180)", width=2),
+             uplot.Series(label="1: stability boundary", stroke="rgb(220,20,30)", width=1.5, dash=(6.0, 4.0)),
+             uplot.Series(label="this design", stroke="rgb(30,30,30)", width=0,
+                          points=uplot.Series_Points(show=True, size=10, fill="rgb(30,30,30)"))),
+            title="Heading loop: spectral radius against R", aspect=1.6,
+            scales={"x": uplot.Scale(time=False, distr=3, log=10, auto=True)},
+            axes=(uplot.Axis(label="R (increment weight)"), uplot.Axis(size=56)))
+        self.stability_note = gui.add_markdown("")
 
     def show_analysis(self, an: Analysis | None, lines: list[str]) -> None:
         """The analysis' sentences and F's eigenvalues (an None: the analysis failed; lines say why)."""
@@ -62,3 +74,19 @@ class AnalysisPanel:
         except Exception as e:   # a summary that fails must not hide the drawn prediction
             text = f"Predicted run finished ({md_escape(str(e))})"
         set_if_changed(self.prediction, "content", text)
+
+    def show_stability(self, radii: np.ndarray | None, R: float, scheme: str) -> None:
+        """The stability curve: radius at each predictor.SWEEP_R, the boundary 1 and this design's R."""
+        from ..predictor import SWEEP_R
+        if radii is None:
+            set_if_changed(self.stability_note, "content", "*The curve is drawn for up to 30 followers.*")
+            return
+        here = np.full(len(SWEEP_R), np.nan)
+        k = int(np.argmin(np.abs(np.log(SWEEP_R) - np.log(R))))
+        here[k] = radii[k]
+        self.stability.data = (SWEEP_R.astype(np.float64), radii.astype(np.float64), np.ones(len(SWEEP_R)), here)
+        cross = boundary_crossings(SWEEP_R, radii)
+        where = ", ".join(f"R ≈ {c:.3g}" for c in cross) if cross else "nowhere in 1 to 1e5"
+        set_if_changed(self.stability_note, "content",
+                       f"Under *{scheme}*, the headings converge where the curve is below 1; it crosses 1 at "
+                       f"{where}. This design: R = {R:g}, radius {radii[k]:.3g} at the nearest point.")

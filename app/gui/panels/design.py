@@ -8,6 +8,7 @@ import viser
 from core import Preset
 
 from .. import intents as it
+from ..design_edits import TEMPLATES
 from ..text import robot_name
 from .wiring import Wiring, set_if_changed
 
@@ -48,6 +49,9 @@ class DesignPanel:
         wiring.on_update(self.start, lambda ev: it.EditStart(_xy(ev.target.value)))
         self.heading = gui.add_number("Start heading (deg)", 0.0, step=1.0)
         wiring.on_update(self.heading, lambda ev: it.EditHeading(float(ev.target.value)))
+        self.edit = gui.add_button_group("Edit", ("Undo", "Redo"), hint="Undo or redo design edits (a whole drag "
+                                         "is one edit)")
+        wiring.on_click(self.edit, lambda ev: it.Undo() if ev.target.value == "Undo" else it.Redo())
         self.followers = gui.add_button_group("Followers", ("Add follower", "Remove selected"))
         wiring.on_click(self.followers, lambda ev: it.AddFollower() if ev.target.value.startswith("Add")
                         else it.RemoveSelected())
@@ -56,6 +60,17 @@ class DesignPanel:
         self.view = gui.add_button_group("View", tuple(VIEWS), hint="Camera straight above the whole run, or close "
                                          "on the formation; 'Follow leader' keeps the leader in view")
         wiring.on_click(self.view, lambda ev: it.SetView(VIEWS[ev.target.value]))
+        self.presentation = gui.add_checkbox("Presentation mode", False, hint="For a projector: larger text and "
+                                             "labels, thicker bodies, arrows and lines")
+        wiring.on_update(self.presentation, lambda ev: it.SetPresentation(bool(ev.target.value)))
+        with gui.add_folder("Pattern templates", expand_by_default=False):
+            self.template = gui.add_dropdown("Shape", TEMPLATES, initial_value="V")
+            self.spacing = gui.add_number("Spacing (m)", 0.5, min=0.05, max=10.0, step=0.05,
+                                          hint="Distance between neighbouring slots")
+            self.apply_template = gui.add_button("Apply to the slots")
+            wiring.on_click(self.apply_template, lambda ev: it.ApplyTemplate(self.template.value,
+                                                                             float(self.spacing.value)))
+        self.legend = gui.add_markdown("")
 
     def show_design(self, p: Preset, selected: int) -> None:
         """The robot chooser and the selected robot's (-1: the leader's) slot, start and heading."""
@@ -70,6 +85,18 @@ class DesignPanel:
         set_if_changed(self.slot, "value", off)
         set_if_changed(self.start, "value", (round(pose[0], 4), round(pose[1], 4)))
         set_if_changed(self.heading, "value", round(math.degrees(pose[2]), 3))
+
+    def show_legend(self, cell: float | None, undo: tuple[int, int], edge_from: str | None) -> None:
+        """What is drawn, the grid's cell size (m), how many edits can be undone / redone, and the first robot
+        clicked for an edge (None: none)."""
+        grid = f"one grid cell = {cell:g} m" if cell else "grid in metres"
+        click = (f"Edge from **{edge_from}**: click the receiver." if edge_from else
+                 "Click one robot, then another, to add or remove the edge between them.")
+        set_if_changed(self.legend, "content",
+                       "**In the scene:** coloured arrowheads = the followers (dark: the leader) · rings around the "
+                       "leader = the pattern's slots · arrows Rj → Ri = who listens to whom (dark from the leader: "
+                       "pinning) · thin light lines = the predicted run · red ring and (!) = not reached by the "
+                       f"leader · {grid}.  \n{click}  \nUndo: {undo[0]} · redo: {undo[1]}")
 
     def show_modes(self, drag_mode: str, resets: bool, show: dict[str, bool]) -> None:
         """The drag mode's help (resets: editing a start pose now resets the run) and the Show toggles."""

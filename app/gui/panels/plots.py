@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
@@ -14,12 +15,16 @@ import viser.uplot as uplot
 
 from core import Scenario
 
+from .. import intents as it
 from ..live import PlotData
 from ..look import color, css
+from .wiring import Wiring
 
 PLOT_POINTS = 600        # samples sent per plot update (decimated)
-Columns = tuple[np.ndarray, list[np.ndarray]]      # x, then one array per series
+Columns = tuple[np.ndarray, list[np.ndarray], str]      # x, one array per series, a note for the title
 _PAIR = ("rgb(31,119,180)", "rgb(255,127,14)")
+OFF_SCALE = 3.0          # a limit beyond this many times the signal's largest value is not drawn (it would
+                         # flatten the signal); the title says where it is instead
 
 
 def _followers(M: int) -> list[uplot.Series]:
@@ -41,32 +46,45 @@ def _cols(a: np.ndarray) -> list[np.ndarray]:
 
 @dataclass(frozen=True)
 class PlotSpec:
-    """One plot: key, title, unit (None: fixed title), its series for M followers, its data."""
+    """One plot: key, title, unit (None: fixed title), its series for M followers, its data; log_floor: the
+    smallest value drawn on a log scale (None: the plot has no log scale)."""
     key: str
     title: str
-    unit: str | None                                  # None: the title is fixed
+    unit: str | None
     series: Callable[[int], list[uplot.Series]]
     data: Callable[[PlotData, Scenario], Columns]
+    log_floor: float | None = None
 
 
-def _with_limits(x: np.ndarray, a: np.ndarray, lo: float, hi: float) -> Columns:
+def _with_limits(x: np.ndarray, a: np.ndarray, lo: float, hi: float, unit: str) -> Columns:
+    """The signal and its limits; a limit far beyond the signal is left out and named in the note."""
     one = np.ones(len(x))
-    return x, [*_cols(a), one * hi, one * lo]
+    m = float(np.nanmax(np.abs(a), initial=0.0)) if a.size else 0.0
+    shown, off = [], []
+    for lim in (hi, lo):
+        if m > 0 and abs(lim) > OFF_SCALE * m:
+            shown.append(one * np.nan)
+            off.append(f"{lim:g}")
+        else:
+            shown.append(one * lim)
+    note = f"; limits {' / '.join(off)} {unit} off scale" if off else ""
+    return x, [*_cols(a), *shown], note
 
 
 PLOTS: tuple[PlotSpec, ...] = (
-    PlotSpec("e1", "e1: heading consensus error", "rad", _followers, lambda d, sc: (d.t, _cols(d.e1))),
-    PlotSpec("e2a", "e2, z2 component", "m", _followers, lambda d, sc: (d.t, _cols(d.e2[:, :, 0]))),
-    PlotSpec("e2b", "e2, z3 component", "m", _followers, lambda d, sc: (d.t, _cols(d.e2[:, :, 1]))),
+    PlotSpec("e1", "e1: heading consensus error", "rad", _followers, lambda d, sc: (d.t, _cols(d.e1), ""), 1e-9),
+    PlotSpec("e2a", "e2, z2 component", "m", _followers, lambda d, sc: (d.t, _cols(d.e2[:, :, 0]), ""), 1e-9),
+    PlotSpec("e2b", "e2, z3 component", "m", _followers, lambda d, sc: (d.t, _cols(d.e2[:, :, 1]), ""), 1e-9),
     PlotSpec("v", "v (m/s) with limits", None, _limits("v_max", "v_min"),
-             lambda d, sc: _with_limits(d.tv, d.v, sc.v_min, sc.v_max)),
+             lambda d, sc: _with_limits(d.tv, d.v, sc.v_min, sc.v_max, "m/s")),
     PlotSpec("w", "omega (rad/s) with limits", None, _limits("+omega_max", "-omega_max"),
-             lambda d, sc: _with_limits(d.tv, d.omega, -sc.omega_max, sc.omega_max)),
+             lambda d, sc: _with_limits(d.tv, d.omega, -sc.omega_max, sc.omega_max, "rad/s")),
     PlotSpec("shape", "Shape error", "m",
              lambda M: [uplot.Series(label="shape", stroke="rgb(30,30,30)", width=2)],
-             lambda d, sc: (d.t, [np.asarray(d.shape, np.float64)])),
-    PlotSpec("iters", "GPNN iterations per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.iterations))),
-    PlotSpec("rounds", "Exchange rounds per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.rounds))),
+             lambda d, sc: (d.t, [np.asarray(d.shape, np.float64)], ""), 1e-9),
+    PlotSpec("iters", "GPNN iterations per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.iterations), ""),
+             0.5),
+    PlotSpec("rounds", "Exchange rounds per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.rounds), "")),
 )
 
 
@@ -79,41 +97,77 @@ def scaled(values: list[np.ndarray]) -> tuple[float, str]:
     return (1e3, "m") if m >= 5e-5 else (1e6, "µ")
 
 
-def title_of(spec: PlotSpec, prefix: str) -> str:
-    """A plot's title with its unit and prefix."""
-    return spec.title if spec.unit is None else f"{spec.title} ({prefix}{spec.unit})"
+def title_of(spec: PlotSpec, prefix: str, log: bool = False, note: str = "") -> str:
+    """A plot's title with its unit and prefix, '|.|, log scale' on a log scale, and a note."""
+    t = spec.title if spec.unit is None else f"{spec.title} ({prefix}{spec.unit})"
+    return t + (", |·| on a log scale" if log else "") + note
 
 
 class PlotsPanel:
-    """Handles: plots[key], one uPlot per PlotSpec."""
+    """Handles: log (checkbox), plots[key], one uPlot per PlotSpec; log: whether the errors and iterations
+    are drawn on a log scale; aspect: width / height of each plot."""
 
-    def __init__(self, gui: viser.GuiApi):
+    def __init__(self, gui: viser.GuiApi, wiring: Wiring, container: Any):
+        """container: the tab the plots live in (plots re-made later are put back there)."""
         self.gui = gui
+        self.container = container
+        self.log = False
+        self.aspect = 1.6
+        self.log_box = gui.add_checkbox("Log scale", False, hint="Errors (as |e|), the shape error and the GPNN "
+                                        "iterations on a logarithmic scale: small errors and the first seconds "
+                                        "both readable")
+        wiring.on_update(self.log_box, lambda ev: it.SetLogScale(bool(ev.target.value)))
         self.plots: dict[str, viser.GuiUplotHandle] = {}
+
+    def set_log(self, on: bool, M: int) -> None:
+        """Draw the log-capable plots on a log scale (on) or a linear one; rebuilds the plots."""
+        self.log = on
+        self.rebuild(M)
 
     def rebuild(self, M: int) -> None:
         """New plots with series for M followers."""
         for h in self.plots.values():
             h.remove()
-        self.plots = {}
-        x_scale = {"x": uplot.Scale(time=False, auto=True)}
-        for spec in PLOTS:
-            series = spec.series(M)
-            data = tuple(np.zeros(1, np.float64) for _ in range(len(series) + 1))
-            self.plots[spec.key] = self.gui.add_uplot(
-                data, (uplot.Series(label="t (s)"), *series), title=title_of(spec, ""), scales=x_scale,
-                axes=(uplot.Axis(label="t (s)"), uplot.Axis(size=64)), aspect=1.6)
+        self.M = M
+        self.plots = {spec.key: self._make(spec, title_of(spec, "", self.log and spec.log_floor is not None), None,
+                                           None) for spec in PLOTS}
+
+    def _make(self, spec: PlotSpec, title: str, data: tuple[np.ndarray, ...] | None,
+              order: float | None) -> viser.GuiUplotHandle:
+        log = self.log and spec.log_floor is not None
+        scales = {"x": uplot.Scale(time=False, auto=True)}
+        if log:
+            scales["y"] = uplot.Scale(distr=3, log=10, auto=True)
+        series = spec.series(self.M)
+        if data is None:
+            data = (np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in series))
+        with self.container:
+            return self.gui.add_uplot(data, (uplot.Series(label="t (s)"), *series), title=title, scales=scales,
+                                      axes=(uplot.Axis(label="t (s)"), uplot.Axis(size=64)), aspect=self.aspect,
+                                      order=order)
 
     def show(self, d: PlotData, sc: Scenario) -> None:
         """Every plot from the run's data (nothing while the plots are for another robot count)."""
         if not len(d.t) or d.e1.shape[1] != sc.M or len(self.plots["e1"].data) != sc.M + 1:
             return
         for spec in PLOTS:
-            x, ys = spec.data(d, sc)
-            if spec.unit is not None:
+            x, ys, note = spec.data(d, sc)
+            log = self.log and spec.log_floor is not None
+            pre = ""
+            if log:
+                floor = spec.log_floor or 0.0
+                ys = [np.maximum(np.abs(y), floor) for y in ys]
+            elif spec.unit is not None:
                 f, pre = scaled(ys)
                 ys = [y * f for y in ys]
-                title = title_of(spec, pre)
-                if self.plots[spec.key].title != title:
-                    self.plots[spec.key].title = title
-            self.plots[spec.key].data = (np.asarray(x, np.float64), *ys)
+            title = title_of(spec, pre, log, note)
+            h = self.plots[spec.key]
+            data = (np.asarray(x, np.float64), *ys)
+            if h.title != title:
+                # a new title (units now in mrad, say) re-creates the page's chart, and the re-created chart
+                # kept the old chart's time range (an 8.8 s run drawn on 0..100 s): make the plot anew instead
+                order = h.order
+                h.remove()
+                self.plots[spec.key] = self._make(spec, title, data, order)
+            else:
+                h.data = data

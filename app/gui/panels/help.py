@@ -1,0 +1,45 @@
+"""The Help tab: a short tour of the page and the symbols, with the paper's equation numbers."""
+from __future__ import annotations
+
+import viser
+
+TOUR = """#### A tour
+1. **Run** (top): Play, Pause, Step, Reset; the speed. The status line says where the run is and
+   whether the leader reaches every follower.
+2. **Design**: drag the coloured rings (the pattern's *slots*) around the leader, even while the run
+   plays; switch *Drag* to move start poses. Pick a shape under *Pattern templates*. Click one robot
+   and then another to add or remove the arrow between them. *Undo* / *Redo* every edit.
+3. **Graph**: who listens to whom (matrix *A*, row = receiver) and whom the leader talks to (*B*).
+4. **Parameters**: horizons, weights, limits, the leader's motion, the scheme and the solver.
+5. **Analysis**: the design in words, and the stability curve against *R*.
+6. **Plots**: the errors, the inputs with their limits, the shape error and the solver's work.
+7. **Presets**: load a bundled design or your own file, save yours, download the run as CSV.
+"""
+
+GLOSSARY = """#### Symbols (Xiao & Chen, IEEE Access 2019)
+- **L, R1 … RM**: the leader and the followers (unicycles: speed *v*, turn rate *ω*).
+- **slot p_i**: where follower *i* should sit relative to the leader, in metres.
+- **A, B**: *a_ij > 0* when robot *i* receives from robot *j*; *b_i > 0* when the leader talks to *i*.
+- **F = L + B**: the graph's Laplacian *L* plus the pinning *B*. It is invertible exactly when the leader
+  reaches everyone (a spanning tree rooted at the leader).
+- **z = (z1, z2, z3)**: each robot's pose after the transform (7), relative to its slot; **α** is the
+  transform's constant.
+- **e1 = F (θ − θ_L)**: the heading consensus error (16), in rad.
+- **e2 = (F ⊗ I₂)(ξ − ξ_L)**, with **ξ = (z2, z3)**: the lateral consensus errors (18), in m; u2 drives z2
+  (11), z3 follows.
+- **N, N_u**: the prediction and control horizons (steps); **T**: the sampling period (s).
+- **Q, R**: the weights on the errors and on the input increments in each robot's cost: a larger *R*
+  moves more gently.
+- **exchange / hold / drop**: how a robot predicts its neighbours: their broadcast plans, re-solved
+  until they agree; their last inputs held (Remark 2); ignored (19).
+- **GPNN**: the projection neural network (38)–(40) that solves each robot's quadratic program.
+- **spectral radius**: how much the linearised heading errors grow (> 1) or shrink (< 1) per step.
+"""
+
+
+class HelpPanel:
+    """Handles: tour, glossary (markdown)."""
+
+    def __init__(self, gui: viser.GuiApi):
+        self.tour = gui.add_markdown(TOUR)
+        self.glossary = gui.add_markdown(GLOSSARY)
