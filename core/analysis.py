@@ -262,6 +262,32 @@ def transient_gain(sc, steps: int | None = None) -> float:
     return float(worst)
 
 
+def radius_sweep(sc, R_values, cancelled=None) -> np.ndarray:
+    """The heading loop's spectral radius (heading_loop) of the scenario with each R in R_values (its other
+    weights, horizons, graph and scheme unchanged), (len(R_values),); NaN where it cannot be computed.
+    cancelled(): checked before each value, stops early (the rest stays NaN)."""
+    from dataclasses import replace
+    out = np.full(len(R_values), np.nan)
+    for k, R in enumerate(R_values):
+        if cancelled is not None and cancelled():
+            break
+        rho, _ = heading_loop(replace(sc, R=float(R)))
+        out[k] = np.nan if rho is None else rho
+    return out
+
+
+def boundary_crossings(R_values, radii) -> list[float]:
+    """Where a radius_sweep crosses 1 (the stability boundary), interpolated linearly in log R."""
+    R = np.asarray(R_values, float)
+    r = np.asarray(radii, float)
+    ok = np.isfinite(r[:-1]) & np.isfinite(r[1:]) & ((r[:-1] - 1) * (r[1:] - 1) < 0)
+    out = []
+    for c in np.flatnonzero(ok):
+        f = (1 - r[c]) / (r[c + 1] - r[c])
+        out.append(float(np.exp(np.log(R[c]) + f * (np.log(R[c + 1]) - np.log(R[c])))))
+    return out
+
+
 def analyze(sc) -> Analysis:
     """Analyse a Scenario: graph (spanning tree, hops, F's eigenvalues), heading-loop stability, lateral decay."""
     unreach = unreachable_followers(sc.A, sc.B)

@@ -75,3 +75,22 @@ def test_no_spanning_tree_is_blamed_on_the_graph_not_on_R():
         heading = next(x for x in an.sentences(scheme) if x.startswith("Heading loop"))
         assert "marginal" in heading and "cannot reach" in heading, heading
         assert "DIVERGES" not in heading and "raise R" not in heading, heading
+
+
+def test_stability_curve_crosses_one_where_notes_say():
+    # NOTES item 3: hold with Q = 1e4 has spectral radius 1.65 at R = 10 and is stable for R > 134
+    from pathlib import Path
+
+    import numpy as np
+
+    import core
+    from core.analysis import boundary_crossings, radius_sweep
+    sc = core.load_preset(Path(__file__).resolve().parents[1] / "presets" / "paper-hold.json")
+    R = np.array([10.0, 100.0, 133.0, 135.0, 1000.0])
+    r = radius_sweep(sc, R)
+    assert abs(r[0] - 1.6513) < 1e-3 and r[1] > 1 > r[3] and r[2] > 1 and r[4] < 1
+    (cross,) = boundary_crossings(R, r)
+    assert 133.0 < cross < 135.0
+    assert boundary_crossings([1.0, 2.0], [0.5, 0.6]) == []
+    stop = radius_sweep(sc, R, cancelled=lambda: True)
+    assert np.isnan(stop).all()
