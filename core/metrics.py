@@ -125,6 +125,21 @@ def deviations(result) -> dict:
     return out
 
 
+def deviation_text(d: dict) -> str:
+    """One line on the departures from the QPs as posed (metrics.deviations), heading / lateral."""
+    if not d["steps_affected"]:
+        return "every QP solved as posed (no bound widened or dropped)"
+
+    def two(k):
+        return " / ".join(str(x) for x in d[k])
+    text = (f"{d['steps_affected']} steps deviated, from step {d['first_step']} (heading / lateral): "
+            f"{two('relaxed_input_rows')} input-bound rows widened to the reachable edge, "
+            f"{two('dropped_error_rows')} error-bound rows dropped, {two('unsolved_qps')} QPs not solved as posed")
+    if any(d["failed_qps"]):
+        text += f", {two('failed_qps')} NOT SOLVED even without their error bounds (inputs from unconverged iterates)"
+    return text
+
+
 def summarize(result, analysis=None) -> dict:
     """The summary.json content (see README)."""
     sc = result.scenario

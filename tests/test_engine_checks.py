@@ -337,7 +337,7 @@ def test_budget_is_per_step_and_counted(paper):
     assert sum(d["unsolved_qps"]) > 0 and sum(d["failed_qps"]) > 0 and d["steps_affected"] > 0
     s = metrics.summarize(r)
     assert s["solver"]["deviations"] == d
-    from app.cli import deviation_text
+    from core.metrics import deviation_text
     assert "NOT SOLVED" in deviation_text(d) and "not solved as posed" in deviation_text(d)
     assert "every QP solved as posed" in deviation_text(metrics.deviations(core.simulate(
         paper.with_preset_changes(duration=1.0))))

@@ -606,3 +606,117 @@ def test_dragging_a_slot_selects_that_robot(session):
     s.post(it.StartDrag(None, "start", tuple(s.preset.leader.pose[:2]), time.perf_counter()))
     s.wait_idle()
     assert s.view.selected == -1 and d.robot.value == "Leader"
+
+
+# ---------------------------------------------------------------------------------- a lecture's tools (issue 9)
+
+def test_undo_and_redo_every_edit(session):
+    s = session
+    p0 = s.preset_json()
+    s.post(it.SetParam("mpc.R", "500"))
+    s.post(it.SlotDrag(1, "start", tuple(s.preset.followers[1].offset), time.perf_counter()))
+    for x in (0.1, 0.2, 0.3):                                      # one drag, three updates: one undo step
+        s.post(it.SlotDrag(1, "update", (x, -x), time.perf_counter()))
+    s.post(it.SlotDrag(1, "end", (0.35, -0.35), time.perf_counter()))
+    s.wait_idle()
+    p2 = s.preset_json()
+    assert s.undo.counts == (2, 0) and tuple(s.preset.followers[1].offset) == (0.35, -0.35)
+    s.post(it.Undo())
+    s.wait_idle()
+    assert s.preset.mpc.R == 500 and tuple(s.preset.followers[1].offset) != (0.35, -0.35)
+    assert np.allclose(s.sim.scenario.offsets[1], s.preset.followers[1].offset)        # the run took it
+    s.post(it.Undo())
+    s.wait_idle()
+    assert s.preset_json() == p0 and s.undo.counts == (0, 2)
+    s.post(it.Undo())
+    s.wait_idle()
+    assert s.notifications[-1][0] == "Nothing to undo" and s.preset_json() == p0
+    s.post(it.Redo())
+    s.post(it.Redo())
+    s.wait_idle()
+    assert s.preset_json() == p2
+    s.post(it.AddFollower())                                       # a new edit forgets what was undone
+    s.post(it.Undo())
+    s.wait_idle()
+    assert s.preset_json() == p2 and len(s.views.scene.robots) == 5 and s.undo.counts == (2, 1)
+    assert "Undo: 2 · redo: 1" in s.views.panels.design.legend.content
+
+
+@pytest.mark.parametrize("kind", gd.TEMPLATES)
+def test_pattern_templates(paper_preset, kind):
+    q = gd.set_pattern(paper_preset, kind, 0.4)
+    offs = np.array([f.offset for f in q.followers])
+    pts = np.vstack([[0.0, 0.0], offs])                            # the leader and the slots
+    d = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
+    assert d[np.triu_indices(len(pts), 1)].min() >= 0.4 - 1e-5     # nobody closer than the spacing
+    assert [f.pose for f in q.followers] == [f.pose for f in paper_preset.followers]
+    if kind == "Line":
+        np.testing.assert_allclose(offs, [[0, -0.4 * k] for k in range(1, 6)], atol=1e-9)
+    if kind == "Circle":
+        np.testing.assert_allclose(np.hypot(*offs.T), max(0.4 / (2 * np.sin(np.pi / 5)), 0.4), atol=1e-6)
+    with pytest.raises(PresetError, match="spacing"):
+        gd.set_pattern(paper_preset, kind, 0.0)
+
+
+def test_template_and_click_edges_in_the_session(session):
+    s = session
+    s.post(it.ApplyTemplate("Grid", 0.5))
+    s.wait_idle()
+    assert tuple(s.preset.followers[4].offset) == (0.0, -1.0) and s.undo.counts[0] == 1
+    s.post(it.ApplyTemplate("Star", 0.5))                          # not a shape: refused, unchanged
+    s.wait_idle()
+    assert s.notifications[-1][0] == "Refused: Star pattern"
+    assert gd.adjacency(s.preset)[4, 3] == 0
+    s.post(it.ClickRobot(3))                                       # R4, then R5: R5 listens to R4
+    s.wait_idle()
+    assert s.view.edge_from == 3 and "Edge from **R4**" in s.views.panels.design.legend.content
+    s.post(it.ClickRobot(4))
+    s.wait_idle()
+    assert gd.adjacency(s.preset)[4, 3] == 1 and s.view.edge_from == "none"
+    s.post(it.ClickRobot(None))                                    # the leader, then R3: pins R3
+    s.post(it.ClickRobot(2))
+    s.wait_idle()
+    assert s.preset.graph.B[2] == 1
+    s.post(it.ClickRobot(2))                                       # the same robot twice: cancelled
+    s.post(it.ClickRobot(2))
+    s.wait_idle()
+    assert s.preset.graph.B[2] == 1 and s.view.edge_from == "none" and not s.errors
+
+
+def test_presentation_mode_and_log_scale(session):
+    s = session
+    size0, label0 = s.views.scene.size, s.views.scene.robots[0].label.font_screen_scale
+    s.post(it.SetPresentation(True))
+    s.wait_idle()
+    assert s.views.presentation_css.visible and s.view.follow
+    assert s.views.scene.size > 1.5 * size0 and s.views.scene.robots[0].label.font_screen_scale > label0
+    assert s.views.scene.trails.thickness > 3.5
+    s.post(it.SetPresentation(False))
+    s.wait_idle()
+    assert not s.views.presentation_css.visible and abs(s.views.scene.size - size0) < 1e-12
+    s.post(it.SetLogScale(True))
+    for _ in range(3):
+        s.post(it.Step())
+    s.wait_idle()
+    plots = s.views.panels.plots.plots
+    _wait(lambda: "log scale" in plots["e1"].title and len(plots["e1"].data[0]) == 4, 5)
+    assert min(float(np.min(y)) for y in plots["e1"].data[1:]) > 0          # |e1| >= the floor
+    assert "log scale" not in plots["v"].title
+    s.post(it.SetLogScale(False))
+    s.wait_idle()
+    _wait(lambda: "log scale" not in s.views.panels.plots.plots["e1"].title, 5)
+
+
+def test_the_run_so_far_counts_the_qps_not_posed(session):
+    # paper-hold (R = 10) meets unreachable input bounds from step 45 (README, 'When a bound cannot be met')
+    s = session
+    s.post(it.LoadBundled(next(lb for lb, p in gd.bundled_presets() if p.name == "paper-hold.json")))
+    s.wait_idle()
+    for _ in range(60):
+        s.post(it.Step())
+    s.wait_idle()
+    dev, last = s.live.deviations()
+    assert dev["steps_affected"] > 0 and dev["first_step"] is not None
+    _wait(lambda: "steps deviated" in s.views.panels.analysis.run_so_far.content, 5)
+    text = s.views.panels.analysis.run_so_far.content.replace("\\", "")     # as shown: markdown unescaped
+    assert f"{dev['steps_affected']} steps deviated" in text and "input-bound rows widened" in text

@@ -278,7 +278,7 @@ def template_offsets(kind: str, M: int, spacing: float) -> np.ndarray:
         rows = [(r, j) for r in range(1, M + 1) for j in range(r + 1)][:M]
         return np.array([((j - r / 2) * spacing, -r * spacing) for r, j in rows], float)
     if kind_l == "circle":
-        radius = spacing / (2 * math.sin(math.pi / M)) if M > 1 else spacing
+        radius = max(spacing / (2 * math.sin(math.pi / M)), spacing) if M > 1 else spacing   # and the leader
         a = math.pi / 2 + 2 * math.pi * k / M
         return np.c_[radius * np.cos(a), radius * np.sin(a)]
     if kind_l == "grid":

@@ -7,6 +7,7 @@ time and the divergence rule.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -121,6 +122,16 @@ class LiveRun:
         return PlotData(t=t[idx], e1=h("e1")[idx], e2=h("e2")[idx], shape=h("shape")[idx], tv=tv[iv],
                         v=v[iv], omega=w[iv], iterations=np.asarray(it, float)[iv],
                         rounds=np.asarray(ro, float)[iv])
+
+    def deviations(self) -> tuple[dict, list[int]]:
+        """The departures from the QPs as posed over the record kept (core.metrics.deviations), and the last
+        step's [input-bound rows widened, error-bound rows dropped, QPs not solved as posed, failed]."""
+        h = self.sim.history
+        keys = ("relaxed_rows", "relaxed", "dropped_rows", "unsolved", "failed")
+        rec = SimpleNamespace(steps=len(h("v")), **{k: h(k) for k in keys})
+        last = [int(np.sum(h(k)[-1])) if len(h(k)) else 0 for k in ("relaxed_rows", "dropped_rows", "unsolved",
+                                                                      "failed")]
+        return metrics.deviations(rec), last
 
     def lengths(self) -> dict[str, int]:
         """Samples held per buffer (memory checks): the engine's record, the error series, a trail."""

@@ -109,8 +109,8 @@ class SceneView:
     def set_emphasis(self, factor: float) -> None:
         """Bodies, arrows and lines factor times thicker, labels larger (applied by the next show_design)."""
         self.emphasis = factor
-        self.trails.line_width = 3.5 * factor
-        self.prediction.line_width = 2.5 * factor
+        self.trails.thickness = 3.5 * factor
+        self.prediction.thickness = 2.5 * factor
         for lab in [self.leader_label, *(r.label for r in self.robots)]:
             lab.font_screen_scale = LABEL_SCALE * (1 + (factor - 1) * 1.5)
 

@@ -156,11 +156,14 @@ class Views:
         self.panels.plots.show(live.plot_data(PLOT_POINTS), live.scenario)
 
     def show_status(self, live: LiveRun, state: str, speed: str | None, message: str) -> None:
-        """The status line and 'this run so far'."""
+        """The status line (with a warning when a QP was not solved this step) and 'this run so far'."""
         sim, sc = live.sim, live.scenario
+        dev, last = live.deviations()
+        if last[3]:
+            message = (message + " " if message else "") + "QPs NOT SOLVED this step: inputs from unconverged iterates"
         self.panels.run.show_status(sim.t, sc.duration, state, speed, spanning_text(sc.A, sc.B), message)
         self.panels.analysis.show_run(sim.t, sim.k, sc.steps, live.shape_now(), live.consensus_now,
-                                      live.settling_time())
+                                      live.settling_time(), dev, last)
 
     def show_prediction(self, res: Result | None, visible: bool) -> None:
         """Draw a new predicted run (res), or only show / hide the one drawn (res None)."""

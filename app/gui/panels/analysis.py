@@ -40,15 +40,23 @@ class AnalysisPanel:
             md.append(f"- Eigenvalues of F = L + B: {md_escape(ev)}{more}")
         set_if_changed(self.analysis, "content", "\n".join(md))
 
-    def show_run(self, t: float, k: int, steps: int, shape: float, largest: float, settling: float | None) -> None:
-        """t s, step k of steps, shape error m, largest consensus error, settling time s (None: not yet)."""
+    def show_run(self, t: float, k: int, steps: int, shape: float, largest: float, settling: float | None,
+                 deviations: dict, last: list[int]) -> None:
+        """t s, step k of steps, shape error m, largest consensus error, settling time s (None: not yet), and
+        the QPs' departures from their posed form (core.metrics.deviations; last: this step's widened rows,
+        dropped rows, QPs not solved as posed, failed QPs)."""
         st = "not yet" if settling is None or k == 0 else f"{settling:.1f} s (so far)"
+        now = ("every QP as posed" if not any(last) else
+               f"{last[0]} input-bound rows widened · {last[1]} error-bound rows dropped · {last[2]} QPs not solved "
+               "as posed" + (f" · **{last[3]} QPs NOT SOLVED**" if last[3] else ""))
         set_if_changed(self.run_so_far, "content",
                        "#### This run so far\n"
                        f"- t = {t:.2f} s, step {k} of {steps}\n"
                        f"- shape error now: {shape:.3g} m\n"
                        f"- largest consensus error now: {largest:.3g}\n"
-                       f"- settling time (all errors < 1e-2 from then on): {st}")
+                       f"- settling time (all errors < 1e-2 from then on): {st}\n"
+                       f"- this step's QPs: {now}\n"
+                       f"- over the run: {md_escape(metrics.deviation_text(deviations))}")
 
     def show_computing(self) -> None:
         """Say that a new predicted run is being computed."""
