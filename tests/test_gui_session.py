@@ -720,3 +720,41 @@ def test_the_run_so_far_counts_the_qps_not_posed(session):
     _wait(lambda: "steps deviated" in s.views.panels.analysis.run_so_far.content, 5)
     text = s.views.panels.analysis.run_so_far.content.replace("\\", "")     # as shown: markdown unescaped
     assert f"{dev['steps_affected']} steps deviated" in text and "input-bound rows widened" in text
+
+
+def test_time_slider_shows_the_run_as_it_was(session):
+    s = session
+    for _ in range(20):
+        s.post(it.Step())
+    s.wait_idle()
+    body = s.views.scene.robots[0].frame
+    s.post(it.Scrub(0.5))
+    s.wait_idle()
+    _wait(lambda: np.allclose(body.position[:2], s.sim.history("poses")[5, 0, :2]), 5)   # R1 as at t = 0.5 s
+    _wait(lambda: "Showing t = 0.5 s" in s.views.panels.run.status.content.replace("\\", ""), 5)
+    assert s.views.panels.run.time.value == 0.5 and s.sim_k == 20          # the run itself did not move
+    s.post(it.Scrub(2.0))                                                  # the end of the record: now
+    s.wait_idle()
+    assert s.view.scrub_t is None
+    _wait(lambda: np.allclose(body.position[:2], s.sim.poses[0, :2]), 5)
+
+
+def test_ghost_compares_two_designs(session):
+    s = session
+    _wait(lambda: s.pred_result is not None, 60)
+    s.post(it.KeepGhost())
+    s.wait_idle()
+    kept = s.ghost
+    assert kept is s.pred_result and s.views.scene.ghost.visible
+    s.post(it.SetParam("coordination.scheme", "hold"))
+    s.post(it.SetParam("mpc.R", "1000"))
+    s.post(it.Step())
+    s.wait_idle()
+    plots = s.views.panels.plots.plots
+    _wait(lambda: len(plots["largest"].data[0]) == 2 and np.isfinite(plots["largest"].data[2]).all(), 5)
+    from core import metrics
+    g = metrics.consensus_error(kept)
+    np.testing.assert_allclose(plots["largest"].data[2], g[:2])            # the kept run's trace, same times
+    s.post(it.ClearGhost())
+    s.wait_idle()
+    assert s.ghost is None and not s.views.scene.ghost.visible

@@ -40,7 +40,7 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
         it.DownloadCsv: _download_csv, it.SetDragMode: _drag_mode, it.ToggleShow: _toggle_show,
         it.SetView: _set_view, it.Select: _select, it.ChooseAdjRow: _adj_row, it.Undo: _undo, it.Redo: _redo,
         it.SetPresentation: _presentation, it.SetLogScale: _log_scale, it.ApplyTemplate: _template,
-        it.ClickRobot: _click_robot,
+        it.ClickRobot: _click_robot, it.Scrub: _scrub, it.KeepGhost: _keep_ghost, it.ClearGhost: _clear_ghost,
         **dict.fromkeys((it.SetParam, it.EditSlot, it.EditStart, it.EditHeading, it.ToggleEdge, it.TogglePin,
                          it.SetTopology), edit),
     }
@@ -298,4 +298,32 @@ def _presentation(s: Session, i: it.SetPresentation) -> None:
 def _log_scale(s: Session, i: it.SetLogScale) -> None:
     s.view.log_scale = i.on
     s.views.panels.plots.set_log(i.on, len(s.preset.followers))
+    s._dirty.add("plots")
+
+
+def _scrub(s: Session, i: it.Scrub) -> None:
+    """The time slider moved: show the run as it was then (pausing it), or, at the end, the run now."""
+    sim = s.live.sim
+    at_end = i.t >= sim.t - sim.scenario.T / 2
+    if not at_end:
+        s.player.stop()
+    s.view.scrub_t = None if at_end else max(float(i.t), float(sim.history("t")[0]))
+    s._dirty |= {"scene", "status"}
+
+
+def _keep_ghost(s: Session, _: it.KeepGhost) -> None:
+    if s.pred_result is None:
+        s.notify("No predicted run yet", "Wait a moment for the predicted run of this design, then keep it.",
+                 color="blue", seconds=4)
+        return
+    s.ghost = s.pred_result
+    s.views.show_ghost(s.ghost)
+    s.notify("Ghost kept", f"The predicted run of '{s.preset.name}' ({s.scenario.scheme}, R = {s.scenario.R:g}) is "
+             "kept in grey: change the design to compare.", color="green", seconds=5)
+    s._dirty.add("plots")
+
+
+def _clear_ghost(s: Session, _: it.ClearGhost) -> None:
+    s.ghost = None
+    s.views.show_ghost(None)
     s._dirty.add("plots")

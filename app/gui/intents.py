@@ -215,6 +215,22 @@ class ClickRobot:
 
 
 @dataclass(frozen=True)
+class Scrub:
+    """Show the run as it was at time t (s); a time at the end of the record returns to the live run."""
+    t: float
+
+
+@dataclass(frozen=True)
+class KeepGhost:
+    """Keep the current design's predicted run as a ghost to compare the next designs with."""
+
+
+@dataclass(frozen=True)
+class ClearGhost:
+    pass
+
+
+@dataclass(frozen=True)
 class PredictionReady:
     """The predictor finished generation gen (posted by the predictor thread): the run, and the heading
     loop's spectral radius at each predictor.SWEEP_R (None: not computed)."""
@@ -244,5 +260,5 @@ class Stop:
 Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | SetView | Select | SlotDrag | StartDrag
           | EditSlot | EditStart | EditHeading | SetParam | ToggleEdge | TogglePin | ChooseAdjRow | SetTopology
           | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | Undo | Redo
-          | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | PredictionReady | PredictionFailed | Sync
-          | Stop)
+          | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | Scrub | KeepGhost | ClearGhost
+          | PredictionReady | PredictionFailed | Sync | Stop)

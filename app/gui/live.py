@@ -23,7 +23,8 @@ TRAIL_CAP = 1500         # points per trail
 class PlotData:
     """What the plots show, decimated to at most ``points`` samples. t (n,) s; e1 (n, M) rad;
     e2 (n, M, 2) m; shape (n,) m; tv with v (m/s), omega (rad/s), iterations and rounds ([heading,
-    lateral]) for the inputs applied up to each time tv (nv,)."""
+    lateral]) for the inputs applied up to each time tv (nv,); largest (n,) the largest consensus error;
+    ghost: the kept run's (t (g,), largest consensus error (g,), shape error (g,)), or None."""
     t: np.ndarray
     e1: np.ndarray
     e2: np.ndarray
@@ -33,6 +34,8 @@ class PlotData:
     omega: np.ndarray
     iterations: np.ndarray
     rounds: np.ndarray
+    largest: np.ndarray
+    ghost: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 def decimate(n: int, cap: int) -> np.ndarray:
@@ -100,14 +103,23 @@ class LiveRun:
         """The shape error now, m."""
         return float(self.sim.history("shape")[-1])
 
-    def trails(self) -> list[np.ndarray]:
-        """The last TRAIL_CAP positions of each follower, then the leader: M + 1 arrays (n, 2) m."""
-        P = self.sim.history("poses")[-TRAIL_CAP:]
-        L = self.sim.history("leader")[-TRAIL_CAP:]
+    def trails(self, upto: int | None = None) -> list[np.ndarray]:
+        """The last TRAIL_CAP positions of each follower, then the leader, up to record index upto (None:
+        now): M + 1 arrays (n, 2) m."""
+        end = None if upto is None else upto + 1
+        P = self.sim.history("poses")[:end][-TRAIL_CAP:]
+        L = self.sim.history("leader")[:end][-TRAIL_CAP:]
         return [P[:, i, :2] for i in range(P.shape[1])] + [L[:, :2]]
 
-    def plot_data(self, points: int) -> PlotData:
-        """The record decimated for the plots (at most ``points`` samples per series)."""
+    def at(self, t: float) -> tuple[int, float]:
+        """The record's sample nearest to time t (s) within the window kept: (index, its time s)."""
+        ts = self.sim.history("t")
+        k = int(np.clip(np.searchsorted(ts, t - 1e-9), 0, len(ts) - 1))
+        return k, float(ts[k])
+
+    def plot_data(self, points: int, ghost: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> PlotData:
+        """The record decimated for the plots (at most ``points`` samples per series), with a ghost run's
+        (t, largest consensus error, shape error) if one is kept."""
         h = self.sim.history
         t = h("t")
         idx = decimate(len(t), points)
@@ -119,9 +131,10 @@ class LiveRun:
             v, w = np.vstack([np.zeros((1, M)), v]), np.vstack([np.zeros((1, M)), w])
             it, ro = np.vstack([np.zeros((1, 2)), it]), np.vstack([np.zeros((1, 2)), ro])
         iv = decimate(len(tv), points)
+        largest = self._cons.view()[-len(t):]
         return PlotData(t=t[idx], e1=h("e1")[idx], e2=h("e2")[idx], shape=h("shape")[idx], tv=tv[iv],
                         v=v[iv], omega=w[iv], iterations=np.asarray(it, float)[iv],
-                        rounds=np.asarray(ro, float)[iv])
+                        rounds=np.asarray(ro, float)[iv], largest=largest[idx], ghost=ghost)
 
     def deviations(self) -> tuple[dict, list[int]]:
         """The departures from the QPs as posed over the record kept (core.metrics.deviations), and the last

@@ -76,6 +76,8 @@ class SceneView:
                                                thickness_units="screen", visible=False)
         self.trails = sc.add_line_segments("/trails", empty, (0, 0, 0), thickness=3.5, thickness_units="screen",
                                            visible=False)
+        self.ghost = sc.add_line_segments("/ghost", empty, (150, 150, 150), thickness=2.0, thickness_units="screen",
+                                          visible=False)
         self.edges: viser.ArrowsHandle | None = None
         self._edge_size = 0.0
         self.slot_root = sc.add_frame("/slots", show_axes=False, position=(0, 0, 0))
@@ -252,6 +254,16 @@ class SceneView:
             self.prediction.colors = cs
             self._has_prediction = ok
         self.prediction.visible = visible and self._has_prediction
+
+    def show_ghost(self, paths: list[np.ndarray] | None) -> None:
+        """The kept run's paths (grey, dashed in the plots), or none."""
+        if paths is None:
+            self.ghost.visible = False
+            return
+        seg, cs, ok = look.segments(paths, [(150, 150, 150)] * len(paths), look.Z_PRED)
+        self.ghost.points = seg
+        self.ghost.colors = cs
+        self.ghost.visible = ok
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
         """The ground grid centred at center (m), width m, cells and sections m."""

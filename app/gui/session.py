@@ -62,6 +62,7 @@ class Session:
         self.drag_events: list[tuple[str, int]] = []       # (phase, robot) of slot drags
         self.pred_gen_requested = self.pred_gen_drawn = 0
         self.pred_result: Result | None = None
+        self.ghost: Result | None = None                   # a kept predicted run, compared with
         self._drag_end: tuple[int, float] | None = None     # (generation, perf_counter at the drag's end)
         self._last_pred = 0.0
         self._observers: list[Callable[[it.Intent], None]] = []
@@ -263,11 +264,12 @@ class Session:
                 last["trail"] = now
             self._dirty.discard("scene")
         if "plots" in self._dirty and now - last["plots"] >= 1 / PLOT_HZ:
-            self.views.show_plots(self.live)
+            self.views.show_plots(self.live, self.ghost)
             last["plots"] = now
             self._dirty.discard("plots")
         if "status" in self._dirty and (not playing or now - last["status"] >= 1 / STATUS_HZ):
-            self.views.show_status(self.live, self.status, self.player.speed if playing else None, self.message)
+            self.views.show_status(self.live, self.status, self.player.speed if playing else None, self.message,
+                                   self.view.scrub_t)
             last["status"] = now
             self._dirty.discard("status")
 
@@ -318,6 +320,7 @@ class Session:
         else:
             self.message = ""
         self.player.play()
+        self.view.scrub_t = None
         designing.show_design(self)
 
     def _pause(self, _: it.Pause) -> None:
@@ -329,6 +332,7 @@ class Session:
         sim = self.live.sim
         if sim.done and not sim.stopped:
             self.new_run()
+        self.view.scrub_t = None
         if self.live.sim.done:
             return
         if self._diverging:
@@ -341,6 +345,7 @@ class Session:
 
     def _reset(self, _: it.Reset) -> None:
         self.player.stop()
+        self.view.scrub_t = None
         self.new_run()
         designing.show_design(self)
 

@@ -30,6 +30,7 @@ class ViewState:
     presentation: bool = False
     log_scale: bool = False
     edge_from: int | None | Literal["none"] = "none"    # a first robot clicked for an edge ('none': none yet)
+    scrub_t: float | None = None                          # showing the run at this time (s); None: live
 
     def clamp(self, M: int) -> None:
         """Keep the selection and the edited row inside a formation of M followers."""

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from core import Preset, Result, Scenario
+from core import Preset, Result, Scenario, metrics
 from core.analysis import Analysis
 
 from . import camera
@@ -139,25 +139,44 @@ class Views:
         sim = live.sim
         if sim.scenario.M != len(self.scene.robots):
             return
+        poses, leader, upto = sim.poses, sim.leader, None
+        if view.scrub_t is not None:              # the run as it was then
+            upto, _ = live.at(view.scrub_t)
+            poses, leader = sim.history("poses")[upto], sim.history("leader")[upto]
         with self.client.atomic():
-            self.scene.show_state(sim.poses, sim.leader, move_slots=view.follow or not any(
+            self.scene.show_state(poses, leader, move_slots=view.follow or not any(
                 w == "slot" for w, _ in view.held))
-            self.scene.show_edges(sim.scenario.A, sim.scenario.B, sim.poses, sim.leader, view.show["edges"])
+            self.scene.show_edges(sim.scenario.A, sim.scenario.B, poses, leader, view.show["edges"])
             if view.follow and view.follow_offsets is not None:
                 # absolute pose every frame: relative updates would be lost to the client's camera echoes
                 look_off, cam_off = view.follow_offsets
                 look = np.r_[np.asarray(sim.leader[:2], float), 0.0] + look_off
                 self._camera(look + cam_off, look)
             if trails:
-                self.scene.show_trails(live.trails() if view.show["trails"] else None)
+                self.scene.show_trails(live.trails(upto) if view.show["trails"] else None)
 
-    def show_plots(self, live: LiveRun) -> None:
-        """Every plot from the live run's record."""
-        self.panels.plots.show(live.plot_data(PLOT_POINTS), live.scenario)
+    def show_plots(self, live: LiveRun, ghost: Result | None) -> None:
+        """Every plot from the live run's record (and the kept run's, if any)."""
+        g = None
+        if ghost is not None:
+            g = (ghost.t, metrics.consensus_error(ghost), metrics.shape_error(ghost.poses, ghost.scenario.offsets))
+        self.panels.plots.show(live.plot_data(PLOT_POINTS, g), live.scenario)
 
-    def show_status(self, live: LiveRun, state: str, speed: str | None, message: str) -> None:
-        """The status line (with a warning when a QP was not solved this step) and 'this run so far'."""
+    def show_ghost(self, ghost: Result | None) -> None:
+        self.scene.show_ghost(None if ghost is None else prediction_paths(ghost))
+
+    def show_status(self, live: LiveRun, state: str, speed: str | None, message: str,
+                    scrub_t: float | None = None) -> None:
+        """The status line (with a warning when a QP was not solved this step, and what the time slider
+        shows), 'this run so far' and the time slider."""
         sim, sc = live.sim, live.scenario
+        self.panels.run.show_time(sim.t, sc.duration, sc.T, scrub_t)
+        if scrub_t is not None:
+            k, t = live.at(scrub_t)
+            err = float(metrics.largest_error(sim.history("e1")[k], sim.history("e2")[k]))
+            message = (f"Showing t = {t:.1f} s: largest consensus error {err:.3g}, shape error "
+                       f"{float(sim.history('shape')[k]):.3g} m (Play or the slider's end returns to now). "
+                       + message)
         dev, last = live.deviations()
         if last[3]:
             message = (message + " " if message else "") + "QPs NOT SOLVED this step: inputs from unconverged iterates"

@@ -60,6 +60,11 @@ class DesignPanel:
         self.view = gui.add_button_group("View", tuple(VIEWS), hint="Camera straight above the whole run, or close "
                                          "on the formation; 'Follow leader' keeps the leader in view")
         wiring.on_click(self.view, lambda ev: it.SetView(VIEWS[ev.target.value]))
+        self.compare = gui.add_button_group("Compare", ("Keep as ghost", "Clear ghost"),
+                                            hint="Keep this design's predicted run as grey lines in the scene "
+                                                 "and a second trace in the error plots, then change the design")
+        wiring.on_click(self.compare, lambda ev: it.KeepGhost() if ev.target.value.startswith("Keep")
+                        else it.ClearGhost())
         self.presentation = gui.add_checkbox("Presentation mode", False, hint="For a projector: larger text and "
                                              "labels, thicker bodies, arrows and lines")
         wiring.on_update(self.presentation, lambda ev: it.SetPresentation(bool(ev.target.value)))

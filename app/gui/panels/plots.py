@@ -40,6 +40,19 @@ def _subsystems(M: int) -> list[uplot.Series]:
     return [uplot.Series(label=lb, stroke=c, width=2) for lb, c in zip(("heading", "lateral"), _PAIR, strict=True)]
 
 
+def _compared(label: str) -> list[uplot.Series]:
+    return [uplot.Series(label=label, stroke="rgb(30,30,30)", width=2),
+            uplot.Series(label="ghost (kept run)", stroke="rgb(160,160,160)", width=2, dash=(4.0, 3.0))]
+
+
+def _ghost(d: PlotData, which: int) -> np.ndarray:
+    """The kept run's series (1: largest consensus error, 2: shape error) at the plot's times (NaN: none)."""
+    if d.ghost is None:
+        return np.full(len(d.t), np.nan)
+    gt, *series = d.ghost
+    return np.interp(d.t, gt, series[which - 1], left=np.nan, right=np.nan)
+
+
 def _cols(a: np.ndarray) -> list[np.ndarray]:
     return [np.ascontiguousarray(a[:, i], np.float64) for i in range(a.shape[1])]
 
@@ -79,9 +92,10 @@ PLOTS: tuple[PlotSpec, ...] = (
              lambda d, sc: _with_limits(d.tv, d.v, sc.v_min, sc.v_max, "m/s")),
     PlotSpec("w", "omega (rad/s) with limits", None, _limits("+omega_max", "-omega_max"),
              lambda d, sc: _with_limits(d.tv, d.omega, -sc.omega_max, sc.omega_max, "rad/s")),
-    PlotSpec("shape", "Shape error", "m",
-             lambda M: [uplot.Series(label="shape", stroke="rgb(30,30,30)", width=2)],
-             lambda d, sc: (d.t, [np.asarray(d.shape, np.float64)], ""), 1e-9),
+    PlotSpec("largest", "Largest consensus error", None, lambda M: _compared("now"),
+             lambda d, sc: (d.t, [np.asarray(d.largest, np.float64), _ghost(d, 1)], ""), 1e-9),
+    PlotSpec("shape", "Shape error", "m", lambda M: _compared("shape"),
+             lambda d, sc: (d.t, [np.asarray(d.shape, np.float64), _ghost(d, 2)], ""), 1e-9),
     PlotSpec("iters", "GPNN iterations per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.iterations), ""),
              0.5),
     PlotSpec("rounds", "Exchange rounds per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.rounds), "")),

@@ -26,6 +26,10 @@ class RunBar:
         self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value=speed,
                                       hint="Simulated seconds per wall-clock second; 'max' runs as fast as possible")
         wiring.on_update(self.speed, lambda ev: it.SetSpeed(ev.target.value))
+        self.time = gui.add_slider("Time (s)", min=0.0, max=30.0, step=0.1, initial_value=0.0,
+                                   hint="Drag back to see the run as it was (the scene and the values at that "
+                                        "time); drag to the end or press Play to return")
+        wiring.on_update(self.time, lambda ev: it.Scrub(float(ev.target.value)))
 
     def show_title(self, p: Preset) -> None:
         """The design's name, robot count, scheme and solver."""
@@ -39,6 +43,12 @@ class RunBar:
         if message:
             lines.append(f"**{md_escape(message)}**")
         set_if_changed(self.status, "content", "\n\n".join(lines))
+
+    def show_time(self, t: float, duration: float, step: float, scrub_t: float | None) -> None:
+        """The time slider: the run's length, and the time shown (scrub_t, else the run's time t), s."""
+        set_if_changed(self.time, "max", float(duration))
+        set_if_changed(self.time, "step", float(step))
+        set_if_changed(self.time, "value", float(min(t if scrub_t is None else scrub_t, duration)))
 
     def show_speed(self, speed: str) -> None:
         """The speed chooser shows speed."""
