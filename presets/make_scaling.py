@@ -127,14 +127,14 @@ def paper_variants() -> dict[str, dict]:
     A[4] = [0, 1, 0, 0, 0]     # R5 receives only from R2
     return {
         "paper-hold.json": variant(
-            "Paper case with 'hold' (diverges)",
+            "Paper case with 'hold'",
             "The paper's Section VI case, but each robot guesses its neighbours' future turning by holding "
             "their last inputs ('hold', the paper's Remark 2) instead of exchanging plans. With Q = 1e4, R = 10 "
             "the guess is wrong enough to amplify errors: the heading loop's spectral radius is 1.65 > 1 and "
             "the formation diverges (speeds of tens of m/s). A teaching case: compare with paper-hold-r1000.",
             {"coordination": {"scheme": "hold"}}),
         "paper-hold-r1000.json": variant(
-            "Paper case with 'hold' and R = 1000 (converges)",
+            "Paper case with 'hold' and R = 1000",
             "The paper's Section VI case with 'hold' (neighbours' last inputs held) and a larger increment "
             "weight R = 1000. Smoother input changes make the wrong guesses harmless: the heading loop is "
             "stable (spectral radius 0.94) and the formation converges (shape error about 2.3e-3 m at 30 s), "
