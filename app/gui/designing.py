@@ -38,7 +38,7 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
         it.AddFollower: _add_follower, it.RemoveSelected: _remove_selected, it.SlotDrag: _slot_drag,
         it.StartDrag: _start_drag, it.LoadBundled: _load_bundled, it.Upload: _upload, it.SavePreset: _save,
         it.DownloadCsv: _download_csv, it.SetDragMode: _drag_mode, it.ToggleShow: _toggle_show,
-        it.SetView: _set_view, it.Select: _select, it.ChooseAdjRow: _adj_row, it.Undo: _undo, it.Redo: _redo,
+        it.SetView: set_view, it.Select: _select, it.ChooseAdjRow: _adj_row, it.Undo: _undo, it.Redo: _redo,
         it.SetPresentation: _presentation, it.SetLogScale: _log_scale, it.ApplyTemplate: _template,
         it.ClickRobot: _click_robot, it.Scrub: _scrub, it.KeepGhost: _keep_ghost, it.ClearGhost: _clear_ghost,
         **dict.fromkeys((it.SetParam, it.EditSlot, it.EditStart, it.EditHeading, it.ToggleEdge, it.TogglePin,
@@ -121,7 +121,7 @@ def set_design(s: Session, new: Preset, loaded: bool = False, drag: bool = False
     s._dirty.add("scene")
     if loaded:
         s.pred_result = None
-        s.views.fit_camera(new, "run", s.live, None)
+        set_view(s, it.SetView("follow" if s.view.follow else "run"))
     if not drag:
         s.request_prediction()
 
@@ -224,7 +224,7 @@ def _toggle_show(s: Session, i: it.ToggleShow) -> None:
         if i.what == "prediction":
             s.views.show_prediction(None, s.view.show["prediction"])
 
-def _set_view(s: Session, i: it.SetView) -> None:
+def set_view(s: Session, i: it.SetView) -> None:
     s.view.follow = i.kind == "follow"
     fit = s.views.fit_camera(s.preset, i.kind, s.live, s.pred_result)
     leader = np.r_[np.asarray(s.live.sim.leader[:2], float), 0.0]
@@ -290,7 +290,7 @@ def _presentation(s: Session, i: it.SetPresentation) -> None:
     s.view.presentation = i.on
     s.views.set_presentation(i.on, s.preset)
     s.views.panels.plots.rebuild(len(s.preset.followers))     # the new plot size
-    _set_view(s, it.SetView("follow" if i.on else "run"))      # the formation large on the screen
+    set_view(s, it.SetView("follow" if i.on else "run"))      # the formation large on the screen
     show_design(s)
     s._dirty |= {"scene", "plots"}
 

@@ -73,7 +73,8 @@ class Session:
         self.views = Views(client, wiring, partial(designing.on_drag, self), lambda r: self.post(it.ClickRobot(r)),
                            preset, self.player.speed)
         self.views.rebuild(preset, self.view)
-        self.views.fit_camera(preset, "run", self.live, None)
+        self.views.fit_camera(preset, "run", self.live, None)        # the grid for the whole run
+        designing.set_view(self, it.SetView("follow"))              # then the formation, large, followed
         self.predictor = Predictor(lambda gen, res, radii: self.post(it.PredictionReady(gen, res, radii)),
                                    lambda gen, e: self.post(it.PredictionFailed(gen, e)),
                                    name=f"predict-{self.client_id}")

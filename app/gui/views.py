@@ -98,6 +98,7 @@ class Views:
         self.presentation_css = client.gui.add_html(PRESENTATION_CSS, visible=False)
         self.panels = build_panels(client.gui, wiring, p, speed)
         self.fit: camera.CameraFit | None = None
+        self.grid: camera.Grid | None = None           # the ground grid as last laid out
 
     def rebuild(self, p: Preset, view: ViewState) -> None:
         """New per-robot scene nodes, graph toggles and plots (a new robot count or a loaded preset)."""
@@ -121,7 +122,7 @@ class Views:
             pn.run.show_title(p)
             pn.design.show_design(p, view.selected)
             pn.design.show_modes(view.drag_mode, not (at_start and not playing), view.show)
-            pn.design.show_legend(None if self.fit is None or self.fit.grid is None else self.fit.grid.cell, undo,
+            pn.design.show_legend(None if self.grid is None else self.grid.cell, undo,
                                   None if view.edge_from == "none" else robot_name(view.edge_from))
             pn.graph.show(sc.A, sc.B, view.adj_row)
             pn.params.show(p, pending)
@@ -211,7 +212,7 @@ class Views:
         cam.fov = fit.fov
         self._camera(fit.position, fit.look_at)
         if fit.grid is not None:
-            g = fit.grid
+            g = self.grid = fit.grid
             self.scene.show_grid(g.center, g.width, g.cell, g.section)
         self.fit = fit
         return fit
