@@ -262,16 +262,17 @@ def transient_gain(sc, steps: int | None = None) -> float:
     return float(worst)
 
 
-def radius_sweep(sc, R_values, cancelled=None) -> np.ndarray:
-    """The heading loop's spectral radius (heading_loop) of the scenario with each R in R_values (its other
-    weights, horizons, graph and scheme unchanged), (len(R_values),); NaN where it cannot be computed.
+def radius_sweep(sc, values, cancelled=None, field: str = "R") -> np.ndarray:
+    """The heading loop's spectral radius (heading_loop) of the scenario with its field ('R', or 'Nu' for
+    N_u) set to each of values, everything else unchanged, (len(values),); NaN where it cannot be computed.
     cancelled(): checked before each value, stops early (the rest stays NaN)."""
     from dataclasses import replace
-    out = np.full(len(R_values), np.nan)
-    for k, R in enumerate(R_values):
+    cast = int if field == "Nu" else float
+    out = np.full(len(values), np.nan)
+    for k, x in enumerate(values):
         if cancelled is not None and cancelled():
             break
-        rho, _ = heading_loop(replace(sc, R=float(R)))
+        rho, _ = heading_loop(replace(sc, **{field: cast(x)}))
         out[k] = np.nan if rho is None else rho
     return out
 

@@ -758,3 +758,21 @@ def test_ghost_compares_two_designs(session):
     s.post(it.ClearGhost())
     s.wait_idle()
     assert s.ghost is None and not s.views.scene.ghost.visible
+
+
+def test_stability_curve_and_scale_bar(session):
+    s = session
+    s.post(it.LoadBundled(next(lb for lb, p in gd.bundled_presets() if p.name == "paper-hold.json")))
+    s.wait_idle()
+    note = s.views.panels.analysis.stability_note
+    _wait(lambda: "crosses 1" in note.content, 60)
+    text = note.content.replace("\\", "")
+    import re
+    (cross,) = [float(x) for x in re.findall(r"R ≈ ([0-9.]+)", text)]
+    assert 130 < cross < 140, text                                     # NOTES: stable for R > 134
+    assert "N_u = 2: 1.65 (this design)" in text, text                 # the paper's N_u = 2, R = 10
+    data = s.views.panels.analysis.stability.data
+    k = int(np.nanargmax(data[3]))                                      # the marked point: R = 10
+    assert abs(data[0][k] - 10) / 10 < 0.2 and abs(data[3][k] - 1.651) < 0.05
+    bar = s.views.scene.scale_bar.points
+    assert s.views.scene.scale_label.text == "0.5 m" and abs(bar[0, 1, 0] - bar[0, 0, 0] - 0.5) < 1e-6

@@ -35,6 +35,12 @@ class CameraFit:
         return self.look_at + np.array([0.0, -0.01 * self.height, self.height])
 
 
+def nice(x: float) -> float:
+    """The smallest of 1, 2, 5 x 10^k that is at least x (x > 0): a length for a grid cell or a scale bar."""
+    base = 10 ** math.floor(math.log10(x))
+    return min((m * base for m in (1, 2, 5, 10) if m * base >= x - 1e-12 * base), default=10 * base)
+
+
 def leader_path(p: Preset, n: int = 240) -> np.ndarray:
     """The leader's planned path (n, 2) m under its constant twist."""
     x0, y0, th0 = p.leader.pose
@@ -77,9 +83,7 @@ def fit(p: Preset, kind: str, leader_xy: np.ndarray, poses_xy: np.ndarray, predi
     look = np.array([cx + shift, cy, 0.0])
     grid = None
     if kind == "run":
-        raw = max(float(ext.max()), 1e-3) / 10
-        base = 10 ** math.floor(math.log10(raw))
-        cell = min((m * base for m in (1, 2, 5, 10) if m * base >= raw), default=10 * base)
+        cell = nice(max(float(ext.max()), 1e-3) / 10)
         sec = cell * 2
         grid = Grid(center=(round(cx / sec) * sec, round(cy / sec) * sec),
                     width=max(float(ext.max()) * 6, 20 * sec), cell=cell, section=sec)

@@ -237,6 +237,7 @@ class PredictionReady:
     gen: int
     result: Result
     radii: np.ndarray | None = None
+    radii_nu: np.ndarray | None = None         # at N_u = 1..N
 
 
 @dataclass(frozen=True)

@@ -27,10 +27,11 @@ class _Cancelled(Exception):
 class Predictor:
     """One background thread per session; ``request`` returns the generation number of the request."""
 
-    def __init__(self, deliver: Callable[[int, Result, np.ndarray | None], None],
+    def __init__(self, deliver: Callable[[int, Result, np.ndarray | None, np.ndarray | None], None],
                  fail: Callable[[int, BaseException], None],
                  name: str = "predict"):
-        """deliver(gen, result, radii) a finished run and the radius at each SWEEP_R (None: too many robots);
+        """deliver(gen, result, radii, radii_nu) a finished run, the radius at each SWEEP_R and at each N_u in
+        1..N (None: too many robots);
         fail(gen, error) a run that raised (both called from this thread)."""
         self._deliver = deliver
         self._fail = fail
@@ -74,12 +75,14 @@ class Predictor:
                     raise _Cancelled()
             try:
                 res = core.simulate(sc, progress=progress)
-                radii = (radius_sweep(sc, SWEEP_R, cancelled=lambda gen=gen: self._stale(gen))
-                         if sc.M <= SWEEP_MAX_FOLLOWERS else None)
+                radii = radii_nu = None
+                if sc.M <= SWEEP_MAX_FOLLOWERS:
+                    radii = radius_sweep(sc, SWEEP_R, cancelled=lambda gen=gen: self._stale(gen))
+                    radii_nu = radius_sweep(sc, np.arange(1, sc.N + 1), lambda gen=gen: self._stale(gen), "Nu")
             except _Cancelled:
                 continue
             except Exception as e:   # a failed prediction never ends the session
                 self._fail(gen, e)
                 continue
             if not self._stale(gen):
-                self._deliver(gen, res, radii)
+                self._deliver(gen, res, radii, radii_nu)

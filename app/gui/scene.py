@@ -87,6 +87,10 @@ class SceneView:
         self.leader_label = sc.add_label("/leader/label", "L", anchor="bottom-center",
                                          font_screen_scale=LABEL_SCALE, position=(0, 0.3, 0.05))
         self._clickable(self.leader_body, None)
+        self.scale_bar = sc.add_line_segments("/leader/scale", np.zeros((1, 2, 3), np.float32), (30, 30, 30),
+                                              thickness=4.0, thickness_units="screen")
+        self.scale_label = sc.add_label("/leader/scale/label", "", anchor="top-center",
+                                        font_screen_scale=LABEL_SCALE, position=(0, 0, 0.05))
         self.robots: list[RobotNodes] = []
         self.leader_start: viser.TransformControlsHandle | None = None
         self.leader_start_ghost: viser.MeshHandle | None = None
@@ -113,7 +117,7 @@ class SceneView:
         self.emphasis = factor
         self.trails.thickness = 3.5 * factor
         self.prediction.thickness = 2.5 * factor
-        for lab in [self.leader_label, *(r.label for r in self.robots)]:
+        for lab in [self.leader_label, self.scale_label, *(r.label for r in self.robots)]:
             lab.font_screen_scale = LABEL_SCALE * (1 + (factor - 1) * 1.5)
 
     def rebuild(self, p: Preset) -> None:
@@ -264,6 +268,15 @@ class SceneView:
         self.ghost.points = seg
         self.ghost.colors = cs
         self.ghost.visible = ok
+
+    def show_scale(self, length: float, below: float) -> None:
+        """A scale bar length m long, below m under the leader (it travels with the formation)."""
+        z = look.Z_EDGE
+        self.scale_bar.points = np.array([[[-length / 2, -below, z], [length / 2, -below, z]]], np.float32)
+        self.scale_label.position = (0.0, -below - 0.02, 0.05)
+        text = f"{length:g} m"
+        if self.scale_label.text != text:
+            self.scale_label.text = text
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
         """The ground grid centred at center (m), width m, cells and sections m."""

@@ -75,7 +75,7 @@ class Session:
         self.views.rebuild(preset, self.view)
         self.views.fit_camera(preset, "run", self.live, None)        # the grid for the whole run
         designing.set_view(self, it.SetView("follow"))              # then the formation, large, followed
-        self.predictor = Predictor(lambda gen, res, radii: self.post(it.PredictionReady(gen, res, radii)),
+        self.predictor = Predictor(lambda gen, res, r, r_nu: self.post(it.PredictionReady(gen, res, r, r_nu)),
                                    lambda gen, e: self.post(it.PredictionFailed(gen, e)),
                                    name=f"predict-{self.client_id}")
         designing.show_design(self)
@@ -367,7 +367,7 @@ class Session:
         if i.gen < self.pred_gen_drawn or i.result.scenario.M != self.scenario.M:
             return
         self.views.show_prediction(i.result, self.view.show["prediction"])
-        self.views.panels.analysis.show_stability(i.radii, self.scenario.R, self.scenario.scheme)
+        self.views.panels.analysis.show_stability(i.radii, i.radii_nu, self.scenario)
         self.pred_gen_drawn, self.pred_result = i.gen, i.result
         if self._drag_end is not None and i.gen >= self._drag_end[0]:
             self.latencies.append(time.perf_counter() - self._drag_end[1])

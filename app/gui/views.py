@@ -128,6 +128,9 @@ class Views:
             pn.params.show(p, pending)
             pn.presets.show(p, pending)
             self.scene.show_design(p, view.drag_mode, playing, view.held)
+            offs = sc.offsets
+            reach = float(np.abs(offs).max(initial=0.0))
+            self.scene.show_scale(camera.nice(max(reach, 0.05)), reach + 3 * self.scene.size)
 
     def show_analysis(self, an: Analysis | None, lines: list[str]) -> None:
         """The analysis in words; unreachable followers ringed in the scene."""

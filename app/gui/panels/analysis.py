@@ -5,7 +5,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from core import Result, metrics
+from core import Result, Scenario, metrics
 from core.analysis import Analysis, boundary_crossings
 
 from ..text import md_escape
@@ -83,8 +83,10 @@ class AnalysisPanel:
             text = f"Predicted run finished ({md_escape(str(e))})"
         set_if_changed(self.prediction, "content", text)
 
-    def show_stability(self, radii: np.ndarray | None, R: float, scheme: str) -> None:
-        """The stability curve: radius at each predictor.SWEEP_R, the boundary 1 and this design's R."""
+    def show_stability(self, radii: np.ndarray | None, radii_nu: np.ndarray | None, sc: Scenario) -> None:
+        """The stability curve: radius at each predictor.SWEEP_R, the boundary 1 and this design's R; and the
+        radius at each N_u = 1..N (radii_nu) in words."""
+        R, scheme = sc.R, sc.scheme
         from ..predictor import SWEEP_R
         if radii is None:
             set_if_changed(self.stability_note, "content", "*The curve is drawn for up to 30 followers.*")
@@ -97,4 +99,7 @@ class AnalysisPanel:
         where = ", ".join(f"R ≈ {c:.3g}" for c in cross) if cross else "nowhere in 1 to 1e5"
         set_if_changed(self.stability_note, "content",
                        f"Under *{scheme}*, the headings converge where the curve is below 1; it crosses 1 at "
-                       f"{where}. This design: R = {R:g}, radius {radii[k]:.3g} at the nearest point.")
+                       f"{where}. This design: R = {R:g}, radius {radii[k]:.3g} at the nearest point."
+                       + ("" if radii_nu is None else "  \nAgainst N_u (this R): " + ", ".join(
+                           f"N_u = {n + 1}: {r:.3g}" + (" (this design)" if n + 1 == sc.Nu else "")
+                           for n, r in enumerate(radii_nu))))
