@@ -58,6 +58,8 @@ NUMERICAL_ERRORS = (np.linalg.LinAlgError, FloatingPointError, OverflowError, Ze
 
 _STAT_FIELDS = ("rounds", "iterations", "max_iterations", "residual", "plan_change", "relaxed", "unsolved",
                 "relaxed_rows", "dropped_rows", "failed")
+_STAT_INDEX = {f: k for k, f in enumerate(_STAT_FIELDS)}
+_FLOAT_STATS = ("residual", "plan_change")      # the others are counts
 
 
 def reset_reason(old, new) -> str | None:
@@ -106,8 +108,9 @@ class Simulation:
         self.stopped: str | None = None
         cap, grow = (history, False) if history is not None else (scenario.steps + 1, True)
         self._rec = {k: Ring(cap, grow) for k in ("t", *_STATE_FIELDS)}
+        # the StepInfo fields in one ring, (F, 2) a step: one append, not one per field
         self._rec.update({k: Ring(max(cap - 1, 1) if history is not None else cap, grow)
-                          for k in ("v", "omega", *_STAT_FIELDS)})
+                          for k in ("v", "omega", "stats")})
         self._record_state()
         self.wall_time = 0.0
 
@@ -138,6 +141,9 @@ class Simulation:
         't' (n,) s; 'poses' (n, M, 3); 'leader' (n, 3); 'z' (n, M, 3); 'zL' (n, 3); 'e1' (n, M);
         'e2' (n, M, 2); 'shape' (n,) m (the shape error against the pattern of that time); one sample
         fewer for 'v', 'omega' (n-1, M) and the StepInfo fields ('rounds', 'iterations', ...: (n-1, 2))."""
+        k = _STAT_INDEX.get(name)
+        if k is not None:
+            return self._rec["stats"].view((len(_STAT_FIELDS), 2))[:, k, :]
         return self._rec[name].view((self.scenario.M,) if name in ("v", "omega") else (2,))
 
     def reconfigure(self, scenario) -> None:
@@ -190,8 +196,7 @@ class Simulation:
         rec = self._rec
         rec["v"].append(v)
         rec["omega"].append(omega)
-        for f in _STAT_FIELDS:
-            rec[f].append(getattr(info, f))
+        rec["stats"].append([getattr(info, f) for f in _STAT_FIELDS])
         self._record_state()
         self.wall_time += time.perf_counter() - t0
         spread = float(np.abs(self.poses - self.leader).max())     # NaN propagates into the test below
@@ -221,7 +226,7 @@ class Simulation:
         return Result(
             scenario=self.scenario, t=h("t"), poses=h("poses"), leader=h("leader"), z=h("z"), zL=h("zL"),
             e1=h("e1"), e2=h("e2"), v=h("v").reshape(-1, M), omega=h("omega").reshape(-1, M),
-            **{f: h(f).reshape(-1, 2) for f in _STAT_FIELDS},
+            **{f: h(f).reshape(-1, 2).astype(float if f in _FLOAT_STATS else np.int64) for f in _STAT_FIELDS},
             stopped=self.stopped, wall_time_s=self.wall_time,
         )
 
