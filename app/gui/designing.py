@@ -31,7 +31,6 @@ if TYPE_CHECKING:
 PRED_DRAG_INTERVAL = 0.2  # s between predictions while a gizmo is dragged
 
 
-
 def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
     """The handler of each design and view intent, bound to the session."""
     table: dict[type, Callable[..., Any]] = {
@@ -56,6 +55,7 @@ def show_design(s: Session) -> None:
                         s.undo.counts)
     s._dirty.add("status")
 
+
 def show_analysis(s: Session) -> None:
     """The design analysis in words and the unreachable followers marked in the scene."""
     try:
@@ -63,6 +63,7 @@ def show_analysis(s: Session) -> None:
         s.views.show_analysis(an, an.sentences(s.scenario.scheme))
     except Exception as e:   # the analysis must never break editing
         s.views.show_analysis(None, [f"Analysis failed: {e}"])
+
 
 # ------------------------------------------------------------------ edits
 
@@ -83,12 +84,14 @@ def edit(s: Session, intent: it.Intent, drag: bool = False) -> bool:
     set_design(s, new, drag=drag)
     return True
 
+
 def _remove_selected(s: Session, intent: it.RemoveSelected) -> None:
     if s.view.selected < 0:
         s.notify("Nothing removed", "Select a follower (R1, R2, ...) in 'Robot' first; the leader cannot be "
                     "removed.", color="orange")
     else:
         edit(s, intent)
+
 
 def _add_follower(s: Session, intent: it.AddFollower) -> None:
     if len(s.preset.followers) >= GUI_MAX_FOLLOWERS:
@@ -97,6 +100,7 @@ def _add_follower(s: Session, intent: it.AddFollower) -> None:
     elif edit(s, intent):
         s.view.selected = len(s.preset.followers) - 1
         show_design(s)
+
 
 def set_design(s: Session, new: Preset, loaded: bool = False, drag: bool = False) -> None:
     """Make new the design; the run takes it live where it can, else it restarts at t = 0."""
@@ -125,6 +129,7 @@ def set_design(s: Session, new: Preset, loaded: bool = False, drag: bool = False
     if not drag:
         s.request_prediction()
 
+
 # ------------------------------------------------------------------ drags
 
 def on_drag(s: Session, which: str, robot: int | None, phase: str, xy: tuple[float, float],
@@ -134,6 +139,7 @@ def on_drag(s: Session, which: str, robot: int | None, phase: str, xy: tuple[flo
         s.post(it.SlotDrag(robot, phase, xy, t))  # type: ignore[arg-type]
     else:
         s.post(it.StartDrag(robot, phase, xy, t))  # type: ignore[arg-type]
+
 
 def _drag(s: Session, key: tuple[str, int | None], i: it.SlotDrag | it.StartDrag, now_xy: Any) -> None:
     # The client keeps the grabbed point under the mouse in the world and reports it relative to the
@@ -154,15 +160,18 @@ def _drag(s: Session, key: tuple[str, int | None], i: it.SlotDrag | it.StartDrag
     elif time.perf_counter() - s._last_pred >= PRED_DRAG_INTERVAL:
         s.request_prediction()
 
+
 def _slot_drag(s: Session, i: it.SlotDrag) -> None:
     s.drag_events.append((i.phase, i.robot))
     if i.robot < len(s.preset.followers):
         _drag(s, ("slot", i.robot), i, s.preset.followers[i.robot].offset)
 
+
 def _start_drag(s: Session, i: it.StartDrag) -> None:
     if i.robot is None or i.robot < len(s.preset.followers):
         node = s.preset.leader if i.robot is None else s.preset.followers[i.robot]
         _drag(s, ("start", i.robot), i, node.pose)
+
 
 # ------------------------------------------------------------------ presets in and out
 
@@ -181,6 +190,7 @@ def _load_bundled(s: Session, i: it.LoadBundled) -> None:
     set_design(s, p, loaded=True)
     s.notify("Preset loaded", p.name, color="green", seconds=4)
 
+
 def _upload(s: Session, i: it.Upload) -> None:
     try:
         p = de.parse_upload(i.content)
@@ -192,9 +202,11 @@ def _upload(s: Session, i: it.Upload) -> None:
     set_design(s, p, loaded=True)
     s.notify("Preset loaded", f"{i.name}: {p.name}", color="green", seconds=4)
 
+
 def _save(s: Session, _: it.SavePreset) -> None:
     s.client.send_file_download(safe_filename(s.preset.name), s.preset.to_json().encode("utf-8"),
                                    save_immediately=True)
+
 
 def _download_csv(s: Session, _: it.DownloadCsv) -> None:
     res = s.live.sim.result()
@@ -209,12 +221,14 @@ def _download_csv(s: Session, _: it.DownloadCsv) -> None:
                     f"keeps the last {HISTORY_CAP} periods; the command line's `run` writes whole runs.",
                     color="blue", seconds=8)
 
+
 # ------------------------------------------------------------------ the view
 
 def _drag_mode(s: Session, i: it.SetDragMode) -> None:
     if i.mode in ("Slots", "Start poses", "Off"):
         s.view.drag_mode = i.mode
         show_design(s)
+
 
 def _toggle_show(s: Session, i: it.ToggleShow) -> None:
     if i.what in s.view.show:
@@ -224,16 +238,19 @@ def _toggle_show(s: Session, i: it.ToggleShow) -> None:
         if i.what == "prediction":
             s.views.show_prediction(None, s.view.show["prediction"])
 
+
 def set_view(s: Session, i: it.SetView) -> None:
     s.view.follow = i.kind == "follow"
     fit = s.views.fit_camera(s.preset, i.kind, s.live, s.pred_result)
     leader = np.r_[np.asarray(s.live.sim.leader[:2], float), 0.0]
     s.view.follow_offsets = (fit.look_at - leader, fit.position - fit.look_at)
 
+
 def _select(s: Session, i: it.Select) -> None:
     if -1 <= i.robot < len(s.preset.followers):
         s.view.selected = i.robot
         show_design(s)
+
 
 def _adj_row(s: Session, i: it.ChooseAdjRow) -> None:
     if s.views.panels.graph.row_chooser is not None and 0 <= i.receiver < len(s.preset.followers):

@@ -24,7 +24,7 @@ import viser
 
 from core import Preset, Result, Scenario
 
-from . import designing
+from . import designing, running
 from . import intents as it
 from .live import LiveRun
 from .panels.wiring import Wiring
@@ -198,8 +198,7 @@ class Session:
 
     def _handler_table(self) -> dict[type, Callable[[Any], None]]:
         return {
-            it.Play: self._play, it.Pause: self._pause, it.Step: self._step, it.Reset: self._reset,
-            it.SetSpeed: self._speed, it.Sync: lambda i: i.done.set(),
+            **running.handlers(self), it.Sync: lambda i: i.done.set(),
             it.PredictionReady: self._prediction_ready,
             it.PredictionFailed: lambda i: self.report("predicting the run", i.error), **designing.handlers(self),
         }
@@ -243,7 +242,7 @@ class Session:
                     why = self.player.advance(self.live)
                     self._dirty |= {"plots", "status"}
                     if why is not None:
-                        self._run_ended(why)
+                        running.run_ended(self, why)
                 if self.closed:          # the tab went away while this step ran: draw nothing more
                     return
                 self._draw(last)
@@ -278,81 +277,11 @@ class Session:
 
     def new_run(self) -> None:
         """A fresh run of the current design at t = 0."""
-        self.live = LiveRun(self.scenario)
-        self.message = ""
-        self._diverging = False
-        self._dirty |= {"scene", "plots", "status"}
+        running.new_run(self)
 
     def run_changed_live(self) -> None:
         """The design changed under a running run: what was said about the old design no longer holds."""
-        if self.message:
-            self.message = ""
-            self._diverging = False
-            self._dirty.add("status")
-
-    def _run_ended(self, why: str) -> None:
-        self.player.stop()
-        sim = self.live.sim
-        if why == "finished":
-            self.message = f"Run finished at t = {sim.t:.1f} s."
-            late = self.live.divergence()
-            if late is not None:
-                self.message = f"Run finished at t = {sim.t:.1f} s, but it diverged: {late}"
-                self.notify("The run diverged", self.message, color="red", seconds=None)
-        elif sim.stopped:
-            self.message = f"Run stopped: {why}"
-            self.notify("The run diverged", self.message + ". Change the design and press Reset.", color="red",
-                        seconds=None)
-        else:
-            self._diverging = True
-            self.message = f"Run stopped at t = {sim.t:.2f} s: {why}; the design diverges"
-            self.notify("The run diverged", self.message + ". Press Play to watch it diverge, or change the design "
-                        "and press Reset.", color="red", seconds=None)
-        designing.show_design(self)
-
-    def _play(self, _: it.Play) -> None:
-        if self.live.sim.done:
-            if self.live.sim.stopped:
-                self.notify("Run stopped", "This run diverged; press Reset to start again.", color="orange")
-                return
-            self.new_run()
-        if self._diverging:        # the user asked to watch: the run goes on until the engine stops it
-            self.live.watching = True
-        else:
-            self.message = ""
-        self.player.play()
-        self.view.scrub_t = None
-        designing.show_design(self)
-
-    def _pause(self, _: it.Pause) -> None:
-        self.player.stop()
-        designing.show_design(self)
-
-    def _step(self, _: it.Step) -> None:
-        self.player.stop()
-        sim = self.live.sim
-        if sim.done and not sim.stopped:
-            self.new_run()
-        self.view.scrub_t = None
-        if self.live.sim.done:
-            return
-        if self._diverging:
-            self.live.watching = True
-        why = self.live.step()
-        self._dirty |= {"scene", "plots", "status"}
-        if why is not None or self.live.sim.done:
-            self._run_ended(why or "finished")
-        designing.show_design(self)
-
-    def _reset(self, _: it.Reset) -> None:
-        self.player.stop()
-        self.view.scrub_t = None
-        self.new_run()
-        designing.show_design(self)
-
-    def _speed(self, i: it.SetSpeed) -> None:
-        if self.player.set_speed(i.speed):
-            self.views.panels.run.show_speed(i.speed)
+        running.changed_live(self)
 
     # ------------------------------------------------------------------ the predicted run
 
