@@ -689,7 +689,7 @@ def test_presentation_mode_and_log_scale(session):
     s.post(it.SetPresentation(True))
     s.wait_idle()
     assert s.views.presentation_css.visible and s.view.follow
-    assert s.views.scene.size > 1.5 * size0 and s.views.scene.robots[0].label.font_screen_scale > label0
+    assert s.views.scene.size > 1.3 * size0 and s.views.scene.robots[0].label.font_screen_scale > label0
     assert s.views.scene.trails.thickness > 3.5
     s.post(it.SetPresentation(False))
     s.wait_idle()
@@ -765,7 +765,7 @@ def test_stability_curve_and_scale_bar(session):
     s.post(it.LoadBundled(next(lb for lb, p in gd.bundled_presets() if p.name == "paper-hold.json")))
     s.wait_idle()
     note = s.views.panels.analysis.stability_note
-    _wait(lambda: "crosses 1" in note.content, 60)
+    _wait(lambda: "R ≈" in note.content and "hold" in note.content, 60)     # the hold design's curve
     text = note.content.replace("\\", "")
     import re
     (cross,) = [float(x) for x in re.findall(r"R ≈ ([0-9.]+)", text)]

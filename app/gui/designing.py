@@ -307,7 +307,8 @@ def _presentation(s: Session, i: it.SetPresentation) -> None:
     s.view.presentation = i.on
     s.views.set_presentation(i.on, s.preset)
     s.views.panels.plots.rebuild(len(s.preset.followers))     # the new plot size
-    set_view(s, it.SetView("follow" if i.on else "run"))      # the formation large on the screen
+    if i.on:
+        set_view(s, it.SetView("follow"))                      # the formation large on the screen
     show_design(s)
     s._dirty |= {"scene", "plots"}
 

@@ -45,16 +45,17 @@ def run_ended(s: Session, why: str) -> None:
         late = s.live.divergence()
         if late is not None:
             s.message = f"Run finished at t = {sim.t:.1f} s, but it diverged: {late}"
-            s.notify("The run diverged", s.message, color="red", seconds=None)
+            if not s.live.watching:           # who chose to watch it diverge was told already
+                s.notify("The run diverged", s.message, color="red", seconds=None)
     elif sim.stopped:
         s.message = f"Run stopped: {why}"
         s.notify("The run diverged", s.message + ". Change the design and press Reset.", color="red",
-                    seconds=None)
+                 seconds=None)
     else:
         s._diverging = True
         s.message = f"Run stopped at t = {sim.t:.2f} s: {why}; the design diverges"
         s.notify("The run diverged", s.message + ". Press Play to watch it diverge, or change the design "
-                    "and press Reset.", color="red", seconds=None)
+                 "and press Reset.", color="red", seconds=None)
     designing.show_design(s)
 
 

@@ -30,7 +30,8 @@ from .state import ViewState
 from .text import robot_name
 
 PRED_POINTS = 800        # points drawn per predicted path
-EMPHASIS = 1.6           # presentation mode: bodies, arrows and lines this much thicker
+EMPHASIS = 1.35          # presentation mode: bodies, arrows and lines this much thicker (1.6 made the paper's
+                         # pentagon of 0.25 m overlap itself)
 # Presentation mode: Mantine's font sizes up (the whole panel scales with them), for the back of a room.
 PRESENTATION_CSS = """<style>
 :root { --mantine-font-size-xs: 15px; --mantine-font-size-sm: 17px; --mantine-font-size-md: 19px;
@@ -113,6 +114,7 @@ class Views:
         self.presentation_css.visible = on
         self.scene.set_emphasis(EMPHASIS if on else 1.0)
         self.panels.plots.aspect = 2.2 if on else 1.6
+        self.panels.plots.axis_font = "16px system-ui, sans-serif" if on else None
 
     def show_design(self, p: Preset, sc: Scenario, view: ViewState, playing: bool, at_start: bool,
                     pending: set[str], undo: tuple[int, int]) -> None:

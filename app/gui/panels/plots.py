@@ -127,6 +127,7 @@ class PlotsPanel:
         self.container = container
         self.log = False
         self.aspect = 1.6
+        self.axis_font: str | None = None      # presentation mode: larger tick labels (drawn on the canvas)
         self.log_box = gui.add_checkbox("Log scale", False, hint="Errors (as |e|), the shape error and the GPNN "
                                         "iterations on a logarithmic scale: small errors and the first seconds "
                                         "both readable")
@@ -156,9 +157,10 @@ class PlotsPanel:
         if data is None:
             data = (np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in series))
         with self.container:
+            font = {} if self.axis_font is None else {"font": self.axis_font, "labelFont": "bold " + self.axis_font}
+            axes = (uplot.Axis(label="t (s)", **font), uplot.Axis(size=72 if font else 64, **font))  # type: ignore[typeddict-item]
             return self.gui.add_uplot(data, (uplot.Series(label="t (s)"), *series), title=title, scales=scales,
-                                      axes=(uplot.Axis(label="t (s)"), uplot.Axis(size=64)), aspect=self.aspect,
-                                      order=order)
+                                      axes=axes, aspect=self.aspect, order=order)
 
     def show(self, d: PlotData, sc: Scenario) -> None:
         """Every plot from the run's data (nothing while the plots are for another robot count)."""
