@@ -37,7 +37,7 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
         it.AddFollower: _add_follower, it.RemoveSelected: _remove_selected, it.SlotDrag: _slot_drag,
         it.StartDrag: _start_drag, it.LoadBundled: _load_bundled, it.Upload: _upload, it.SavePreset: _save,
         it.DownloadCsv: _download_csv, it.SetDragMode: _drag_mode, it.ToggleShow: _toggle_show,
-        it.SetView: set_view, it.Select: _select, it.ChooseAdjRow: _adj_row, it.Undo: _undo, it.Redo: _redo,
+        it.SetView: set_view, it.Select: _select, it.ChooseAdjRow: _adj_row, it.Undo: _undo_redo, it.Redo: _undo_redo,
         it.SetPresentation: _presentation, it.SetLogScale: _log_scale, it.ApplyTemplate: _template,
         it.ClickRobot: _click_robot, it.Scrub: _scrub, it.KeepGhost: _keep_ghost, it.ClearGhost: _clear_ghost,
         **dict.fromkeys((it.SetParam, it.EditSlot, it.EditStart, it.EditHeading, it.ToggleEdge, it.TogglePin,
@@ -260,20 +260,15 @@ def _adj_row(s: Session, i: it.ChooseAdjRow) -> None:
 
 # ------------------------------------------------------------------ undo, templates, clicks, the look
 
-def _undo(s: Session, _: it.Undo) -> None:
-    p = s.undo.undo(s.preset)
-    if p is None:
+def _undo_redo(s: Session, i: it.Undo | it.Redo) -> None:
+    undo = isinstance(i, it.Undo)
+    p = s.undo.undo(s.preset) if undo else s.undo.redo(s.preset)
+    if p is not None:
+        set_design(s, p)
+    elif undo:
         s.notify("Nothing to undo", "This is the design the session started with.", color="blue", seconds=3)
     else:
-        set_design(s, p)
-
-
-def _redo(s: Session, _: it.Redo) -> None:
-    p = s.undo.redo(s.preset)
-    if p is None:
         s.notify("Nothing to redo", "No undone edit to redo.", color="blue", seconds=3)
-    else:
-        set_design(s, p)
 
 
 def _template(s: Session, i: it.ApplyTemplate) -> None:
