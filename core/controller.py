@@ -76,6 +76,11 @@ class SubQP:
         return QP(self.H, r, self.A, l, h)
 
 
+def _worse(a: float, b: float) -> float:
+    """The larger residual, NaN if either is (np.max's rule, without building an array)."""
+    return a if a != a or a >= b else b
+
+
 class SubSolver:
     """Solves a SubQP for successive free responses (exchange rounds), warm-started."""
 
@@ -154,7 +159,7 @@ class SubSolver:
         ok = (res <= tol) if self.gpnn else sol.ok
         self.iterations += int(it.sum())
         self.max_iterations = max(self.max_iterations, int(it.max()))
-        self.residual = float(np.max([self.residual, res.max()]))     # over all rounds; NaN propagates
+        self.residual = _worse(self.residual, float(res.max()))     # over all rounds; NaN propagates
         self.unsolved += int(bad.sum())
         self.failed += int((~ok).sum())
         return du
@@ -171,7 +176,7 @@ class SubSolver:
             rounds, exchange, sc.coord_tol, sc.solver_tol, sc.max_iter, self.dropped, self.remaining, self.budget)
         self.iterations += int(it_sum)
         self.max_iterations = max(self.max_iterations, int(it_max))
-        self.residual = float(np.max([self.residual, res]))
+        self.residual = _worse(self.residual, float(res))
         self.unsolved += int(uns)
         self.failed += int(fail)
         return du, Ynew, int(nr), float(change)
