@@ -10,10 +10,10 @@ import numpy as np
 from .controller import Controller, StepInfo
 from .history import Ring
 from .metrics import shape_error
+from .model import unicycle_step, with_leader
 
 if TYPE_CHECKING:
     from .scenario import Scenario
-from .model import unicycle_step, with_leader
 
 
 @dataclass

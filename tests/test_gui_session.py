@@ -776,3 +776,17 @@ def test_stability_curve_and_scale_bar(session):
     assert abs(data[0][k] - 10) / 10 < 0.2 and abs(data[3][k] - 1.651) < 0.05
     bar = s.views.scene.scale_bar.points
     assert s.views.scene.scale_label.text == "0.5 m" and abs(bar[0, 1, 0] - bar[0, 0, 0] - 0.5) < 1e-6
+
+
+def test_edge_arrows_are_coloured_by_sender():
+    from app.gui import look
+    M = 14                                                      # beyond the 12 colours of the palette
+    A = np.zeros((M, M))
+    A[1, 0] = A[0, 1] = A[13, 12] = 1
+    B = np.zeros(M)
+    B[5] = 1
+    xy = np.c_[np.arange(M, dtype=float), np.zeros(M)]
+    pts, cols = look.edge_arrows(A, B, xy, np.array([0.0, 5.0]), 0.1)
+    assert pts.shape == (4, 2, 3) and cols.dtype == np.uint8
+    assert [tuple(c) for c in cols] == [look.color(1), look.color(0), look.color(12), look.LEADER_COLOR]
+    assert pts[0, 0, 1] != 0 and pts[2, 0, 1] == 0              # a two-way edge is moved aside, a one-way not

@@ -119,7 +119,7 @@ def set_design(s: Session, new: Preset, loaded: bool = False, drag: bool = False
         s.run_changed_live()
     if loaded or len(old.followers) != len(new.followers):
         s.view.clamp(len(new.followers))
-        s.views.rebuild(new, s.view)
+        s.views.rebuild(new, s.scenario, s.view)
     show_design(s)
     show_analysis(s)
     s._dirty.add("scene")

@@ -14,6 +14,8 @@ PALETTE: tuple[RGB, ...] = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (148,
                             (0, 120, 60), (110, 60, 170))
 LEADER_COLOR: RGB = (45, 45, 45)
 WARN_COLOR: RGB = (220, 20, 30)
+_PALETTE = np.array(PALETTE, np.uint8)          # the same colours as arrays, for batched drawing
+_LEADER = np.array(LEADER_COLOR, np.uint8)
 
 # heights (m) that keep the flat layers in order when seen from above
 Z_PRED, Z_TRAIL, Z_SLOT, Z_EDGE, Z_BODY = 0.001, 0.002, 0.004, 0.012, 0.01
@@ -100,7 +102,6 @@ def edge_arrows(A: np.ndarray, B: np.ndarray, xy: np.ndarray, leader_xy: np.ndar
     """Arrows j -> i for every edge A[i, j] > 0 and L -> i for B[i] > 0, shortened to clear the bodies
     and moved aside when the edge goes both ways. xy (M, 2), leader_xy (2,) m. Returns points (E, 2, 3)
     float32 and colours (E, 3) uint8 (the sender's colour)."""
-    M = len(B)
     i, j = np.nonzero(A > 0)
     pin = np.flatnonzero(B > 0)
     src = np.vstack([xy[j], np.broadcast_to(leader_xy, (len(pin), 2))])
@@ -115,6 +116,5 @@ def edge_arrows(A: np.ndarray, B: np.ndarray, xy: np.ndarray, leader_xy: np.ndar
     pts[:, 0, :2] = src + u * r + perp
     pts[:, 1, :2] = dst - u * r + perp
     pts[:, :, 2] = Z_EDGE
-    pal = np.array([color(k) for k in range(M)], np.uint8).reshape(-1, 3)
-    cols = np.vstack([pal[j], np.broadcast_to(np.array(LEADER_COLOR, np.uint8), (len(pin), 3))])
-    return pts, cols.astype(np.uint8)
+    cols = np.vstack([_PALETTE[j % len(PALETTE)], np.broadcast_to(_LEADER, (len(pin), 3))])
+    return pts, cols

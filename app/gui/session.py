@@ -27,6 +27,7 @@ from core import Preset, Result, Scenario
 from . import designing, running
 from . import intents as it
 from .live import LiveRun
+from .panels.graph import spanning_text
 from .panels.wiring import Wiring
 from .player import Player
 from .predictor import Predictor
@@ -72,7 +73,7 @@ class Session:
         wiring = Wiring(post=self.post, report=self.report)
         self.views = Views(client, wiring, partial(designing.on_drag, self), lambda r: self.post(it.ClickRobot(r)),
                            preset, self.player.speed)
-        self.views.rebuild(preset, self.view)
+        self.views.rebuild(preset, self.scenario, self.view)
         self.views.fit_camera(preset, "run", self.live, None)        # the grid for the whole run
         designing.set_view(self, it.SetView("follow"))              # then the formation, large, followed
         self.predictor = Predictor(lambda gen, res, r, r_nu: self.post(it.PredictionReady(gen, res, r, r_nu)),
@@ -173,7 +174,6 @@ class Session:
 
     def spanning_text(self) -> str:
         """The Graph tab's spanning-tree line for the current design."""
-        from .panels.graph import spanning_text
         return spanning_text(self.scenario.A, self.scenario.B)
 
     def notify(self, title: str, body: str, color: NotifyColor | None = None, seconds: float | None = 10.0) -> None:

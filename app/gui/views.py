@@ -15,7 +15,7 @@ from core.analysis import Analysis
 
 from . import camera
 from .design_edits import bundled_presets
-from .live import LiveRun
+from .live import LiveRun, decimate
 from .panels.analysis import AnalysisPanel
 from .panels.design import DesignPanel
 from .panels.graph import GraphPanel, spanning_text
@@ -82,7 +82,6 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
 
 def prediction_paths(res: Result) -> list[np.ndarray]:
     """The predicted run's paths, followers then the leader, (n, 2) m, decimated, runaway parts cut."""
-    from .live import decimate
     idx = decimate(len(res.t), PRED_POINTS)
     paths = [res.poses[idx, i, :2] for i in range(res.poses.shape[1])] + [res.leader[idx, :2]]
     paths = [q[np.isfinite(q).all(axis=1)] for q in paths]
@@ -101,11 +100,11 @@ class Views:
         self.fit: camera.CameraFit | None = None
         self.grid: camera.Grid | None = None           # the ground grid as last laid out
 
-    def rebuild(self, p: Preset, view: ViewState) -> None:
-        """New per-robot scene nodes, graph toggles and plots (a new robot count or a loaded preset)."""
+    def rebuild(self, p: Preset, sc: Scenario, view: ViewState) -> None:
+        """New per-robot scene nodes, graph toggles and plots (a new robot count or a loaded preset);
+        sc is p's Scenario."""
         view.held.clear()            # a drag of a removed gizmo never ends
         self.scene.rebuild(p)
-        sc = Scenario.from_preset(p)
         self.panels.graph.rebuild(sc.A, sc.B, view.adj_row)
         self.panels.plots.rebuild(len(p.followers))
 

@@ -8,6 +8,7 @@ import viser.uplot as uplot
 from core import Result, Scenario, metrics
 from core.analysis import Analysis, boundary_crossings
 
+from ..predictor import SWEEP_R
 from ..text import md_escape
 from .wiring import set_if_changed
 
@@ -87,7 +88,6 @@ class AnalysisPanel:
         """The stability curve: radius at each predictor.SWEEP_R, the boundary 1 and this design's R; and the
         radius at each N_u = 1..N (radii_nu) in words."""
         R, scheme = sc.R, sc.scheme
-        from ..predictor import SWEEP_R
         if radii is None:
             set_if_changed(self.stability_note, "content", "*The curve is drawn for up to 30 followers.*")
             return
