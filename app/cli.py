@@ -16,7 +16,7 @@ import os
 import sys
 from pathlib import Path
 
-from core.metrics import deviation_text
+from core.metrics import deviation_text, safety_text
 from core.preset import PresetError
 
 EXIT_OK = 0
@@ -173,7 +173,9 @@ def _design_lines(sc) -> list[str]:
         + f"; QP solver: {sc.method}",
         f"  limits: v in [{sc.v_min:g}, {sc.v_max:g}] m/s, |omega| <= {sc.omega_max:g} rad/s, "
         f"|du2| <= {sc.dv_max:g} m/s, |domega| <= {sc.domega_max:g} rad/s per step, |e| <= {sc.e_max:g}",
-    ]
+    ] + ([] if sc.safety is None else [
+        f"  bodies: radius {sc.safety.radius:g} m, {len(sc.safety.radii)} obstacles, followers "
+        + ("avoid contacts" if sc.safety.avoid else "do not avoid")])
 
 
 def _analysis(sc):
@@ -278,6 +280,7 @@ def _human_summary(s: dict, sc, sentences: list[str], out: Path, files: list[str
                  f"(heading / lateral), {so['relaxed_qps']} relaxed and {so['unsolved_qps']} unsolved QPs; "
                  f"{s['wall_time_s']:.1f} s of compute")
     lines.append(f"  QPs as posed: {deviation_text(so['deviations'])}")
+    lines.append(f"  bodies: {safety_text(s['safety'])}")
     lines.append("Design analysis:")
     lines += [f"  - {x}" for x in sentences]
     lines.append(f"Wrote {out}{os.sep}: {', '.join(files)}")

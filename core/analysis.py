@@ -9,13 +9,14 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .graph import f_eigenvalues, hops_from_leader, unreachable_followers
+from .safety import design_warnings
 
 DENSE_LIMIT = 300
 # A radius this close to 1 is 1: without a spanning tree F has an eigenvalue 0 and the heading loop one
@@ -37,6 +38,7 @@ class Analysis:
     max_hops: int = 1                   # longest shortest path leader -> follower (exchange needs >= this many rounds)
     max_rounds: int = 200
     origin_distance: float = 0.0        # m, farthest start from the transform's origin (frame 'world')
+    safety_warnings: list[str] = field(default_factory=list)   # core.safety.design_warnings
 
     def as_dict(self) -> dict:
         """The fields for summary.json; eigenvalues as [real, imag] pairs (None when not computed)."""
@@ -110,7 +112,7 @@ class Analysis:
         else:
             out.append(f"Lateral errors: they decay at about {self.lateral_decay_rate:.3g} 1/s (alpha |omega_L|), "
                        f"a time constant of {1 / self.lateral_decay_rate:.3g} s; the MPC does not speed this up.")
-        return out
+        return out + self.safety_warnings
 
 
 def _heading_gains(sc):
@@ -303,4 +305,5 @@ def analyze(sc) -> Analysis:
         max_hops=int(hops_from_leader(sc.A, sc.B).max()), max_rounds=sc.max_rounds,
         origin_distance=float(np.abs(np.vstack([sc.poses[:, :2], sc.leader_pose[None, :2]])
                                      - sc.origin).max()),
+        safety_warnings=design_warnings(sc),
     )

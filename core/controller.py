@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernels
-from .model import common_sign, propagate_xi_physical, transform, v_from_u2, with_leader
+from .model import common_sign, propagate_xi_physical, transform, u2_from_v, v_from_u2, with_leader
 from .qp import QP, relax_chain
 from .solvers import STEP, GpnnFactors, gpnn_factor, gpnn_iterate, solve_exact
 
@@ -385,8 +385,16 @@ class Controller:
         self._collect(solver, 1, info)
         u2 = self.u2_prev + du2[:, 0]
         v = v_from_u2(u2, omega, z[:, 2], sc.alpha)
+        self.z3 = z[:, 2]
         self.omega_prev, self.u2_prev, self.v_prev = omega, u2, v
         return v, omega, info
+
+    def apply_speeds(self, v: np.ndarray, changed: np.ndarray) -> None:
+        """The speeds (M,) m/s actually applied this period (the safety filter's; changed (M,) bool where
+        they differ from the plan) become the memory of the next step: u2(k) that its increments start
+        from, and the held v(k) of neighbours' predictions. The others keep theirs bit for bit."""
+        self.u2_prev = np.where(changed, u2_from_v(v, self.omega_prev, self.z3, self.sc.alpha), self.u2_prev)
+        self.v_prev = v
 
     def _coordinate(self, solver, c, G, Y0, Wd, Y, rounds: int, exchange: bool):
         """The rounds of one subsystem (the numpy reference of kernels.coordinate). Each round every

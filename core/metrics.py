@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .safety import contacts
+
 VIOLATION_TOL = 1e-9
 CONVERGED_TOL = 1e-2
 
@@ -50,22 +52,27 @@ def limit_violations(result) -> dict:
     sc = result.scenario
     v, w = result.v, result.omega
     if not len(v):
-        return {"v": 0, "omega": 0, "domega": 0, "du2": 0, "total_steps": 0}
+        return {"v": 0, "omega": 0, "domega": 0, "du2": 0, "total_steps": 0, "du2_by_avoidance": 0}
     w_prev = np.vstack([np.zeros((1, sc.M)), w[:-1]])
     z3 = result.z[:-1, :, 2]
     k2 = 1 + sc.alpha ** 2
     u2 = v - k2 * w * z3
     u2_prev = np.vstack([np.zeros((1, sc.M)), u2[:-1]])
     tol = VIOLATION_TOL
+    avoided = getattr(result, "avoided", None)
+    avoided = np.zeros(v.shape, bool) if avoided is None or avoided.shape != v.shape else avoided
     with np.errstate(invalid="ignore"):
+        du2 = np.abs(u2 - u2_prev) > sc.dv_max + tol
         bad = {
             "v": ((v > sc.v_max + tol) | (v < sc.v_min - tol)).any(axis=1),
             "omega": (np.abs(w) > sc.omega_max + tol).any(axis=1),
             "domega": (np.abs(w - w_prev) > sc.domega_max + tol).any(axis=1),
-            "du2": (np.abs(u2 - u2_prev) > sc.dv_max + tol).any(axis=1),
+            "du2": (du2 & ~avoided).any(axis=1),
         }
     out = {k: int(b.sum()) for k, b in bad.items()}
     out["total_steps"] = int(np.logical_or.reduce(list(bad.values())).sum())
+    # the safety filter's speed changes are not bound by the u2 increment (core.safety): counted apart
+    out["du2_by_avoidance"] = int((du2 & avoided).any(axis=1).sum())
     return out
 
 
@@ -200,6 +207,32 @@ def summarize(result, analysis=None) -> dict:
             "transient_gain": analysis.transient_gain if np.isfinite(analysis.transient_gain) else None,
             "unreachable_followers": analysis.unreachable,
         },
+        "safety": safety_summary(result),
         "wall_time_s": float(result.wall_time_s),
     }
     return out
+
+
+def safety_summary(result) -> dict:
+    """summary.json's 'safety' block: contacts (core.safety.contacts, always measured) and what avoidance
+    did: followers' speeds changed, the largest slack (m), increment bounds overridden."""
+    spec = result.scenario.safety
+    c = contacts(result.t, result.poses, result.leader, spec)
+    out = c.summary(spec is not None and len(spec.radii) > 0)
+    avoided = np.asarray(result.avoided)
+    out["avoidance"] = None if spec is None or not spec.avoid else {
+        "steps": int(avoided.any(axis=1).sum()), "speed_changes": int(avoided.sum()),
+        "max_slack": float(np.max(result.slack, initial=0.0)),
+        "slack_steps": int((np.asarray(result.slack) > 0).sum()),
+        "du2_overrides": limit_violations(result)["du2_by_avoidance"]}
+    return out
+
+
+def safety_text(s: dict) -> str:
+    """summary.json's 'safety' block in words, with what avoidance did."""
+    text = s["text"]
+    a = s.get("avoidance")
+    if a is not None:
+        text += (f"; avoidance changed {a['speed_changes']} speeds in {a['steps']} steps, slack used in "
+                 f"{a['slack_steps']} steps (largest {a['max_slack']:.3g} m)")
+    return text

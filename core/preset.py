@@ -171,6 +171,25 @@ class Solver(_Model):
     warm_start: StrictBool = Field(True, description="start each GPNN from the previous step's duals")
 
 
+MAX_OBSTACLES = 1000
+
+
+class Obstacle(_Model):
+    """A static disc in the way: centre (m) and radius (m)."""
+    center: Offset = Field(description="centre [x m, y m]")
+    radius: Num = Field(gt=0, le=BIG, description="radius, m")
+
+
+class Safety(_Model):
+    """Robot bodies and obstacles: contacts reported, and avoided by the followers (docs/SAFETY.md)."""
+    radius: Num = Field(gt=0, le=BIG, description="body radius of every robot, leader included, m")
+    avoid: StrictBool = Field(True, description="the followers avoid contacts (the leader keeps its course)")
+    gamma: Num = Field(1.0, gt=0, le=1.0, description="barrier rate: a gap may shrink to (1 - gamma) of its "
+                       "margin per step (1: only contact at the next sample is prevented)")
+    obstacles: Annotated[list[Obstacle], _FailFast()] = Field(
+        default_factory=list, max_length=MAX_OBSTACLES, description="static discs in the way")
+
+
 class Preset(_Model):
     """A whole design, as saved and loaded (JSON, schema_version 1)."""
     schema_version: Int
@@ -184,6 +203,7 @@ class Preset(_Model):
     limits: Limits = Field(default_factory=Limits)
     coordination: Coordination = Field(default_factory=Coordination)
     solver: Solver = Field(default_factory=Solver)
+    safety: Optional[Safety] = Field(None, description="robot bodies and obstacles; empty: points, no obstacles")
 
     @field_validator("schema_version")
     @classmethod
@@ -300,7 +320,7 @@ def _precheck(data: dict) -> list[str]:
     # Thousands of unknown keys would each give an error (pydantic has no fail-fast for objects).
     objs: list[tuple[str, object, type[BaseModel]]] = [("", data, Preset)]
     for key, part in (("leader", Leader), ("graph", Graph), ("mpc", Mpc), ("limits", Limits),
-                      ("coordination", Coordination), ("solver", Solver)):
+                      ("coordination", Coordination), ("solver", Solver), ("safety", Safety)):
         objs.append((key, data.get(key), part))
     if isinstance(fol, list):
         objs += [(f"followers.{i}", f, Follower) for i, f in enumerate(fol[:MAX_FOLLOWERS])]

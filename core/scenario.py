@@ -7,6 +7,7 @@ import numpy as np
 
 from .graph import pinned_laplacian
 from .preset import Preset, read_preset
+from .safety import SafetySpec
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,7 @@ class Scenario:
     F: np.ndarray = field(repr=False)
     origin: np.ndarray = field(default_factory=lambda: np.zeros(2))   # of the transform's coordinates, m
     step_budget: int | None = None    # GPNN iterations of one robot's QP per step (all rounds); None: max_iter
+    safety: SafetySpec | None = None  # bodies and obstacles (None: points, nothing avoided)
 
     @property
     def iter_budget(self) -> int:
@@ -76,7 +78,7 @@ class Scenario:
             domega_max=lim.domega_max, e_max=lim.e_max,
             scheme=co.scheme, max_rounds=co.max_rounds, coord_tol=co.tol,
             method=so.method, solver_tol=so.tol, max_iter=so.max_iter, warm_start=so.warm_start,
-            step_budget=so.step_budget,
+            step_budget=so.step_budget, safety=SafetySpec.from_preset(p.safety),
             duration=p.duration, F=pinned_laplacian(A, B),
             origin=np.array(p.leader.pose[:2], dtype=float) if mpc.frame == "leader_start" else np.zeros(2),
         )

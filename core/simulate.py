@@ -11,6 +11,7 @@ from .controller import Controller, StepInfo
 from .history import Ring
 from .metrics import shape_error
 from .model import unicycle_step, with_leader
+from .safety import FilterInfo, SafetyFilter
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -23,7 +24,8 @@ class Result:
     t (K+1,), poses (K+1, M, 3), leader (K+1, 3), z (K+1, M, 3), zL (K+1, 3), e1 (K+1, M),
     e2 (K+1, M, 2), v and omega (K, M) applied over [t_k, t_k+1); rounds, iterations, max_iterations,
     residual, plan_change, relaxed, unsolved, relaxed_rows, dropped_rows, failed (K, 2) per subsystem
-    [heading, lateral], each step's StepInfo (counts over all of its exchange rounds).
+    [heading, lateral], each step's StepInfo (counts over all of its exchange rounds); avoided (K, M) and
+    slack (K,): the safety filter's (core.safety; zeros without avoidance).
     """
     scenario: Scenario
     t: np.ndarray
@@ -45,6 +47,8 @@ class Result:
     relaxed_rows: np.ndarray
     dropped_rows: np.ndarray
     failed: np.ndarray
+    avoided: np.ndarray       # (K, M) bool: the safety filter changed that follower's speed in that period
+    slack: np.ndarray         # (K,) largest separation slack the filter used, m
     stopped: str | None       # why the run stopped early (non-finite or runaway state), else None
     wall_time_s: float
 
@@ -84,6 +88,14 @@ def reset_reason(old, new) -> str | None:
 # (editors say so in their hints; a test checks this list against reset_reason).
 RESET_FIELDS = ("mpc.T", "mpc.N", "mpc.Nu", "mpc.frame")
 
+
+
+def _filter(scenario) -> SafetyFilter | None:
+    """The scenario's safety filter, None when its followers do not avoid."""
+    spec = scenario.safety
+    return SafetyFilter(scenario) if spec is not None and spec.avoid else None
+
+
 _STATE_FIELDS = ("poses", "leader", "z", "zL", "e1", "e2", "shape")
 
 
@@ -110,7 +122,9 @@ class Simulation:
         self._rec = {k: Ring(cap, grow) for k in ("t", *_STATE_FIELDS)}
         # the StepInfo fields in one ring, (F, 2) a step: one append, not one per field
         self._rec.update({k: Ring(max(cap - 1, 1) if history is not None else cap, grow)
-                          for k in ("v", "omega", "stats")})
+                          for k in ("v", "omega", "stats", "slack", "avoided")})
+        self.safety = _filter(scenario)
+        self.filter_info = FilterInfo()
         self._record_state()
         self.wall_time = 0.0
 
@@ -144,7 +158,8 @@ class Simulation:
         k = _STAT_INDEX.get(name)
         if k is not None:
             return self._rec["stats"].view((len(_STAT_FIELDS), 2))[:, k, :]
-        return self._rec[name].view((self.scenario.M,) if name in ("v", "omega") else (2,))
+        M = self.scenario.M
+        return self._rec[name].view((M,) if name in ("v", "omega", "avoided") else () if name == "slack" else (2,))
 
     def reconfigure(self, scenario) -> None:
         """Take a changed scenario from the next step on; ValueError if ``reset_reason`` forbids it."""
@@ -154,6 +169,7 @@ class Simulation:
             raise ValueError(f"{why}: this cannot change during a run; reset it instead")
         self.scenario = scenario
         self.controller.configure(scenario)
+        self.safety = _filter(scenario)
         if scenario.method != old.method:
             self.controller.y = [None, None]
         self._measured = self.controller.measure(self.poses, self.leader)   # offsets may have changed
@@ -189,6 +205,11 @@ class Simulation:
             self.stopped = (f"numerical breakdown at t = {self.t:.2f} s ({type(e).__name__}: {e}); the "
                             "design is numerically ill-posed or diverged")
             return None
+        if self.safety is not None:
+            c = self.controller
+            v, self.filter_info = self.safety.filter(self.poses, self.leader, v, omega)
+            if self.filter_info.changed is not None:
+                c.apply_speeds(v, self.filter_info.changed)
         P = unicycle_step(with_leader(self.poses, self.leader), with_leader(v, sc.v_L),
                           with_leader(omega, sc.omega_L), sc.T)
         self.poses, self.leader = P[:-1], P[-1]
@@ -197,6 +218,9 @@ class Simulation:
         rec["v"].append(v)
         rec["omega"].append(omega)
         rec["stats"].append([getattr(info, f) for f in _STAT_FIELDS])
+        fi = self.filter_info
+        rec["slack"].append(fi.slack)
+        rec["avoided"].append(np.zeros(sc.M, bool) if fi.changed is None else fi.changed)
         self._record_state()
         self.wall_time += time.perf_counter() - t0
         spread = float(np.abs(self.poses - self.leader).max())     # NaN propagates into the test below
@@ -227,6 +251,7 @@ class Simulation:
             scenario=self.scenario, t=h("t"), poses=h("poses"), leader=h("leader"), z=h("z"), zL=h("zL"),
             e1=h("e1"), e2=h("e2"), v=h("v").reshape(-1, M), omega=h("omega").reshape(-1, M),
             **{f: h(f).reshape(-1, 2).astype(float if f in _FLOAT_STATS else np.int64) for f in _STAT_FIELDS},
+            avoided=h("avoided").reshape(-1, M).astype(bool), slack=h("slack"),
             stopped=self.stopped, wall_time_s=self.wall_time,
         )
 

@@ -5,7 +5,10 @@
 - scaling presets for the benchmark: swarm-{tree,chain}-{5,20,100,1000}.json;
 - large-16.json (16 followers on a 4x4 grid, binary tree);
 - teaching variants of paper-section-vi.json: paper-hold.json, paper-hold-r1000.json,
-  no-spanning-tree.json, leader-straight.json.
+  no-spanning-tree.json, leader-straight.json;
+- robots with bodies (docs/SAFETY.md): paper-bodies.json and paper-bodies-no-avoid.json (an obstacle on
+  R1's slot when the leader passes the top of its circle), swap-four.json (four followers each start in
+  another one's slot), squeeze-two-obstacles.json (the forming pentagon passes between two discs).
 
 Grid presets: slots on a square grid 0.3 m apart centred on the leader, robots started near their
 slots with small deterministic offsets (at most 5 cm, 0.1 rad), the paper's weights, 'exchange'.
@@ -117,7 +120,7 @@ def variant(name: str, description: str, changes: dict) -> dict:
     p = paper()
     p["name"], p["description"] = name, description
     for section, values in changes.items():
-        p[section].update(values)
+        p.setdefault(section, {}).update(values)
     return p
 
 
@@ -156,8 +159,59 @@ def paper_variants() -> dict[str, dict]:
     }
 
 
+BODY = 0.05           # m, the body radius of the safety presets
+R1_OBSTACLE = {"center": [3.5, 6.45], "radius": 0.08}    # R1's slot when the leader tops its circle (t = 15.7 s)
+
+
+def swap_four() -> dict:
+    """Four followers in a square of slots 0.4 m from the leader; R1 starts in R2's slot and R2 in R1's,
+    R3 and R4 likewise; each pinned to the leader."""
+    p = paper()
+    L = p["leader"]["pose"]
+    slots = [[0.0, 0.4], [0.4, 0.0], [0.0, -0.4], [-0.4, 0.0]]
+    start = [1, 0, 3, 2]
+    p["name"] = "Swap: four robots start in each other's slots"
+    p["description"] = (
+        "Four followers with bodies of radius 0.05 m, slots 0.4 m around the leader (a square); R1 and R2 "
+        "start in each other's slots, R3 and R4 too, so each pair must cross. Every follower is pinned to the "
+        "leader. Without avoidance two pairs touch while crossing; with it (the default here) nobody touches "
+        "and the formation forms as fast. Turn 'avoid' off to see the contacts.")
+    p["followers"] = [{"pose": [_r(L[0] + slots[j][0]), _r(L[1] + slots[j][1]), 0.0], "offset": slots[i]}
+                      for i, j in enumerate(start)]
+    p["graph"] = {"A": [[0] * 4 for _ in range(4)], "B": [1, 1, 1, 1]}
+    p["duration"] = 40.0
+    p["safety"] = {"radius": BODY, "avoid": True}
+    return p
+
+
+def safety_presets() -> dict[str, dict]:
+    bodies = ("Robots as discs of radius 0.05 m (the paper's case). The leader and R2 start 0.3 m apart and "
+              "pass within 0.019 m of each other at t = 0.2 s, and an obstacle (radius 0.08 m) sits on R1's slot "
+              "when the leader passes the top of its circle at t = 15.7 s. ")
+    return {
+        "paper-bodies.json": variant(
+            "Paper case with bodies and an obstacle (avoiding)", bodies + "The followers avoid contacts: they "
+            "slow down or stop when a contact is due at the next sample. No contact; the formation still forms.",
+            {"safety": {"radius": BODY, "avoid": True, "obstacles": [R1_OBSTACLE]}}),
+        "paper-bodies-no-avoid.json": variant(
+            "Paper case with bodies and an obstacle (not avoiding)", bodies + "The followers do not avoid: R2 "
+            "and the leader touch at the start and R1 drives through the obstacle. Compare with paper-bodies.",
+            {"safety": {"radius": BODY, "avoid": False, "obstacles": [R1_OBSTACLE]}}),
+        "swap-four.json": swap_four(),
+        "squeeze-two-obstacles.json": {**variant(
+            "Squeeze between two obstacles", "The paper's pentagon, bodies of radius 0.05 m, and two discs "
+            "(radius 0.1 m) on either side of the formation's path at t = 5 s, 0.02 m outside the formed "
+            "pentagon's bodies. The formation is still forming there: without avoidance one robot touches a "
+            "disc and R2 touches the leader; with it (the default) nobody touches and the formation still "
+            "settles when the paper's run does.",
+            {"safety": {"radius": BODY, "avoid": True, "obstacles": [
+                {"center": [4.836, 3.342], "radius": 0.1}, {"center": [5.522, 2.902], "radius": 0.1}]}}),
+            "duration": 40.0},
+    }
+
+
 def all_presets() -> dict[str, dict]:
-    return {**paper_variants(), "large-16.json": large_16(), **scaling_presets()}
+    return {**paper_variants(), "large-16.json": large_16(), **scaling_presets(), **safety_presets()}
 
 
 def main(argv=None) -> int:

@@ -215,9 +215,15 @@ def test_limit_violations_known_counts():
     # v: step 1 (1 + 2e-9 > 1 + 1e-9); omega: step 3; domega (0.3 per step, from omega(-1) = 0): step 3
     # (0.4 and 0.9 jumps); du2 = dv with z3 = 0: 0.5 = dv_max at step 0 is no violation, R2's jumps of
     # 0.5 + 2e-9, 2 + 2e-9 and 1.5 at steps 1, 2, 3 are
-    assert out == {"v": 1, "omega": 1, "domega": 1, "du2": 3, "total_steps": 3}
+    assert out == {"v": 1, "omega": 1, "domega": 1, "du2": 3, "total_steps": 3, "du2_by_avoidance": 0}
     ok = metrics.limit_violations(_fake_result(v * 0 + 0.1, w * 0, np.zeros((4, M))))
-    assert ok == {"v": 0, "omega": 0, "domega": 0, "du2": 0, "total_steps": 0}
+    assert ok == {"v": 0, "omega": 0, "domega": 0, "du2": 0, "total_steps": 0, "du2_by_avoidance": 0}
+    # the safety filter changed R2's speed at step 2: that jump is the filter's, counted apart
+    r = _fake_result(v, w, np.zeros((4, M)))
+    r.avoided = np.zeros((4, M), bool)
+    r.avoided[2, 1] = True
+    out = metrics.limit_violations(r)
+    assert out["du2"] == 2 and out["du2_by_avoidance"] == 1 and out["total_steps"] == 2   # step 2 had only that
     # u2 = v - (1 + alpha^2) omega z3: constant v with a turn at z3 = 1 changes u2 by 2 * 0.25
     w2 = np.array([[0.0, 0.0], [0.25, 0.0], [0.25, 0.0], [0.25, 0.0]])
     out = metrics.limit_violations(_fake_result(np.full((4, M), 0.1), w2, np.ones((4, M)), dv_max=0.4,

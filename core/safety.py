@@ -1,0 +1,366 @@
+"""Robots with a body: contacts measured over a run, and avoided by a sampled-data safety filter.
+
+Every robot (the leader too) is a disc of radius r (m); obstacles are static discs. Two robots are in
+contact when their centres are closer than 2 r, a robot touches an obstacle when its centre is closer
+than the obstacle's radius + r (docs/SAFETY.md).
+
+The filter (why this one: docs/SAFETY.md) runs after the NMPC each period. It keeps every follower's
+planned turn rate, so its next position is linear in its speed, p_i(k+1) = p_i + v_i g_i (the exact arc);
+for each robot or obstacle j near i it requires, as a half-plane with the normal n taken at the predicted
+unfiltered positions,
+    n . (p_i(k+1) - p_j(k+1)) >= D_ij = d_min + (1 - gamma) (d_ij(k) - d_min),
+which implies ||p_i(k+1) - p_j(k+1)|| >= D_ij. Two followers share the shortfall, a follower takes all of it
+against the leader (which does not avoid) and obstacles. Robot i's own QP, in x = [dv, s] (dv = v - v_hat
+m/s, s >= 0 slack in m/s of speed equivalent, T s metres):
+    min dv^2 + s^2 + rho s   s.t.  (n . g_k) dv + T s >= share_k (D_k - n . (p_hat_i - p_hat_k))   for each k
+                                  v_min <= v_hat + dv <= v_max,  |u2 - u2(k-1)| <= dv_max,  s >= 0
+A follower none of whose rows asks for more than its plan keeps the plan exactly. The input limits never
+give way; a separation that cannot be met uses slack, which is counted.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .model import unicycle_step
+from .qp import QP, kkt_residual
+from .solvers import gpnn_factor, gpnn_solve, solve_exact
+
+SLACK_WEIGHT = 100.0  # rho: slack s (m/s) costs rho s^2 against dv^2; larger makes the GPNN crawl (rows turn parallel)
+LEADER = -1           # the leader's robot index in reports (followers are 0..M-1)
+
+
+@dataclass(frozen=True)
+class SafetySpec:
+    """Bodies and obstacles: radius r (m) of every robot, avoid, gamma, obstacle centres (K, 2) and radii (K,) m."""
+    radius: float
+    avoid: bool = True
+    gamma: float = 1.0
+    centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @classmethod
+    def from_preset(cls, s) -> SafetySpec | None:
+        """The arrays of a preset's 'safety' section (None: no section)."""
+        if s is None:
+            return None
+        return cls(radius=float(s.radius), avoid=bool(s.avoid), gamma=float(s.gamma),
+                   centers=np.array([o.center for o in s.obstacles], dtype=float).reshape(-1, 2),
+                   radii=np.array([o.radius for o in s.obstacles], dtype=float))
+
+
+def robot_name(i: int, M: int) -> str:
+    """'R3' for follower index 2, 'the leader' for index M (or LEADER)."""
+    return "the leader" if i in (M, LEADER) else f"R{i + 1}"
+
+
+# ---------------------------------------------------------------- measuring contacts
+
+@dataclass
+class Contacts:
+    """Contacts of a run. Robot indices 0..M-1 are followers, M the leader; obstacles 0..K-1.
+
+    pair_distance (n,) m: the smallest centre distance of any two robots at each sample;
+    clearance (n,) m: the smallest centre distance - obstacle radius - r (inf without obstacles);
+    pairs: {(i, j): first sample} of every robot pair ever in contact (i < j);
+    hits: {(i, obstacle): first sample} of every robot that touched an obstacle."""
+    t: np.ndarray
+    radius: float
+    pair_distance: np.ndarray
+    clearance: np.ndarray
+    pairs: dict
+    hits: dict
+    M: int
+
+    @property
+    def first_contact(self) -> tuple[float, str] | None:
+        """(time s, words) of the first contact of any kind, or None."""
+        events = [(k, f"{robot_name(i, self.M)} and {robot_name(j, self.M)} touch") for (i, j), k in self.pairs.items()]
+        events += [(k, f"{robot_name(i, self.M)} touches obstacle {o + 1}") for (i, o), k in self.hits.items()]
+        if not events:
+            return None
+        k, words = min(events)
+        return float(self.t[k]), words
+
+    def summary(self, obstacles: bool) -> dict:
+        """summary.json's 'safety' block (radius None without a safety section)."""
+        first = self.first_contact
+        return {
+            "radius": self.radius or None,
+            "min_pair_distance": _finite_or_none(self.pair_distance.min(initial=np.inf)),
+            "min_obstacle_clearance": _finite_or_none(self.clearance.min(initial=np.inf)) if obstacles else None,
+            "collisions": len(self.pairs),
+            "obstacle_hits": len(self.hits),
+            "first_contact_t": None if first is None else first[0],
+            "first_contact": None if first is None else first[1],
+            "text": self.text(),
+        }
+
+    def text(self) -> str:
+        """The contacts in words: 'R2 and the leader touch at 0.20 s (3 pairs in contact, ...)'."""
+        first = self.first_contact
+        d = self.pair_distance.min(initial=np.inf)
+        closest = f"closest approach {d:.3f} m between centres" if np.isfinite(d) else "one robot"
+        if self.radius <= 0:
+            return f"bodies: none set ({closest})"
+        if first is None:
+            c = self.clearance.min(initial=np.inf)
+            obs = f", {c:+.2g} m clear of the obstacles" if np.isfinite(c) else ""
+            return f"no contact (radius {self.radius:g} m; {closest}{obs})"
+        return (f"CONTACT: {first[1]} at {first[0]:.2f} s; {_count(len(self.pairs), 'robot pair')} and "
+                f"{_count(len(self.hits), 'robot-obstacle pair')} in contact over the run ({closest})")
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}{'' if n == 1 else 's'}"
+
+
+def _finite_or_none(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def positions(poses: np.ndarray, leader: np.ndarray) -> np.ndarray:
+    """Followers' and the leader's centres (..., M + 1, 2), the leader last."""
+    return np.concatenate([poses[..., :2], leader[..., None, :2]], axis=-2)
+
+
+def contacts(t: np.ndarray, poses: np.ndarray, leader: np.ndarray, spec: SafetySpec | None) -> Contacts:
+    """Contacts over samples: poses (n, M, 3), leader (n, 3), t (n,) s. Without a spec only the
+    distances are measured (radius 0). A KD-tree per sample: the cost grows as M log M, not M^2."""
+    P = positions(poses, leader)
+    n, M1 = P.shape[0], P.shape[1]
+    r = 0.0 if spec is None else spec.radius
+    pair_d = np.full(n, np.inf)
+    clear = np.full(n, np.inf)
+    pairs: dict = {}
+    hits: dict = {}
+    finite = np.isfinite(P).all(axis=(1, 2))
+    for k in np.flatnonzero(finite):      # samples, not robots: one tree query each
+        tree = cKDTree(P[k])
+        if M1 > 1:
+            d, _ = tree.query(P[k], k=2)
+            pair_d[k] = d[:, 1].min()
+        if r > 0 and pair_d[k] < 2 * r:
+            for i, j in tree.query_pairs(2 * r, output_type="ndarray"):
+                if np.hypot(*(P[k, i] - P[k, j])) < 2 * r:
+                    pairs.setdefault((int(min(i, j)), int(max(i, j))), int(k))
+    if spec is not None and len(spec.radii):
+        C = P[:, :, None, :] - spec.centers[None, None]             # (n, M+1, K, 2)
+        gap = np.hypot(C[..., 0], C[..., 1]) - spec.radii - r        # robots x obstacles: linear in M
+        clear = np.where(finite, np.nan_to_num(gap, nan=np.inf).min(axis=(1, 2)), np.inf)
+        ks, ii, oo = np.nonzero(gap < 0)
+        for k, i, o in zip(ks, ii, oo, strict=True):
+            hits.setdefault((int(i), int(o)), int(k))
+    return Contacts(t=np.asarray(t, float), radius=r, pair_distance=pair_d, clearance=clear, pairs=pairs,
+                    hits=hits, M=M1 - 1)
+
+
+# ---------------------------------------------------------------- design checks before a run
+
+def design_warnings(sc) -> list[str]:
+    """Problems a safety section makes visible before any run: slots closer than 2 r (the formation cannot
+    be held), the leader's own path through an obstacle, robots that start in contact."""
+    spec = getattr(sc, "safety", None)
+    if spec is None:
+        return []
+    r = spec.radius
+    out = []
+    slots = np.vstack([sc.offsets, np.zeros((1, 2))])              # the leader's slot is the origin
+    M = sc.M
+    if len(slots) > 1:
+        tree = cKDTree(slots)
+        close = tree.query_pairs(2 * r, output_type="ndarray")
+        if len(close):
+            i, j = close[0]
+            d = float(np.hypot(*(slots[i] - slots[j])))
+            out.append(f"Bodies: the slots of {robot_name(int(i), M)} and {robot_name(int(j), M)} are {d:.3f} m "
+                       f"apart, less than 2 r = {2 * r:g} m: that formation cannot be held without contact "
+                       f"({len(close)} pair{'s' if len(close) > 1 else ''} of slots too close). Spread the pattern.")
+    start = positions(sc.poses, sc.leader_pose)
+    if len(start) > 1:
+        touching = cKDTree(start).query_pairs(2 * r, output_type="ndarray")
+        if len(touching):
+            i, j = touching[0]
+            out.append(f"Bodies: {robot_name(int(i), M)} and {robot_name(int(j), M)} start in contact "
+                       f"(centres closer than {2 * r:g} m).")
+    if len(spec.radii):
+        path = leader_path(sc)
+        gap = np.hypot(*(path[:, None, :2] - spec.centers[None]).transpose(2, 0, 1)) - spec.radii - r
+        k, o = np.unravel_index(int(np.argmin(gap)), gap.shape)
+        if gap[k, o] < 0:
+            out.append(f"Obstacles: the leader's own path runs through obstacle {o + 1} (at t = {k * sc.T:.1f} s); "
+                       "the leader does not avoid, so it will touch it. Move the obstacle off the leader's path.")
+    return out
+
+
+def leader_path(sc) -> np.ndarray:
+    """The leader's poses at every sample of the run (steps + 1, 3): its twist's exact arc, closed form."""
+    return unicycle_step(np.asarray(sc.leader_pose, float), sc.v_L, sc.omega_L, sc.T * np.arange(sc.steps + 1.0))
+
+
+# ---------------------------------------------------------------- the filter
+
+@dataclass
+class FilterInfo:
+    """What one period's filter did: followers whose speed changed (M,) bool (None: none), separation rows
+    posed, the largest slack used (m), GPNN iterations (summed) and the largest KKT residual of its QPs."""
+    changed: np.ndarray | None = None
+    rows: int = 0
+    slack: float = 0.0
+    iterations: int = 0
+    residual: float = 0.0
+
+
+def _arc(poses: np.ndarray, omega: np.ndarray, T: float) -> np.ndarray:
+    """g (M, 2): the next position is p + v g under a constant turn rate omega (the exact arc)."""
+    return unicycle_step(poses, 1.0, omega, T)[:, :2] - poses[:, :2]
+
+
+class SafetyFilter:
+    """The per-follower safety QPs of one period, batched over the followers that need one."""
+
+    def __init__(self, sc):
+        self.sc = sc
+        self.spec: SafetySpec = sc.safety
+
+    def candidates(self, P: np.ndarray, reach: float) -> np.ndarray:
+        """Robot pairs (n, 2), i < j, whose centres are within reach of each other (a KD-tree)."""
+        if len(P) < 2:
+            return np.zeros((0, 2), dtype=np.intp)
+        return cKDTree(P).query_pairs(reach, output_type="ndarray")
+
+    def rows(self, poses, leader, v_hat, omega):
+        """The separation rows: robot (n,), coefficient a = n.g (n,), bound b (n,) in m, as a dv + T s >= b."""
+        sc, spec = self.sc, self.spec
+        T, M, r = sc.T, sc.M, spec.radius
+        g = _arc(poses, omega, T)
+        p_now = positions(poses, leader)
+        p_hat = np.empty_like(p_now)
+        p_hat[:M] = poses[:, :2] + v_hat[:, None] * g
+        p_hat[M] = unicycle_step(leader, sc.v_L, sc.omega_L, T)[:2]
+        vb = max(abs(sc.v_min), abs(sc.v_max), abs(sc.v_L), float(np.abs(v_hat).max(initial=0.0)))
+        travel = 2.0 * T * vb / spec.gamma       # beyond this gap no row can bind this period
+        robot, a, b = [], [], []
+        pr = self.candidates(p_now, 2 * r + travel)
+        if len(pr):
+            i, j = pr[:, 0], pr[:, 1]
+            dmin = 2 * r
+            D = dmin + (1 - spec.gamma) * (np.hypot(*(p_now[i] - p_now[j]).T) - dmin)
+            diff = p_hat[i] - p_hat[j]
+            s0 = np.hypot(diff[:, 0], diff[:, 1])
+            nrm = _unit(diff, p_now[i] - p_now[j])
+            short = D - s0
+            both = j < M                            # i < j, so only j can be the leader
+            share = np.where(both, 0.5, 1.0)
+            robot += [i, j[both]]
+            a += [np.einsum("ij,ij->i", nrm, g[i]), -np.einsum("ij,ij->i", nrm[both], g[j[both]])]
+            b += [share * short, 0.5 * short[both]]
+        if len(spec.radii):
+            gap = np.hypot(*(poses[:, None, :2] - spec.centers[None]).transpose(2, 0, 1)) - spec.radii - r
+            ii, oo = np.nonzero(gap < travel)
+            if len(ii):
+                c = spec.centers[oo]
+                touch = spec.radii[oo] + r
+                D = touch + (1 - spec.gamma) * (np.hypot(*(p_now[ii] - c).T) - touch)
+                diff = p_hat[ii] - c
+                nrm = _unit(diff, p_now[ii] - c)
+                robot.append(ii)
+                a.append(np.einsum("ij,ij->i", nrm, g[ii]))
+                b.append(D - np.hypot(diff[:, 0], diff[:, 1]))
+        if not robot:
+            z = np.zeros(0)
+            return np.zeros(0, dtype=np.intp), z, z
+        return np.concatenate(robot), np.concatenate(a), np.concatenate(b)
+
+    def qp(self, slot, pos, a, b, lo, hi, slack: bool) -> QP:
+        """The batch of safety QPs (one per robot in lo/hi (n,)) from its separation rows (slot: which QP,
+        pos: which row). x = [dv] (hard), or [dv, s] with slack s >= 0 weighted SLACK_WEIGHT."""
+        T = self.sc.T
+        n, K = len(lo), int(pos.max(initial=-1)) + 1
+        nv = 2 if slack else 1
+        A = np.zeros((n, K + nv, nv))     # unused rows stay zero: inert in the GPNN, ignored by DAQP
+        l = np.full((n, K + nv), -np.inf)
+        h = np.full((n, K + nv), np.inf)
+        A[slot, pos, 0] = a
+        l[slot, pos] = b
+        A[:, K, 0] = 1.0                  # the speed limits on dv
+        l[:, K], h[:, K] = lo, hi
+        H = np.broadcast_to(2.0 * np.eye(nv), (n, nv, nv)).copy()
+        if slack:
+            A[slot, pos, 1] = T
+            A[:, K + 1, 1] = 1.0          # s >= 0
+            l[:, K + 1] = 0.0
+            H[:, 1, 1] = 2.0 * SLACK_WEIGHT
+        return QP(H, np.zeros((n, nv)), A, l, h)
+
+    def _solve(self, qp: QP, info: FilterInfo) -> np.ndarray:
+        sc = self.sc
+        if sc.method == "gpnn":
+            x, y, it, _ = gpnn_solve(gpnn_factor(qp.H, qp.A), qp.r, qp.l, qp.h, None, sc.solver_tol, sc.max_iter)
+            info.iterations += int(it.sum())
+        else:
+            sol = solve_exact(qp)
+            x, y = sol.x, sol.y
+        info.residual = max(info.residual, float(kkt_residual(qp, x, y).max(initial=0.0)))
+        return x
+
+    def filter(self, poses, leader, v_hat, omega) -> tuple[np.ndarray, FilterInfo]:
+        """The applied speeds (M,) m/s for the planned (v_hat, omega), and what the filter did.
+
+        Only the speed limits bind the filtered speed, not the MPC's bound on the u2 increment: u2 =
+        v - (1 + alpha^2) omega z3 scales with the distance from the transform's origin, so at 6 m a change
+        of the planned turn rate alone moves it by metres per second (docs/SAFETY.md). Each robot's QP is
+        first posed hard (x = [dv]); the robots whose rows cannot all be met (an empty interval, found in
+        closed form) are solved again with the slack."""
+        sc = self.sc
+        info = FilterInfo()
+        if not self.spec.avoid:
+            return v_hat, info
+        robot, a, b = self.rows(poses, leader, v_hat, omega)
+        info.rows = len(robot)
+        need = np.unique(robot[b > 0])
+        if not len(need):
+            return v_hat, info          # nobody near enough to need more than their plan: exactly the plan
+        keep = np.isin(robot, need)
+        slot = np.searchsorted(need, robot[keep])
+        order = np.argsort(slot, kind="stable")
+        slot, a, b = slot[order], a[keep][order], b[keep][order]
+        count = np.bincount(slot, minlength=len(need))
+        pos = np.arange(len(slot)) - np.repeat(np.cumsum(count) - count, count)
+        lo = np.minimum(sc.v_min - v_hat[need], 0.0)      # the speed limits; the plan itself is always allowed
+        hi = np.maximum(sc.v_max - v_hat[need], 0.0)
+        # feasible interval of dv per robot: a dv >= b is dv >= b/a (a > 0), dv <= b/a (a < 0), 0 >= b (a = 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q = b / a
+        lo_f, hi_f = lo.copy(), hi.copy()
+        np.maximum.at(lo_f, slot[a > 0], q[a > 0])
+        np.minimum.at(hi_f, slot[a < 0], q[a < 0])
+        bad = lo_f > hi_f
+        bad[slot[(a == 0) & (b > 0)]] = True
+        x = np.zeros(len(need))
+        for slack, sel in ((False, np.flatnonzero(~bad)), (True, np.flatnonzero(bad))):
+            if not len(sel):
+                continue
+            rows = np.isin(slot, sel)
+            xs = self._solve(self.qp(np.searchsorted(sel, slot[rows]), pos[rows], a[rows], b[rows], lo[sel],
+                                     hi[sel], slack=slack), info)
+            x[sel] = xs[:, 0]
+            if slack:
+                info.slack = float(sc.T * max(xs[:, 1].max(), 0.0))
+        dv = np.clip(x, lo, hi)          # the limits hold even on an unconverged iterate
+        v = v_hat.copy()
+        v[need] = v_hat[need] + dv
+        info.changed = v != v_hat
+        return v, info
+
+
+def _unit(d: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Rows of d (n, 2) normalised; where d is zero, fallback's direction (then the x axis)."""
+    n = np.hypot(d[:, 0], d[:, 1])
+    d = np.where((n > 1e-12)[:, None], d, fallback)
+    n = np.hypot(d[:, 0], d[:, 1])
+    d = np.where((n > 1e-12)[:, None], d, np.array([1.0, 0.0]))
+    return d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
