@@ -108,6 +108,64 @@ def set_field(p: Preset, path: str, value) -> Preset:
     return edit(p, fn)
 
 
+# ---------------------------------------------------------------- bodies and obstacles
+
+DEFAULT_BODY = 0.05        # m, the body radius when bodies are switched on
+DEFAULT_OBSTACLE = 0.1     # m, a new obstacle's radius
+
+
+def set_bodies(p: Preset, radius: float | None) -> Preset:
+    """Bodies of radius m (keeping the section's other settings), or none (None: the section removed)."""
+    def fn(d):
+        if radius is None:
+            d.pop("safety", None)
+        else:
+            d.setdefault("safety", {})["radius"] = float(radius)
+    return edit(p, fn)
+
+
+def _obstacles(d: dict) -> list:
+    if "safety" not in d:
+        raise PresetError(["safety: switch bodies on first (a body radius), then add obstacles"])
+    return d["safety"].setdefault("obstacles", [])
+
+
+def add_obstacle(p: Preset, xy, radius: float = DEFAULT_OBSTACLE) -> Preset:
+    """A new obstacle of radius m at xy m (bodies are switched on if they were off)."""
+    def fn(d):
+        d.setdefault("safety", {"radius": DEFAULT_BODY})
+        _obstacles(d).append({"center": [float(xy[0]), float(xy[1])], "radius": float(radius)})
+    return edit(p, fn)
+
+
+def remove_obstacle(p: Preset, k: int) -> Preset:
+    """Obstacle k (0-based) removed."""
+    def fn(d):
+        obs = _obstacles(d)
+        if not 0 <= k < len(obs):
+            raise PresetError([f"safety.obstacles: there is no obstacle {k + 1}"])
+        del obs[k]
+    return edit(p, fn)
+
+
+def set_obstacle(p: Preset, k: int, xy=None, radius: float | None = None) -> Preset:
+    """Obstacle k (0-based) moved to xy m and / or resized to radius m."""
+    def fn(d):
+        obs = _obstacles(d)
+        if not 0 <= k < len(obs):
+            raise PresetError([f"safety.obstacles: there is no obstacle {k + 1}"])
+        if xy is not None:
+            obs[k]["center"] = [float(xy[0]), float(xy[1])]
+        if radius is not None:
+            obs[k]["radius"] = float(radius)
+    return edit(p, fn)
+
+
+def obstacle_count(p: Preset) -> int:
+    """How many obstacles the design has."""
+    return 0 if p.safety is None else len(p.safety.obstacles)
+
+
 def set_offset(p: Preset, i: int, xy) -> Preset:
     """Follower i's slot (0-based) at xy = (p_x, p_y) m from the leader."""
     def fn(d):

@@ -40,8 +40,10 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
         it.SetView: set_view, it.Select: _select, it.ChooseAdjRow: _adj_row, it.Undo: _undo_redo, it.Redo: _undo_redo,
         it.SetPresentation: _presentation, it.SetLogScale: _log_scale, it.ApplyTemplate: _template,
         it.ClickRobot: _click_robot, it.Scrub: _scrub, it.KeepGhost: _keep_ghost, it.ClearGhost: _clear_ghost,
+        it.ObstacleDrag: _obstacle_drag, it.SelectObstacle: _select_obstacle, it.AddObstacle: _add_obstacle,
+        it.RemoveObstacle: _remove_obstacle,
         **dict.fromkeys((it.SetParam, it.EditSlot, it.EditStart, it.EditHeading, it.ToggleEdge, it.TogglePin,
-                         it.SetTopology), edit),
+                         it.SetTopology, it.EditObstacle, it.SetBodies), edit),
     }
     return {k: partial(fn, s) for k, fn in table.items()}
 
@@ -50,7 +52,7 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
 
 def show_design(s: Session) -> None:
     """Every panel and the design's part of the scene, from the current design."""
-    s.view.clamp(len(s.preset.followers))
+    s.view.clamp(len(s.preset.followers), de.obstacle_count(s.preset))
     s.views.show_design(s.preset, s.scenario, s.view, s.player.playing, s.live.sim.k == 0, s.typing.pending,
                         s.undo.counts)
     s._dirty.add("status")
@@ -69,7 +71,7 @@ def show_analysis(s: Session) -> None:
 
 def edit(s: Session, intent: it.Intent, drag: bool = False) -> bool:
     """Apply the edit an intent asks for; on a problem say so and keep the design."""
-    e = edit_for(intent, s.view.selected)
+    e = edit_for(intent, s.view.selected, s.view.obstacle)
     if e is None:
         return False
     try:
@@ -137,18 +139,24 @@ def on_drag(s: Session, which: str, robot: int | None, phase: str, xy: tuple[flo
     """The scene's gizmo callback (viser's thread): post the drag."""
     if which == "slot" and robot is not None:
         s.post(it.SlotDrag(robot, phase, xy, t))  # type: ignore[arg-type]
+    elif which == "obstacle" and robot is not None:
+        s.post(it.ObstacleDrag(robot, phase, xy, t))  # type: ignore[arg-type]
     else:
         s.post(it.StartDrag(robot, phase, xy, t))  # type: ignore[arg-type]
 
 
-def _drag(s: Session, key: tuple[str, int | None], i: it.SlotDrag | it.StartDrag, now_xy: Any) -> None:
+def _drag(s: Session, key: tuple[str, int | None], i: it.SlotDrag | it.StartDrag | it.ObstacleDrag,
+          now_xy: Any) -> None:
     # The client keeps the grabbed point under the mouse in the world and reports it relative to the
     # gizmo's parent; redrawing a held gizmo (or moving /slots under a held slot in a fixed view) would
     # fight the mouse: measured, a 0.36 m slot drag landed 1.1 m away. So held gizmos are left alone.
     if i.phase == "start":
         s.undo.push(s.preset)                                      # a whole drag is one undo step
         s.view.held.add(key)
-        s.view.selected = -1 if i.robot is None else i.robot      # the Design tab shows what is dragged
+        if isinstance(i, it.ObstacleDrag):                         # the Design tab shows what is dragged
+            s.view.obstacle = i.index
+        else:
+            s.view.selected = -1 if i.robot is None else i.robot
         show_design(s)
         return
     if i.phase == "end":
@@ -165,6 +173,34 @@ def _slot_drag(s: Session, i: it.SlotDrag) -> None:
     s.drag_events.append((i.phase, i.robot))
     if i.robot < len(s.preset.followers):
         _drag(s, ("slot", i.robot), i, s.preset.followers[i.robot].offset)
+
+
+def _obstacle_drag(s: Session, i: it.ObstacleDrag) -> None:
+    if i.index < de.obstacle_count(s.preset):
+        assert s.preset.safety is not None
+        _drag(s, ("obstacle", i.index), i, s.preset.safety.obstacles[i.index].center)
+
+
+def _select_obstacle(s: Session, i: it.SelectObstacle) -> None:
+    if 0 <= i.index < de.obstacle_count(s.preset):
+        s.view.obstacle = i.index
+        show_design(s)
+
+
+def _add_obstacle(s: Session, intent: it.AddObstacle) -> None:
+    if edit(s, intent):
+        s.view.obstacle = de.obstacle_count(s.preset) - 1
+        if s.view.drag_mode != "Obstacles":
+            s.view.drag_mode = "Obstacles"                         # so that it can be dragged at once
+        show_design(s)
+
+
+def _remove_obstacle(s: Session, intent: it.RemoveObstacle) -> None:
+    if not de.obstacle_count(s.preset):
+        s.notify("Nothing removed", "The design has no obstacles; 'Add obstacle' puts one near the leader.",
+                 color="orange")
+    else:
+        edit(s, intent)
 
 
 def _start_drag(s: Session, i: it.StartDrag) -> None:
@@ -225,7 +261,7 @@ def _download_csv(s: Session, _: it.DownloadCsv) -> None:
 # ------------------------------------------------------------------ the view
 
 def _drag_mode(s: Session, i: it.SetDragMode) -> None:
-    if i.mode in ("Slots", "Start poses", "Off"):
+    if i.mode in ("Slots", "Start poses", "Obstacles", "Off"):
         s.view.drag_mode = i.mode
         show_design(s)
 

@@ -29,15 +29,25 @@ def _param(i: it.SetParam) -> Edit:
     title = short_label(i.path)
     if i.path in ("name", "description"):
         return Edit(title, lambda p: de.set_field(p, i.path, str(i.value)))
+    if i.path == "safety.radius" and str(i.value).strip() == "":
+        return Edit(title, lambda p: de.set_bodies(p, None))          # no radius: no bodies
     spec = field_spec(i.path)
 
     def apply(p: Preset) -> Preset:
+        if i.path.startswith("safety.") and i.path != "safety.radius" and p.safety is None:
+            raise PresetError([f"{i.path}: switch bodies on first (give a body radius)"])
         try:
             value = parse(spec, i.value)
         except ValueError as e:
             raise PresetError([f"{i.path}: {e}"]) from None
         return de.set_field(p, i.path, value)
     return Edit(title, apply)
+
+
+def _near_leader(p: Preset) -> tuple[float, float]:
+    """Where a new obstacle goes: 1 m ahead of the leader's start and 0.6 m to its left, off its path."""
+    x, y, th = p.leader.pose
+    return (round(x + math.cos(th) - 0.6 * math.sin(th), 3), round(y + math.sin(th) + 0.6 * math.cos(th), 3))
 
 
 def _heading(degrees: float, robot: int | None) -> Edit:
@@ -49,9 +59,9 @@ def _heading(degrees: float, robot: int | None) -> Edit:
     return Edit("Start heading", apply)
 
 
-def edit_for(intent: it.Intent, selected: int) -> Edit | None:
+def edit_for(intent: it.Intent, selected: int, obstacle: int = 0) -> Edit | None:
     """The edit an intent asks for (None: the intent edits nothing); selected: -1 the leader, else a
-    follower, for the intents about the selected robot."""
+    follower, for the intents about the selected robot; obstacle: the selected obstacle (0-based)."""
     robot = None if selected < 0 else selected
     match intent:
         case it.SetParam():
@@ -74,6 +84,17 @@ def edit_for(intent: it.Intent, selected: int) -> Edit | None:
             return Edit("Topology", lambda p: de.set_topology(p, kind))
         case it.AddFollower():
             return Edit("Add follower", de.add_follower)
+        case it.SetBodies(on=on):
+            return Edit("Bodies", lambda p: de.set_bodies(p, (p.safety.radius if p.safety else de.DEFAULT_BODY)
+                                                         if on else None))
+        case it.AddObstacle():
+            return Edit("Add obstacle", lambda p: de.add_obstacle(p, _near_leader(p)))
+        case it.RemoveObstacle():
+            return Edit("Remove obstacle", lambda p: de.remove_obstacle(p, obstacle))
+        case it.EditObstacle(xy=xy, radius=radius):
+            return Edit("Obstacle", lambda p: de.set_obstacle(p, obstacle, xy, radius))
+        case it.ObstacleDrag(index=k, xy=xy):
+            return Edit("Obstacle", lambda p: de.set_obstacle(p, k, xy))
         case it.RemoveSelected() if selected >= 0:
             return Edit("Remove follower", lambda p: de.remove_follower(p, selected))
     return None

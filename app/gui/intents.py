@@ -15,7 +15,7 @@ import numpy as np
 from core import Result
 
 DragPhase = Literal["start", "update", "end"]
-DragMode = Literal["Slots", "Start poses", "Off"]
+DragMode = Literal["Slots", "Start poses", "Obstacles", "Off"]
 ViewKind = Literal["run", "formation", "follow"]
 ShowKey = Literal["trails", "prediction", "edges"]
 
@@ -87,6 +87,44 @@ class StartDrag:
     phase: DragPhase
     xy: tuple[float, float]
     t_event: float
+
+
+@dataclass(frozen=True)
+class ObstacleDrag:
+    """An obstacle's gizmo moved: xy is its new centre, m."""
+    index: int               # 0-based
+    phase: DragPhase
+    xy: tuple[float, float]
+    t_event: float
+
+
+@dataclass(frozen=True)
+class SelectObstacle:
+    """The obstacle the Design tab edits."""
+    index: int
+
+
+@dataclass(frozen=True)
+class AddObstacle:
+    """A new obstacle near the leader (bodies switched on if they were off)."""
+
+
+@dataclass(frozen=True)
+class RemoveObstacle:
+    """Remove the selected obstacle."""
+
+
+@dataclass(frozen=True)
+class EditObstacle:
+    """The selected obstacle's centre (m) or radius (m); None leaves it as it is."""
+    xy: tuple[float, float] | None = None
+    radius: float | None = None
+
+
+@dataclass(frozen=True)
+class SetBodies:
+    """Bodies on (the default radius) or off (the section removed, obstacles with it; Undo brings it back)."""
+    on: bool
 
 
 @dataclass(frozen=True)
@@ -262,4 +300,5 @@ Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | Se
           | EditSlot | EditStart | EditHeading | SetParam | ToggleEdge | TogglePin | ChooseAdjRow | SetTopology
           | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | Undo | Redo
           | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | Scrub | KeepGhost | ClearGhost
+          | ObstacleDrag | SelectObstacle | AddObstacle | RemoveObstacle | EditObstacle | SetBodies
           | PredictionReady | PredictionFailed | Sync | Stop)

@@ -14,9 +14,23 @@ import numpy as np
 from core import Scenario, Simulation, metrics
 from core.history import Ring
 from core.limits import GUI_MAX_STEPS
+from core.safety import contacts, robot_name
 
 HISTORY_CAP = 3000       # periods the live Simulation keeps (bounded memory in endless runs)
 TRAIL_CAP = 1500         # points per trail
+CONTACT_CAP = 500        # contact marks kept (the first ones of a run stay)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact that began at time t (s) at xy (m): two robots (0-based, M the leader) or a robot and an
+    obstacle (obstacle: 0-based; then j is None); words: 'R2 and the leader touch'."""
+    t: float
+    xy: tuple[float, float]
+    i: int
+    j: int | None
+    obstacle: int | None
+    words: str
 
 
 @dataclass(frozen=True)
@@ -36,6 +50,8 @@ class PlotData:
     rounds: np.ndarray
     largest: np.ndarray
     ghost: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    pair_distance: np.ndarray | None = None     # (n,) m, the smallest centre distance of two robots
+    clearance: np.ndarray | None = None         # (n,) m, the smallest obstacle clearance (inf: no obstacles)
 
 
 def decimate(n: int, cap: int) -> np.ndarray:
@@ -52,6 +68,9 @@ class LiveRun:
         self.sim = Simulation(scenario, history=HISTORY_CAP)
         self._cons_t = Ring(GUI_MAX_STEPS + 1)
         self._cons = Ring(GUI_MAX_STEPS + 1)
+        self._gaps = Ring(HISTORY_CAP + 1)     # [pair distance, obstacle clearance] per sample of the record
+        self._touching: tuple[set[tuple[int, int]], set[tuple[int, int]]] = (set(), set())  # pairs, hits now
+        self.contacts: list[Contact] = []
         self._note_error()
         self.start_error = self.consensus_now   # what growth is judged against
         self.watching = False                   # the user chose to watch a diverging run go on
@@ -69,6 +88,33 @@ class LiveRun:
     def _note_error(self) -> None:
         self._cons_t.append(self.sim.t)
         self._cons.append(self.consensus_now)
+        self._note_contacts()
+
+    def _note_contacts(self) -> None:
+        """The gaps now, and a Contact for every pair that touches now and did not at the last sample."""
+        sim = self.sim
+        spec = sim.scenario.safety
+        c = contacts(np.array([sim.t]), sim.poses[None], sim.leader[None], spec)
+        self._gaps.append([c.pair_distance[0], c.clearance[0]])
+        M = sim.scenario.M
+        P = np.vstack([sim.poses[:, :2], sim.leader[None, :2]])
+        pairs, hits = self._touching
+        for i, j in sorted(set(c.pairs) - pairs):
+            xy = 0.5 * (P[i] + P[j])
+            self._mark(Contact(sim.t, (float(xy[0]), float(xy[1])), i, j, None,
+                               f"{robot_name(i, M)} and {robot_name(j, M)} touch"))
+        for i, o in sorted(set(c.hits) - hits):
+            self._mark(Contact(sim.t, (float(P[i, 0]), float(P[i, 1])), i, None, o,
+                               f"{robot_name(i, M)} touches obstacle {o + 1}"))
+        self._touching = (set(c.pairs), set(c.hits))
+
+    def _mark(self, c: Contact) -> None:
+        if len(self.contacts) < CONTACT_CAP:
+            self.contacts.append(c)
+
+    def contacts_until(self, t: float | None = None) -> list[Contact]:
+        """The contacts that began up to time t (s; None: now)."""
+        return [c for c in self.contacts if t is None or c.t <= t + 1e-9]
 
     def step(self) -> str | None:
         """Advance one period; the reason if the run has diverged (the run stays where it is), else None.
@@ -132,9 +178,11 @@ class LiveRun:
             it, ro = np.vstack([np.zeros((1, 2)), it]), np.vstack([np.zeros((1, 2)), ro])
         iv = decimate(len(tv), points)
         largest = self._cons.view()[-len(t):]
+        gaps = self._gaps.view((2,))[-len(t):]
         return PlotData(t=t[idx], e1=h("e1")[idx], e2=h("e2")[idx], shape=h("shape")[idx], tv=tv[iv],
                         v=v[iv], omega=w[iv], iterations=np.asarray(it, float)[iv],
-                        rounds=np.asarray(ro, float)[iv], largest=largest[idx], ghost=ghost)
+                        rounds=np.asarray(ro, float)[iv], largest=largest[idx], ghost=ghost,
+                        pair_distance=gaps[idx, 0], clearance=gaps[idx, 1])
 
     def deviations(self) -> tuple[dict, list[int]]:
         """The departures from the QPs as posed over the record kept (core.metrics.deviations), and the last

@@ -19,6 +19,9 @@ _LEADER = np.array(LEADER_COLOR, np.uint8)
 
 # heights (m) that keep the flat layers in order when seen from above
 Z_PRED, Z_TRAIL, Z_SLOT, Z_EDGE, Z_BODY = 0.001, 0.002, 0.004, 0.012, 0.01
+Z_OBSTACLE, Z_DISC, Z_CONTACT = 0.0005, 0.003, 0.016
+OBSTACLE_COLOR: RGB = (110, 110, 120)
+CONTACT_COLOR: RGB = (230, 0, 20)
 Z_SLOT_GIZMO, Z_START_GIZMO = 0.30, 0.34
 GIZMO_PX = 60.0
 
@@ -66,8 +69,22 @@ def _ring_mesh(r_in: float = 0.42, r_out: float = 0.55, n: int = 40) -> tuple[np
     return v, f.astype(np.uint32)
 
 
+def _disc_mesh(n: int = 48) -> tuple[np.ndarray, np.ndarray]:
+    """A flat disc of radius 1 (scaled to a body's or an obstacle's radius, m)."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    v = np.vstack([[0.0, 0.0, 0.0], np.c_[np.cos(a), np.sin(a), np.zeros(n)]]).astype(np.float32)
+    k = np.arange(n)
+    return v, np.c_[np.zeros(n, int), 1 + k, 1 + (k + 1) % n].astype(np.uint32)
+
+
 ARROW_V, ARROW_F = _arrow_mesh()
 RING_V, RING_F = _ring_mesh()
+DISC_V, DISC_F = _disc_mesh()
+
+
+def robot_colors(M: int) -> np.ndarray:
+    """The followers' colours, then the leader's: (M + 1, 3) uint8."""
+    return np.vstack([_PALETTE[np.arange(M) % len(PALETTE)], _LEADER[None]])
 
 
 def body_size(p: Preset) -> float:

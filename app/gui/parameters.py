@@ -15,7 +15,7 @@ from core.fields import FieldSpec
 from core.simulate import RESET_FIELDS
 
 FOLDERS = {"duration": "Run", "mpc": "MPC", "limits": "Limits", "leader": "Leader", "coordination": "Coordination",
-           "solver": "Solver"}
+           "solver": "Solver", "safety": "Bodies"}
 OPEN_FOLDERS = ("Run", "MPC", "Leader")
 
 
@@ -52,6 +52,9 @@ PARAMS: tuple[Param, ...] = (
     Param("Solver tol", "solver.tol"),
     Param("Max solver iterations", "solver.max_iter", 1000),
     Param("Warm start", "solver.warm_start"),
+    Param("Body radius (m)", "safety.radius"),
+    Param("Avoid contacts", "safety.avoid"),
+    Param("Barrier rate gamma", "safety.gamma"),
 )
 LABELS = {p.path: p.label for p in PARAMS} | {"name": "Name", "description": "Description"}
 

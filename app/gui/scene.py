@@ -1,7 +1,9 @@
 """The 3D scene of one tab: built once per robot count, then only the handles' properties change.
 
 Top-down: grid in metres, oriented bodies R1..RM and the leader, slot gizmos under /slots (which sits
-at the leader), start-pose gizmos, edge arrows j -> i, trails and the predicted run as line segments.
+at the leader), start-pose gizmos, edge arrows j -> i, trails and the predicted run as line segments;
+with a safety section the bodies' true extent as discs (one batched mesh), the obstacles (a disc under
+a gizmo each) and the contacts as red marks.
 """
 from __future__ import annotations
 
@@ -19,19 +21,27 @@ from . import look
 from .look import (
     ARROW_F,
     ARROW_V,
+    CONTACT_COLOR,
+    DISC_F,
+    DISC_V,
     GIZMO_PX,
     LEADER_COLOR,
+    OBSTACLE_COLOR,
     RING_F,
     RING_V,
     WARN_COLOR,
     Z_BODY,
+    Z_CONTACT,
+    Z_DISC,
+    Z_OBSTACLE,
     Z_SLOT,
     Z_SLOT_GIZMO,
     Z_START_GIZMO,
     yaw_wxyz,
 )
 
-# (which gizmo: 'slot' or 'start', robot (None: the leader's start), phase, xy m, perf_counter time)
+# (which gizmo: 'slot', 'start' or 'obstacle', robot or obstacle (None: the leader's start), phase, xy m,
+# perf_counter time)
 DragCallback = Callable[[str, "int | None", str, tuple[float, float], float], None]
 ClickCallback = Callable[["int | None"], None]      # a robot's body clicked (None: the leader)
 LABEL_SCALE = 1.25
@@ -48,6 +58,14 @@ class RobotNodes:
     slot_ghost: viser.MeshHandle
     start: viser.TransformControlsHandle
     start_ghost: viser.MeshHandle
+
+
+@dataclass
+class ObstacleNodes:
+    """One obstacle's handles: the gizmo that drags it and its disc (a child: it moves on the client)."""
+    gizmo: viser.TransformControlsHandle
+    disc: viser.MeshHandle
+    label: viser.LabelHandle
 
 
 def _gizmo(sc: viser.SceneApi, name: str, xy, z: float, visible: bool = True) -> viser.TransformControlsHandle:
@@ -92,6 +110,10 @@ class SceneView:
         self.scale_label = sc.add_label("/leader/scale/label", "", anchor="top-center",
                                         font_screen_scale=LABEL_SCALE, position=(0, 0, 0.05))
         self.robots: list[RobotNodes] = []
+        self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
+        self.obstacles: list[ObstacleNodes] = []
+        self.contacts = sc.add_point_cloud("/contacts", np.zeros((1, 3), np.float32), CONTACT_COLOR,
+                                           point_size=0.04, point_shape="circle", precision="float32", visible=False)
         self.leader_start: viser.TransformControlsHandle | None = None
         self.leader_start_ghost: viser.MeshHandle | None = None
         self.size = 0.0
@@ -160,6 +182,16 @@ class SceneView:
         self._bind(self.leader_start, "start", None)
         self.leader_body.scale = 1.15 * s
         self.leader_label.position = (0, 0.6 * s, 0.05)
+        if self.discs is not None:
+            self.discs.remove()
+        M1 = len(p.followers) + 1
+        xy = np.array([f.pose[:2] for f in p.followers] + [Lp[:2]], np.float32)
+        self.discs = sc.add_batched_meshes_simple(
+            "/discs", DISC_V, DISC_F, batched_wxyzs=np.tile(np.array([1.0, 0, 0, 0], np.float32), (M1, 1)),
+            batched_positions=np.c_[xy, np.full(M1, Z_DISC, np.float32)],
+            batched_scales=np.full(M1, p.safety.radius if p.safety else 0.05, np.float32),
+            batched_colors=look.robot_colors(M1 - 1), opacity=0.3, side="double", cast_shadow=False,
+            receive_shadow=False, visible=p.safety is not None)
 
     # ------------------------------------------------------------------ the design
 
@@ -193,6 +225,49 @@ class SceneView:
             self.leader_body.scale = 1.15 * s
             self.leader_label.position = (0, 0.6 * s, 0.05)
             self.size = s
+        self.show_safety(p, drag_mode == "Obstacles", held)
+
+    def show_safety(self, p: Preset, dragging: bool, held: set[tuple[str, int | None]]) -> None:
+        """The bodies' discs at their true radius and the obstacles (gizmos shown when dragging them)."""
+        spec = p.safety
+        if self.discs is not None:
+            if spec is None:
+                if self.discs.visible:
+                    self.discs.visible = False
+            else:
+                r = np.full(len(p.followers) + 1, spec.radius, np.float32)
+                if self.discs.batched_scales is None or not np.array_equal(self.discs.batched_scales, r):
+                    self.discs.batched_scales = r
+                self.discs.visible = True
+        obs = [] if spec is None else spec.obstacles
+        if len(obs) != len(self.obstacles):
+            for o in self.obstacles:
+                o.gizmo.remove()
+            self.obstacles = []
+            for k, ob in enumerate(obs):
+                g = _gizmo(self.sc, f"/obstacles/O{k + 1}", ob.center, Z_SLOT_GIZMO, visible=dragging)
+                disc = self.sc.add_mesh_simple(f"/obstacles/O{k + 1}/disc", DISC_V, DISC_F, color=OBSTACLE_COLOR,
+                                               side="double", opacity=0.85, scale=ob.radius,
+                                               position=(0, 0, Z_OBSTACLE - Z_SLOT_GIZMO))
+                label = self.sc.add_label(f"/obstacles/O{k + 1}/label", f"O{k + 1}", anchor="center-center",
+                                          font_screen_scale=LABEL_SCALE * 0.8, position=(0, 0, 0.05 - Z_SLOT_GIZMO))
+                self._bind(g, "obstacle", k)
+                self.obstacles.append(ObstacleNodes(g, disc, label))
+        for k, (ob, nodes) in enumerate(zip(obs, self.obstacles, strict=True)):
+            if ("obstacle", k) not in held:
+                nodes.gizmo.position = (ob.center[0], ob.center[1], Z_SLOT_GIZMO)
+            nodes.disc.scale = ob.radius
+            nodes.gizmo.visible = dragging
+
+    def show_contacts(self, points: np.ndarray | None) -> None:
+        """Red marks where contacts began, (n, 2) m (None or empty: none)."""
+        if points is None or not len(points):
+            if self.contacts.visible:
+                self.contacts.visible = False
+            return
+        self.contacts.points = np.c_[points, np.full(len(points), Z_CONTACT)].astype(np.float32)
+        self.contacts.point_size = float(max(0.6 * self.size, 0.03))
+        self.contacts.visible = True
 
     def mark_unreachable(self, unreachable: set[int]) -> None:
         """Red rings and '(!)' on the followers (1-based numbers) the leader cannot reach."""
@@ -215,6 +290,9 @@ class SceneView:
         for r, (x, y, th) in zip(self.robots, poses.tolist(), strict=True):
             r.frame.position = (x, y, 0.0)
             r.body.wxyz = yaw_wxyz(th)
+        if self.discs is not None and self.discs.visible:
+            xy = np.vstack([poses[:, :2], np.asarray(leader[:2])[None]]).astype(np.float32)
+            self.discs.batched_positions = np.c_[xy, np.full(len(xy), Z_DISC, np.float32)]
 
     def show_edges(self, A: np.ndarray, B: np.ndarray, poses: np.ndarray, leader: np.ndarray, visible: bool) -> None:
         """Arrows j -> i for A and L -> i for B at the robots' positions now."""

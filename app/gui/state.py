@@ -19,7 +19,8 @@ class ViewState:
     """selected: -1 the leader, else a follower (0-based); drag_mode: which gizmos the mouse drags; show:
     trails / prediction / edges; follow: the camera follows the leader, at follow_offsets (look-at
     offset from the leader, camera offset from the look-at, m); adj_row: the row of A edited beyond
-    MATRIX_MAX followers; held: gizmos a drag holds ('slot' | 'start', robot), left alone by redraws."""
+    MATRIX_MAX followers; held: gizmos a drag holds ('slot' | 'start' | 'obstacle', robot or obstacle), left
+    alone by redraws."""
     selected: int = 0
     drag_mode: str = "Slots"
     show: dict[str, bool] = field(default_factory=lambda: {"trails": True, "prediction": True, "edges": True})
@@ -31,11 +32,14 @@ class ViewState:
     log_scale: bool = False
     edge_from: int | None | Literal["none"] = "none"    # a first robot clicked for an edge ('none': none yet)
     scrub_t: float | None = None                          # showing the run at this time (s); None: live
+    obstacle: int = 0                                     # the obstacle the Design tab edits (0-based)
 
-    def clamp(self, M: int) -> None:
-        """Keep the selection and the edited row inside a formation of M followers."""
+    def clamp(self, M: int, obstacles: int = 0) -> None:
+        """Keep the selection and the edited row inside a formation of M followers (and the obstacle chosen
+        among the design's)."""
         self.selected = min(self.selected, M - 1)
         self.adj_row = min(self.adj_row, M - 1)
+        self.obstacle = max(0, min(self.obstacle, obstacles - 1))
 
 
 class UndoHistory:

@@ -99,6 +99,7 @@ class Views:
         self.panels = build_panels(client.gui, wiring, p, speed)
         self.fit: camera.CameraFit | None = None
         self.grid: camera.Grid | None = None           # the ground grid as last laid out
+        self._marks: tuple[int, int] = (0, 0)          # contact marks drawn: (how many, id of the run's list)
 
     def rebuild(self, p: Preset, sc: Scenario, view: ViewState) -> None:
         """New per-robot scene nodes, graph toggles and plots (a new robot count or a loaded preset);
@@ -121,7 +122,7 @@ class Views:
         pn = self.panels
         with self.client.atomic():
             pn.run.show_title(p)
-            pn.design.show_design(p, view.selected)
+            pn.design.show_design(p, view.selected, view.obstacle)
             pn.design.show_modes(view.drag_mode, not (at_start and not playing), view.show)
             pn.design.show_legend(None if self.grid is None else self.grid.cell, undo,
                                   None if view.edge_from == "none" else robot_name(view.edge_from))
@@ -159,6 +160,10 @@ class Views:
                 self._camera(look + cam_off, look)
             if trails:
                 self.scene.show_trails(live.trails(upto) if view.show["trails"] else None)
+            marks = live.contacts_until(None if upto is None else float(sim.history("t")[upto]))
+            if (len(marks), id(live.contacts)) != self._marks:
+                self._marks = (len(marks), id(live.contacts))
+                self.scene.show_contacts(np.array([c.xy for c in marks]).reshape(-1, 2))
 
     def show_plots(self, live: LiveRun, ghost: Result | None) -> None:
         """Every plot from the live run's record (and the kept run's, if any)."""
@@ -182,6 +187,11 @@ class Views:
             message = (f"Showing t = {t:.1f} s: largest consensus error {err:.3g}, shape error "
                        f"{float(sim.history('shape')[k]):.3g} m (Play or the slider's end returns to now). "
                        + message)
+        if live.contacts:
+            first = live.contacts[0]
+            more = len(live.contacts) - 1
+            message = (message + " " if message else "") + (f"CONTACT: {first.words} at {first.t:.1f} s"
+                                                             + (f" ({more} more since)" if more else "") + ".")
         dev, last = live.deviations()
         if last[3]:
             message = (message + " " if message else "") + "QPs NOT SOLVED this step: inputs from unconverged iterates"

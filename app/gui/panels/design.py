@@ -12,13 +12,15 @@ from ..design_edits import TEMPLATES
 from ..text import robot_name
 from .wiring import Wiring, set_if_changed
 
-DRAG_MODES = ("Slots", "Start poses", "Off")
+DRAG_MODES = ("Slots", "Start poses", "Obstacles", "Off")
 SHOW_KEYS: tuple[it.ShowKey, ...] = ("trails", "prediction", "edges")
 VIEWS: dict[str, it.ViewKind] = {"Whole run": "run", "Formation": "formation", "Follow leader": "follow"}
 _DRAG_HELP = {
     "Slots": "Drag the coloured **slot** handles (around the leader) to change the pattern; works while running.",
     "Start poses": "Drag the square handle of a robot to move its **start position**; set its heading with "
                    "'Start heading'.",
+    "Obstacles": "Drag the square handle of an **obstacle** (grey disc) to move it; resize it under 'Bodies and "
+                 "obstacles'.",
     "Off": "Handles hidden.",
 }
 
@@ -26,6 +28,11 @@ _DRAG_HELP = {
 def robot_options(M: int) -> tuple[str, ...]:
     """'Leader', 'R1', ..., 'RM': the robot choosers' options (index k - 1 is robot k - 1, -1 the leader)."""
     return tuple(robot_name(i) for i in range(-1, M))
+
+
+def obstacle_options(K: int) -> tuple[str, ...]:
+    """'O1', ..., 'OK' ('(none)' without obstacles)."""
+    return tuple(f"O{k + 1}" for k in range(K)) or ("(none)",)
 
 
 def _xy(v: tuple[float, ...]) -> tuple[float, float]:
@@ -68,6 +75,22 @@ class DesignPanel:
         self.presentation = gui.add_checkbox("Presentation mode", False, hint="For a projector: larger text and "
                                              "labels, thicker bodies, arrows and lines")
         wiring.on_update(self.presentation, lambda ev: it.SetPresentation(bool(ev.target.value)))
+        with gui.add_folder("Bodies and obstacles", expand_by_default=False):
+            self.bodies = gui.add_checkbox("Bodies", False, hint="Give every robot a body (a disc; radius and "
+                                           "avoidance under Parameters, Bodies): contacts are reported and, with "
+                                           "'avoid', the followers avoid them")
+            wiring.on_update(self.bodies, lambda ev: it.SetBodies(bool(ev.target.value)))
+            self.obstacle = gui.add_dropdown("Obstacle", obstacle_options(0))
+            wiring.on_update(self.obstacle, lambda ev: it.SelectObstacle(self.obstacle.options.index(ev.target.value)))
+            self.obstacle_xy = gui.add_vector2("Obstacle centre (m)", (0.0, 0.0), step=0.05, disabled=True)
+            wiring.on_update(self.obstacle_xy, lambda ev: it.EditObstacle(xy=_xy(ev.target.value)))
+            self.obstacle_r = gui.add_number("Obstacle radius (m)", 0.1, min=0.001, step=0.01, disabled=True)
+            wiring.on_update(self.obstacle_r, lambda ev: it.EditObstacle(radius=float(ev.target.value)))
+            self.obstacles = gui.add_button_group("Obstacles", ("Add obstacle", "Remove obstacle"),
+                                                  hint="A new obstacle near the leader's start (drag it in "
+                                                       "'Obstacles' mode), or remove the chosen one")
+            wiring.on_click(self.obstacles, lambda ev: it.AddObstacle() if ev.target.value.startswith("Add")
+                            else it.RemoveObstacle())
         with gui.add_folder("Pattern templates", expand_by_default=False):
             self.template = gui.add_dropdown("Shape", TEMPLATES, initial_value="V")
             self.spacing = gui.add_number("Spacing (m)", 0.5, min=0.05, max=10.0, step=0.05,
@@ -77,8 +100,19 @@ class DesignPanel:
                                                                              float(self.spacing.value)))
         self.legend = gui.add_markdown("")
 
-    def show_design(self, p: Preset, selected: int) -> None:
-        """The robot chooser and the selected robot's (-1: the leader's) slot, start and heading."""
+    def show_design(self, p: Preset, selected: int, obstacle: int = 0) -> None:
+        """The robot chooser and the selected robot's (-1: the leader's) slot, start and heading; bodies and
+        the chosen obstacle (0-based)."""
+        obs = [] if p.safety is None else p.safety.obstacles
+        set_if_changed(self.bodies, "value", p.safety is not None)
+        set_if_changed(self.obstacle, "options", obstacle_options(len(obs)))
+        set_if_changed(self.obstacle, "value", obstacle_options(len(obs))[min(obstacle, max(len(obs) - 1, 0))])
+        for h in (self.obstacle_xy, self.obstacle_r):
+            set_if_changed(h, "disabled", not obs)
+        if obs:
+            o = obs[min(obstacle, len(obs) - 1)]
+            set_if_changed(self.obstacle_xy, "value", (round(o.center[0], 4), round(o.center[1], 4)))
+            set_if_changed(self.obstacle_r, "value", round(o.radius, 4))
         set_if_changed(self.robot, "options", robot_options(len(p.followers)))
         set_if_changed(self.robot, "value", robot_name(selected))
         if selected < 0:

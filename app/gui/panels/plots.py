@@ -84,6 +84,27 @@ def _with_limits(x: np.ndarray, a: np.ndarray, lo: float, hi: float, unit: str) 
     return x, [*_cols(a), *shown], note
 
 
+def _gap_series(M: int) -> list[uplot.Series]:
+    return [uplot.Series(label="closest two robots", stroke="rgb(30,30,30)", width=2),
+            uplot.Series(label="contact: 2r", stroke="rgb(220,20,30)", width=1.5, dash=(6.0, 4.0)),
+            uplot.Series(label="obstacle clearance", stroke="rgb(31,119,180)", width=2),
+            uplot.Series(label="touch: 0", stroke="rgb(31,119,180)", width=1.5, dash=(3.0, 3.0))]
+
+
+def _gaps(d: PlotData, sc: Scenario) -> Columns:
+    """The smallest centre distance of two robots and the smallest obstacle clearance, with where each
+    becomes a contact (2 r and 0; none without bodies or obstacles)."""
+    n = len(d.t)
+    pair = np.full(n, np.nan) if d.pair_distance is None else np.asarray(d.pair_distance, np.float64)
+    clear = np.full(n, np.nan) if d.clearance is None else np.asarray(d.clearance, np.float64)
+    clear = np.where(np.isfinite(clear), clear, np.nan)
+    spec = sc.safety
+    two_r = np.full(n, np.nan if spec is None else 2 * spec.radius)
+    zero = np.full(n, np.nan if spec is None or not len(spec.radii) else 0.0)
+    note = "" if spec is not None else "; no bodies set (Parameters, Bodies)"
+    return d.t, [pair, two_r, clear, zero], note
+
+
 PLOTS: tuple[PlotSpec, ...] = (
     PlotSpec("e1", "e1: heading consensus error", "rad", _followers, lambda d, sc: (d.t, _cols(d.e1), ""), 1e-9),
     PlotSpec("e2a", "e2, z2 component", "m", _followers, lambda d, sc: (d.t, _cols(d.e2[:, :, 0]), ""), 1e-9),
@@ -99,6 +120,7 @@ PLOTS: tuple[PlotSpec, ...] = (
     PlotSpec("iters", "GPNN iterations per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.iterations), ""),
              0.5),
     PlotSpec("rounds", "Exchange rounds per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.rounds), "")),
+    PlotSpec("gaps", "Smallest gaps", "m", _gap_series, _gaps),
 )
 
 
