@@ -4,7 +4,9 @@ Each figure is the median of several repeats. Sections:
  1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel);
  2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step;
  3. one step's QP batch from a real run, solved by our GPNN (warm, cold), our batched exact
-    enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance.
+    enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance;
+ 4. what avoiding contacts costs (core.safety): the paper's run with bodies and an obstacle, and the
+    binary tree of M followers (slots 0.3 m apart, radius 0.1 m), per step, against the same run without.
 """
 from __future__ import annotations
 
@@ -214,6 +216,54 @@ def qp_batch(repeats, step):
     return rows, {"qps": n_qp, "rounds": len(qps), "active_fraction": active, "step": step}
 
 
+def _stepped(sc, steps):
+    """Median step time (ms) over `steps` steps after an untimed first one, and the Simulation."""
+    sim = core.Simulation(sc)
+    sim.step()
+    times = []
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        if sim.step() is None:
+            break
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times), sim
+
+
+def avoidance(repeats, sizes):
+    """Section 4: per-step cost of the safety filter, side by side with the same design without it."""
+    rows = []
+    base = core.load_preset(PRESETS / "paper-bodies.json")
+    core.Simulation(base.with_preset_changes(duration=0.3)).run()       # compile the kernel outside the timings
+    for label, sc in (("paper, no safety section", base.with_preset_changes(safety=None)),
+                      ("paper-bodies, avoid off", base.with_preset_changes(safety={"avoid": False})),
+                      ("paper-bodies, avoid on", base)):
+        t, r = _median_time(lambda sc=sc: core.Simulation(sc).run(), repeats)
+        sf = summarize(r)["safety"]
+        rows.append({"case": label, "M": sc.M, "per_step_ms": 1e3 * t / r.steps, "run_s": t, "start_contacts": 0,
+                     "contacts": sf["collisions"] + sf["obstacle_hits"], "min_gap_m": sf["min_pair_distance"],
+                     "avoided_steps": int(r.avoided.any(axis=1).sum()), "max_slack_m": float(r.slack.max())})
+    for M in sizes:
+        path = PRESETS / f"swarm-tree-{M}.json"
+        if not path.exists():
+            continue
+        plain = core.load_preset(path)
+        steps = 20 if M < 1000 else 10
+        for label, sc in ((f"tree-{M}, no safety section", plain),
+                          (f"tree-{M}, radius 0.1, avoid off", plain.with_preset_changes(
+                              safety={"radius": 0.1, "avoid": False})),
+                          (f"tree-{M}, radius 0.1, avoid on", plain.with_preset_changes(
+                              safety={"radius": 0.1, "avoid": True}))):
+            ms, sim = _stepped(sc, steps)
+            r = sim.result()
+            sf = summarize(r)["safety"]
+            start = summarize(core.Simulation(sc).result())["safety"]
+            rows.append({"case": label, "M": M, "per_step_ms": ms, "run_s": None,
+                         "start_contacts": start["collisions"] + start["obstacle_hits"],
+                         "contacts": sf["collisions"] + sf["obstacle_hits"], "min_gap_m": sf["min_pair_distance"],
+                         "avoided_steps": int(r.avoided.any(axis=1).sum()), "max_slack_m": float(r.slack.max())})
+    return rows
+
+
 def _fmt(v, nd=3):
     if v is None:
         return "-"
@@ -264,6 +314,13 @@ def main(argv=None) -> int:
                            f"3. One step's lateral QP batch (paper run, step {meta['step']}: {meta['qps']} QPs in "
                            f"{meta['rounds']} exchange rounds, {meta['active_fraction']:.0%} with an active "
                            "constraint), median of repeats"), flush=True)
+    out["avoidance"] = avoidance(repeats, (100,) if a.quick else (100, 1000))
+    print("\n" + table(out["avoidance"], [("case", "case"), ("M", "M"), ("per_step_ms", "per step [ms]"),
+                                          ("start_contacts", "in contact at t=0"), ("contacts", "contacts"),
+                                          ("min_gap_m", "closest centres [m]"),
+                                          ("avoided_steps", "steps filtered"), ("max_slack_m", "max slack [m]")],
+                        "4. Avoiding contacts (core.safety): the same design with and without, per step"),
+          flush=True)
     if a.json:
         from core.preset import atomic_write
         atomic_write(a.json, json.dumps(out, indent=2, default=float))

@@ -241,7 +241,8 @@ class SafetyFilter:
         p_hat = np.empty_like(p_now)
         p_hat[:M] = poses[:, :2] + v_hat[:, None] * g
         p_hat[M] = unicycle_step(leader, sc.v_L, sc.omega_L, T)[:2]
-        vb = max(abs(sc.v_min), abs(sc.v_max), abs(sc.v_L), float(np.abs(v_hat).max(initial=0.0)))
+        # the fastest a robot can move this period: its plan, changed by at most dv_max (or the leader)
+        vb = max(abs(sc.v_L), float(np.abs(v_hat).max(initial=0.0)) + sc.dv_max)
         travel = 2.0 * T * vb / spec.gamma       # beyond this gap no row can bind this period
         robot, a, b = [], [], []
         pr = self.candidates(p_now, 2 * r + travel)
@@ -275,10 +276,13 @@ class SafetyFilter:
             return np.zeros(0, dtype=np.intp), z, z
         return np.concatenate(robot), np.concatenate(a), np.concatenate(b)
 
-    def qp(self, slot, pos, a, b, lo, hi, slack: bool) -> QP:
-        """The batch of safety QPs (one per robot in lo/hi (n,)) from its separation rows (slot: which QP,
-        pos: which row). x = [dv] (hard), or [dv, s] with slack s >= 0 weighted SLACK_WEIGHT."""
+    def qp(self, slot, a, b, lo, hi, slack: bool) -> QP:
+        """The batch of safety QPs (one per robot in lo/hi (n,), dv's bounds) from the separation rows
+        a dv (+ T s) >= b (slot (r,), sorted: which QP). x = [dv] (hard), or [dv, s] with slack s >= 0
+        weighted SLACK_WEIGHT."""
         T = self.sc.T
+        count = np.bincount(slot, minlength=len(lo))
+        pos = np.arange(len(slot)) - np.repeat(np.cumsum(count) - count, count)
         n, K = len(lo), int(pos.max(initial=-1)) + 1
         nv = 2 if slack else 1
         A = np.zeros((n, K + nv, nv))     # unused rows stay zero: inert in the GPNN, ignored by DAQP
@@ -286,7 +290,7 @@ class SafetyFilter:
         h = np.full((n, K + nv), np.inf)
         A[slot, pos, 0] = a
         l[slot, pos] = b
-        A[:, K, 0] = 1.0                  # the speed limits on dv
+        A[:, K, 0] = 1.0                  # the limits on dv
         l[:, K], h[:, K] = lo, hi
         H = np.broadcast_to(2.0 * np.eye(nv), (n, nv, nv)).copy()
         if slack:
@@ -328,10 +332,9 @@ class SafetyFilter:
         slot = np.searchsorted(need, robot[keep])
         order = np.argsort(slot, kind="stable")
         slot, a, b = slot[order], a[keep][order], b[keep][order]
-        count = np.bincount(slot, minlength=len(need))
-        pos = np.arange(len(slot)) - np.repeat(np.cumsum(count) - count, count)
-        lo = np.minimum(sc.v_min - v_hat[need], 0.0)      # the speed limits; the plan itself is always allowed
-        hi = np.maximum(sc.v_max - v_hat[need], 0.0)
+        # the speed limits and at most dv_max of change; the plan itself is always allowed
+        lo = np.minimum(np.maximum(sc.v_min - v_hat[need], -sc.dv_max), 0.0)
+        hi = np.maximum(np.minimum(sc.v_max - v_hat[need], sc.dv_max), 0.0)
         # feasible interval of dv per robot: a dv >= b is dv >= b/a (a > 0), dv <= b/a (a < 0), 0 >= b (a = 0)
         with np.errstate(divide="ignore", invalid="ignore"):
             q = b / a
@@ -340,13 +343,17 @@ class SafetyFilter:
         np.minimum.at(hi_f, slot[a < 0], q[a < 0])
         bad = lo_f > hi_f
         bad[slot[(a == 0) & (b > 0)]] = True
+        # with one variable only the tightest row on each side can bind: the others are left out (exactly)
+        tight = np.zeros(len(a), bool)
+        tight[_largest_per_slot(slot, q, a > 0)] = True
+        tight[_largest_per_slot(slot, -q, a < 0)] = True
         x = np.zeros(len(need))
         for slack, sel in ((False, np.flatnonzero(~bad)), (True, np.flatnonzero(bad))):
             if not len(sel):
                 continue
-            rows = np.isin(slot, sel)
-            xs = self._solve(self.qp(np.searchsorted(sel, slot[rows]), pos[rows], a[rows], b[rows], lo[sel],
-                                     hi[sel], slack=slack), info)
+            rows = np.isin(slot, sel) & (tight | slack)
+            xs = self._solve(self.qp(np.searchsorted(sel, slot[rows]), a[rows], b[rows], lo[sel], hi[sel],
+                                     slack=slack), info)
             x[sel] = xs[:, 0]
             if slack:
                 info.slack = float(sc.T * max(xs[:, 1].max(), 0.0))
@@ -355,6 +362,14 @@ class SafetyFilter:
         v[need] = v_hat[need] + dv
         info.changed = v != v_hat
         return v, info
+
+
+def _largest_per_slot(slot: np.ndarray, key: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Index of the row with the largest key per slot among the rows in mask (slot sorted)."""
+    idx = np.flatnonzero(mask)
+    order = idx[np.lexsort((key[idx], slot[idx]))]
+    s = slot[order]
+    return order[np.r_[s[1:] != s[:-1], True]] if len(order) else order
 
 
 def _unit(d: np.ndarray, fallback: np.ndarray) -> np.ndarray:

@@ -281,3 +281,37 @@ def test_safety_section_round_trips_and_is_optional():
     p = parse_preset(paper({"radius": 0.05, "obstacles": [{"center": [1, 2], "radius": 0.3}]}))
     assert parse_preset(p.to_json()) == p
     assert "safety" not in parse_preset(paper()).to_json()
+
+
+def test_filter_equals_the_closed_form_of_its_full_qp():
+    """Robot i's hard QP min dv^2 over every separation row and the limits has the closed form 'the point of
+    the feasible interval nearest 0'; the filter (which gives the GPNN only the tightest rows) must agree."""
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(25):
+        d = paper({"radius": 0.07, "avoid": True, "obstacles": [{"center": [3.4, 2.3], "radius": 0.06}]})
+        for f in d["followers"]:
+            f["pose"] = [float(3.5 + rng.uniform(-0.5, 0.5)), float(2.2 + rng.uniform(-0.5, 0.5)),
+                         float(rng.uniform(-3, 3))]
+        sc = scenario_from_dict(d)
+        filt = SafetyFilter(sc)
+        v_hat = rng.uniform(-1.5, 1.5, sc.M)
+        omega = rng.uniform(-1, 1, sc.M)
+        robot, a, b = filt.rows(sc.poses, sc.leader_pose, v_hat, omega)
+        v, info = filt.filter(sc.poses, sc.leader_pose, v_hat, omega)
+        for i in range(sc.M):
+            mine = robot == i
+            lo = max(sc.v_min - v_hat[i], -sc.dv_max, -np.inf)
+            hi = min(sc.v_max - v_hat[i], sc.dv_max)
+            lo, hi = min(lo, 0.0), max(hi, 0.0)
+            ai, bi = a[mine], b[mine]
+            if not (bi > 0).any():
+                assert v[i] == v_hat[i]                      # exactly the plan
+                continue
+            lo_f = max([lo, *(bi[ai > 0] / ai[ai > 0])])
+            hi_f = min([hi, *(bi[ai < 0] / ai[ai < 0])])
+            if lo_f > hi_f or ((ai == 0) & (bi > 0)).any():
+                continue                                     # conflicting rows: the slack phase
+            assert v[i] - v_hat[i] == pytest.approx(min(max(0.0, lo_f), hi_f), abs=1e-7)
+            checked += 1
+    assert checked >= 10
