@@ -4,6 +4,7 @@
     formation-designer check PRESET
     formation-designer serve [PRESET] [--host H] [--port P]      (also: formation-designer, no arguments)
     formation-designer bench [--json FILE] [--quick]
+    formation-designer sweep SPEC.json --out DIR [--scheduler ADDRESS] [--workers N] [--force] [--keep-runs]
 
 Exit codes: 0 success, 2 bad input (a message on stderr names the problem; nothing is written),
 1 an unexpected internal error, 130 interrupted.
@@ -97,6 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmark the solvers", add_help=False,
                        description="Benchmark (arguments are passed to app.bench).")
     b.add_argument("args", nargs=argparse.REMAINDER)
+
+    from .sweep_cli import add_parser as add_sweep
+    add_sweep(sub)
     return p
 
 
@@ -385,6 +389,9 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_check(args)
         if args.command == "serve":
             return cmd_serve(args.preset, args.host, args.port)
+        if args.command == "sweep":
+            from .sweep_cli import cmd_sweep
+            return cmd_sweep(args, BadInput)
         return EXIT_BAD_INPUT
     except BadInput as e:
         for ln in e.lines:

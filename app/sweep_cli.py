@@ -1,0 +1,262 @@
+"""`formation-designer sweep SPEC.json --out DIR`: many runs on a local Dask cluster or an existing one.
+
+The method (spec, variants, one run -> one row, the cluster) is core.sweeps; this module reads the
+spec, checks the folder, shows the progress and writes the files of DIR:
+
+- results.csv, results.parquet: one row per run (core.sweeps: varied values, sample and seed, every
+  scalar of summary.json, run_wall_s, worker, error);
+- sweep.json: the spec as run, the versions of the programs, where it ran and how long it took;
+- sweep.png: the spec's ``plot`` (mean and 95 % interval over the samples when samples > 1);
+- runs.jsonl: the journal of finished runs (keyed by a hash of each run's preset): the same command
+  started again after an interruption runs only what is missing;
+- runs/<run_id>/ (with --keep-runs): preset.json, summary.json and trajectory.csv of each run.
+"""
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import shutil
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+
+from core.preset import atomic_write
+
+RESULTS_CSV = "results.csv"
+RESULTS_PARQUET = "results.parquet"
+SWEEP_JSON = "sweep.json"
+FIGURE = "sweep.png"
+JOURNAL = "runs.jsonl"
+RUNS = "runs"
+OUR_FILES = (RESULTS_CSV, RESULTS_PARQUET, SWEEP_JSON, FIGURE, JOURNAL)
+VERSIONED = ("formation-designer", "numpy", "scipy", "numba", "pydantic", "dask", "distributed", "pandas",
+             "pyarrow", "matplotlib")
+
+
+def add_parser(sub) -> None:
+    """Register the `sweep` subcommand on app.cli's subparsers."""
+    w = sub.add_parser("sweep", help="run a sweep or Monte Carlo study of a preset (Dask: here or on a cluster)",
+                       description="Run every variant of a sweep spec (README, 'Sweeps and Monte Carlo'); write "
+                       "results.csv, results.parquet, sweep.json and the plot to --out. An interrupted sweep "
+                       "resumes when started again with the same spec and folder.")
+    w.add_argument("spec", metavar="SPEC.json", help="sweep spec (base preset, vary, samples, perturb, seed, plot)")
+    w.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    w.add_argument("--scheduler", metavar="ADDRESS",
+                   help="an existing Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)")
+    w.add_argument("--workers", type=_workers, metavar="N",
+                   help="worker processes of the local cluster (default: one per core; 0: in this process)")
+    w.add_argument("--force", action="store_true", help="start over in a folder that holds another sweep's results")
+    w.add_argument("--keep-runs", action="store_true",
+                   help="also keep each run's preset, summary and trajectory in DIR/runs/<id>/")
+
+
+def _workers(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if not 0 <= n <= 1024:
+        raise argparse.ArgumentTypeError(f"{n} must be from 0 to 1024")
+    return n
+
+
+def versions() -> dict[str, str | None]:
+    """The installed versions of the programs a sweep's numbers depend on (None: not installed)."""
+    out: dict[str, str | None] = {"python": sys.version.split()[0]}
+    for name in VERSIONED:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _read_spec(path: str, bad):
+    p = Path(path)
+    try:
+        if not p.is_file():
+            raise bad(f"{path}: " + ("is a folder, not a sweep spec" if p.is_dir() else "does not exist"))
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise bad(f"{path}: cannot be read ({getattr(e, 'strerror', None) or e})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise bad(f"{path}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
+
+
+def _check_folder(out: Path, spec: dict, force: bool, bad) -> tuple[bool, list[Path]]:
+    """(whether out holds an earlier, unfinished or finished, run of this same spec: resume; the files
+    --force is to remove). Raises bad for a folder of another sweep's results without --force."""
+    if out.exists() and not out.is_dir():
+        raise bad(f"--out: {out} exists and is not a folder")
+    if not out.is_dir():
+        return False, []
+    ours = [n for n in OUR_FILES if (out / n).exists()]
+    if not ours:
+        return False, []
+    earlier = None
+    try:
+        earlier = json.loads((out / SWEEP_JSON).read_text(encoding="utf-8")).get("spec")
+    except (OSError, ValueError, AttributeError):
+        pass
+    if earlier == spec and (out / JOURNAL).exists() and not force:
+        return True, []
+    if not force:
+        what = "another sweep" if earlier is not None else "files of a sweep"
+        raise bad(f"--out: the folder {out} holds {what} ({', '.join(ours)}); nothing was overwritten. Use --force "
+                  "to start over there, or choose another folder with --out.")
+    return False, [out / n for n in ours] + ([out / RUNS] if (out / RUNS).is_dir() else [])
+
+
+def sweep_figure(table, plot: dict, samples: int, title: str) -> bytes:
+    """The plot request as PNG bytes: y against x, one line per color value, with the 95 % interval
+    (shaded) when samples > 1. table: core.sweeps.plot_table."""
+    from .figures import _png, plt
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in table["x"])
+    cats = list(dict.fromkeys(table["x"])) if not numeric else []
+    groups = table.groupby("color", sort=False, dropna=False) if plot.get("color") else [(None, table)]
+    for key, g in groups:
+        xs = g["x"].astype(float) if numeric else [cats.index(v) for v in g["x"]]
+        label = f"{plot['color']} = {key}" if plot.get("color") else None
+        line, = ax.plot(xs, g["mean"], marker="o", label=label)
+        if samples > 1:
+            ax.fill_between(xs, g["lo"], g["hi"], color=line.get_color(), alpha=0.2, lw=0)
+    if not numeric:
+        ax.set_xticks(range(len(cats)), [str(c) for c in cats])
+    if plot.get("logx") and numeric:
+        ax.set_xscale("log")
+    if plot.get("logy"):
+        ax.set_yscale("log")
+    ax.set_xlabel(plot["x"])
+    ax.set_ylabel(plot["y"] + (" (mean, 95 % interval)" if samples > 1 else ""))
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    if plot.get("color"):
+        ax.legend()
+    fig.tight_layout()
+    return _png(fig)
+
+
+def _progress_bar(total_hint: int):
+    from tqdm import tqdm
+    tty = sys.stderr.isatty()
+    bar = tqdm(total=total_hint, desc="sweep", unit="run", file=sys.stderr, disable=not tty, leave=True,
+               mininterval=0.2, dynamic_ncols=True)
+
+    def cb(done: int, total: int) -> None:
+        if bar.total != total:
+            bar.total = total
+            bar.refresh()
+        bar.update(done - bar.n)
+    return bar, cb
+
+
+def _write_run(folder: Path, variant, out: dict) -> None:
+    from . import outputs
+    folder.mkdir(parents=True, exist_ok=True)
+    outputs.write_file(folder / "preset.json", variant.preset_json)
+    if out.get("summary") is not None:
+        outputs.write_summary(folder / outputs.SUMMARY_NAME, out["summary"])
+    if out.get("result") is not None:
+        outputs.write_trajectory(folder / outputs.TRAJECTORY_NAME, out["result"])
+
+
+def cmd_sweep(args, bad) -> int:
+    """`sweep SPEC.json --out DIR`: validate every variant, run them, write DIR's files; the exit code.
+
+    bad: app.cli.BadInput (raised for bad input: exit 2, nothing written)."""
+    from core import sweeps
+
+    from .paths import presets_dir
+    spec = _read_spec(args.spec, bad)
+    try:
+        plan = sweeps.parse_spec(spec, search=[Path(args.spec).resolve().parent, presets_dir()])
+    except sweeps.SweepError as e:
+        raise bad(f"{args.spec}: invalid sweep", *(f"  {ln}" for ln in e.errors)) from None
+    if args.scheduler and args.workers is not None:
+        raise bad("--workers: is for the local cluster; with --scheduler the cluster's own workers run the sweep")
+    out = Path(args.out)
+    resume, stale = _check_folder(out, plan.spec, args.force, bad)
+    try:
+        client, cluster = (None, None) if args.workers == 0 and not args.scheduler else \
+            sweeps.connect(args.scheduler, args.workers)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise bad(f"--scheduler: cannot connect to {args.scheduler} ({e})") from None
+    try:
+        for p in stale:                     # --force: the earlier sweep's files go
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise bad(f"--out: cannot create the folder {out} ({e.strerror or e})") from None
+        where = args.scheduler or ("this process" if client is None else
+                                   f"local cluster of {len(client.scheduler_info()['workers'])} workers")
+        info = {"spec": plan.spec, "runs": len(plan.variants), "where": where, "versions": versions(),
+                "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "finished": None}
+        atomic_write(out / SWEEP_JSON, json.dumps(info, indent=2) + "\n")
+        n_done = len(sweeps.read_journal(out / JOURNAL)) if resume else 0
+        if resume:
+            print(f"Resuming the sweep in {out}: {n_done} runs recorded there are not run again.", file=sys.stderr)
+        keep = bool(args.keep_runs)
+
+        def on_result(v, res):
+            if keep:
+                _write_run(out / RUNS / v.run_id, v, res)
+        bar, cb = _progress_bar(len(plan.variants))
+        t0 = time.perf_counter()
+        try:
+            rows = sweeps.run_plan(plan, workers=0 if client is None else None, client=client,
+                                   journal=out / JOURNAL, keep=keep, progress=cb, on_result=on_result)
+        except KeyboardInterrupt:
+            bar.close()
+            print(f"\nformation-designer: sweep interrupted; the finished runs are recorded in {out / JOURNAL}. "
+                  "Run the same command again to resume.", file=sys.stderr)
+            return 130
+        finally:
+            bar.close()
+        wall = time.perf_counter() - t0
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    df = sweeps.to_frame(rows, plan.columns)
+    buf = io.StringIO()
+    df.to_csv(buf, index=False)
+    atomic_write(out / RESULTS_CSV, buf.getvalue())
+    pq = io.BytesIO()
+    _parquet_safe(df).to_parquet(pq, index=False)
+    atomic_write(out / RESULTS_PARQUET, pq.getvalue())
+    written = [RESULTS_CSV, RESULTS_PARQUET, SWEEP_JSON, JOURNAL]
+    if plan.plot is not None:
+        table = sweeps.plot_table(df, plan.plot)
+        atomic_write(out / FIGURE, sweep_figure(table, plan.plot, plan.samples,
+                                                f"{plan.base.name}: {len(df)} runs"))
+        written.append(FIGURE)
+    if keep:
+        written.append(f"{RUNS}{os.sep}")
+    info["finished"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    info["wall_s"] = wall
+    failed = int(df["error"].notna().sum())
+    info["failed"] = failed
+    atomic_write(out / SWEEP_JSON, json.dumps(info, indent=2) + "\n")
+    conv = int(df["converged"].fillna(False).astype(bool).sum()) if "converged" in df else 0
+    print(f"{len(df)} runs ({where}, {wall:.1f} s): {conv} converged, {failed} failed.\n"
+          f"Wrote {out}{os.sep}: {', '.join(written)}")
+    return 0
+
+
+def _parquet_safe(df):
+    """Columns of mixed Python types (e.g. None and text, or varied lists as JSON) as text for parquet."""
+    out = df.copy()
+    for c in out.columns:
+        if out[c].dtype == object:
+            kinds = {type(v) for v in out[c] if v is not None and v == v}
+            if len(kinds) > 1 or (kinds and not kinds <= {str, bool}):
+                out[c] = out[c].map(lambda v: None if v is None or v != v else str(v))
+    return out
