@@ -492,7 +492,9 @@ def connect(scheduler: str | None, workers: int | None):
     if scheduler:
         return Client(scheduler, timeout="10s"), None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+    # its HTTP server (health, and the dashboard if bokeh is installed) on a free port of 127.0.0.1: the
+    # default :8787 of all interfaces may be taken, and nothing here should listen beyond this machine
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
                            host="127.0.0.1", silence_logs=40)
     return Client(cluster), cluster
 
