@@ -4,7 +4,9 @@ Each figure is the median of several repeats. Sections:
  1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel);
  2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step;
  3. one step's QP batch from a real run, solved by our GPNN (warm, cold), our batched exact
-    enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance.
+    enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance;
+ 4. a sweep of 32 paper-case runs (16 values of R x hold/exchange, 30 s each; 8 with --quick), one
+    after another in this process versus on a local Dask cluster of one worker process per core.
 """
 from __future__ import annotations
 
@@ -214,6 +216,51 @@ def qp_batch(repeats, step):
     return rows, {"qps": n_qp, "rounds": len(qps), "active_fraction": active, "step": step}
 
 
+def sweep_speedup(n_r, repeats, workers=None):
+    """Section 4: the same sweep (n_r values of R x hold/exchange on the paper's case) serial in this
+    process and on a local Dask cluster (core.sweeps); rows with wall time, ms per run and the speed-up.
+    The cluster's start-up and the workers' engine warm-up are timed apart; the sweep times are medians."""
+    import os
+
+    from core import sweeps
+    spec = {"base": str(default_preset()),
+            "vary": {"mpc.R": {"logspace": [1, 3, n_r]}, "coordination.scheme": ["hold", "exchange"]}}
+    plan = sweeps.parse_spec(spec)
+    n = len(plan.variants)
+    sweeps.warm_up()                                     # this process's kernels, as each worker's
+    drop = ("run_wall_s", "wall_time_s", "worker")
+
+    def rows_of(rows):
+        return [{k: v for k, v in r.items() if k not in drop} for r in rows]
+
+    def median_run(fn):        # (time, rows) of the median repeat, so that its rows explain its time
+        runs = sorted((_median_time(fn, 1) for _ in range(repeats)), key=lambda tr: tr[0])
+        return runs[len(runs) // 2]
+    t_serial, serial = median_run(lambda: sweeps.run_plan(plan, workers=0))
+    workers = workers or os.cpu_count() or 1
+    t0 = time.perf_counter()
+    client, cluster = sweeps.connect(None, workers)
+    try:
+        client.wait_for_workers(workers)
+        client.register_plugin(sweeps.EngineWarmup())
+        startup = time.perf_counter() - t0
+        t_cluster, par = median_run(lambda: sweeps.run_plan(plan, client=client))
+    finally:
+        client.close()
+        cluster.close()
+    same = rows_of(serial) == rows_of(par)
+    # speed-up = workers x busy / slower: how full the workers were kept (their runs' time over workers x
+    # wall) and how much longer a run took on a worker than in the serial loop (shared cores, caches)
+    run_s = sum(r["run_wall_s"] for r in serial), sum(r["run_wall_s"] for r in par)
+    return [{"mode": "serial, this process", "workers": 1, "runs": n, "wall_s": t_serial,
+             "per_run_ms": 1e3 * t_serial / n, "speedup": 1.0, "busy": run_s[0] / t_serial, "slower": 1.0,
+             "startup_s": None, "rows_equal": True},
+            {"mode": "local Dask cluster", "workers": workers, "runs": n, "wall_s": t_cluster,
+             "per_run_ms": 1e3 * t_cluster / n, "speedup": t_serial / t_cluster,
+             "busy": run_s[1] / (workers * t_cluster), "slower": run_s[1] / run_s[0], "startup_s": startup,
+             "rows_equal": same}]
+
+
 def _fmt(v, nd=3):
     if v is None:
         return "-"
@@ -264,6 +311,14 @@ def main(argv=None) -> int:
                            f"3. One step's lateral QP batch (paper run, step {meta['step']}: {meta['qps']} QPs in "
                            f"{meta['rounds']} exchange rounds, {meta['active_fraction']:.0%} with an active "
                            "constraint), median of repeats"), flush=True)
+    out["sweep"] = sweep_speedup(4 if a.quick else 16, max(1, min(repeats, 3)))
+    print("\n" + table(out["sweep"], [("mode", "mode"), ("workers", "workers"), ("runs", "runs"),
+                                      ("wall_s", "sweep [s]"), ("per_run_ms", "per run [ms]"),
+                                      ("speedup", "speed-up"), ("busy", "workers busy"),
+                                      ("slower", "run time vs serial"), ("startup_s", "start-up + warm-up [s]"),
+                                      ("rows_equal", "rows equal serial")],
+                       "4. Sweep of paper-case runs (R x hold/exchange, 30 s each), serial vs local Dask cluster "
+                       "(median of repeats; start-up not in the sweep time)"), flush=True)
     if a.json:
         from core.preset import atomic_write
         atomic_write(a.json, json.dumps(out, indent=2, default=float))

@@ -113,19 +113,25 @@ def _check_folder(out: Path, spec: dict, force: bool, bad) -> tuple[bool, list[P
 
 
 def sweep_figure(table, plot: dict, samples: int, title: str) -> bytes:
-    """The plot request as PNG bytes: y against x, one line per color value, with the 95 % interval
-    (shaded) when samples > 1. table: core.sweeps.plot_table."""
+    """The plot request as PNG bytes: y against x, one line per combination of the other varied values
+    (the color path's value sets the colour, the rest the line style), with the 95 % interval (shaded)
+    when samples > 1. table: core.sweeps.plot_table."""
     from .figures import _png, plt
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in table["x"])
     cats = list(dict.fromkeys(table["x"])) if not numeric else []
-    groups = table.groupby("color", sort=False, dropna=False) if plot.get("color") else [(None, table)]
-    for key, g in groups:
+    colors = {c: f"C{i % 10}" for i, c in enumerate(dict.fromkeys(table["color"]))}
+    styles = ("-", "--", ":", "-.")
+    seen: dict = {}
+    for label, g in table.groupby("line", sort=False, dropna=False):
         xs = g["x"].astype(float) if numeric else [cats.index(v) for v in g["x"]]
-        label = f"{plot['color']} = {key}" if plot.get("color") else None
-        line, = ax.plot(xs, g["mean"], marker="o", label=label)
+        c = colors[g["color"].iloc[0]]
+        ls = styles[seen.setdefault(c, []).__len__() % len(styles)]
+        seen[c].append(label)
+        mean = g["mean"].where(g["mean"] > 0) if plot.get("logy") else g["mean"]   # 0 has no place on a log axis
+        ax.plot(xs, mean, marker="o", color=c, ls=ls, label=label or None)
         if samples > 1:
-            ax.fill_between(xs, g["lo"], g["hi"], color=line.get_color(), alpha=0.2, lw=0)
+            ax.fill_between(xs, g["lo"], g["hi"], color=c, alpha=0.2, lw=0)
     if not numeric:
         ax.set_xticks(range(len(cats)), [str(c) for c in cats])
     if plot.get("logx") and numeric:
@@ -133,11 +139,12 @@ def sweep_figure(table, plot: dict, samples: int, title: str) -> bytes:
     if plot.get("logy"):
         ax.set_yscale("log")
     ax.set_xlabel(plot["x"])
-    ax.set_ylabel(plot["y"] + (" (mean, 95 % interval)" if samples > 1 else ""))
+    ax.set_ylabel(plot["y"] + (" (mean, 95 % interval)" if samples > 1 else "")
+                  + (" (values <= 0 not drawn)" if plot.get("logy") and (table["mean"] <= 0).any() else ""))
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    if plot.get("color"):
-        ax.legend()
+    if table["line"].ne("").any():
+        ax.legend(fontsize=8)
     fig.tight_layout()
     return _png(fig)
 
@@ -234,7 +241,7 @@ def cmd_sweep(args, bad) -> int:
     atomic_write(out / RESULTS_PARQUET, pq.getvalue())
     written = [RESULTS_CSV, RESULTS_PARQUET, SWEEP_JSON, JOURNAL]
     if plan.plot is not None:
-        table = sweeps.plot_table(df, plan.plot)
+        table = sweeps.plot_table(df, plan.plot, plan.paths)
         atomic_write(out / FIGURE, sweep_figure(table, plan.plot, plan.samples,
                                                 f"{plan.base.name}: {len(df)} runs"))
         written.append(FIGURE)

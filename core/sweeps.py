@@ -41,6 +41,7 @@ import json
 import math
 import os
 import time
+import uuid
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -560,9 +561,10 @@ def _transient(row: dict) -> bool:
 def _run_dask(client, todo: dict[str, Variant], keep: bool, finish) -> None:
     from distributed import as_completed
     client.register_plugin(EngineWarmup())
+    token = uuid.uuid4().hex[:8]    # keys unique to this call: a key the scheduler still holds is not re-run
     futures = {}
     for rid, v in todo.items():
-        fut = client.submit(run_variant, v.preset_json, keep, key=f"formation-run-{rid}", pure=False)
+        fut = client.submit(run_variant, v.preset_json, keep, key=f"formation-run-{rid}-{token}", pure=False)
         futures[fut] = v
     try:
         for fut in as_completed(futures):
@@ -608,20 +610,25 @@ def sweep(spec, *, scheduler: str | None = None, workers: int | None = None, cli
 Z95 = 1.959963984540054     # the standard normal's 97.5 % quantile
 
 
-def plot_table(df, plot: dict):
-    """The points of a plot request: one row per (color, x) with y's mean, its 95 % interval and n.
+def plot_table(df, plot: dict, paths: list[str] | None = None):
+    """The points of a plot request: one row per line and x with y's mean, its 95 % interval and n.
 
-    y's finite values over the samples of a grid point are averaged (booleans as 0/1: the fraction);
-    the interval is Student's t for a mean (n > 1) and Wilson's score interval for a fraction, so that
-    "all 20 converged" is not reported as certain. With one sample lo = hi = the value. Columns:
-    color (or None), x, mean, lo, hi, n (finite values), runs (rows).
+    A line is one combination of the varied values other than x (``paths``: the vary paths; default
+    x and color), so that nothing varied is averaged over except the samples. y's finite values over
+    the samples of a point are averaged (booleans as 0/1: the fraction); the interval is Student's t
+    for a mean (n > 1) and Wilson's score interval for a fraction, so that "all 20 converged" is not
+    reported as certain. With one sample lo = hi = the value. Columns: line (e.g. 'coordination.scheme =
+    hold, duration = 30'), color (the color path's value, or None), x, mean, lo, hi, n (finite values),
+    runs (rows).
     """
     import pandas as pd
     from scipy import stats
 
     x, y, color = plot["x"], plot["y"], plot.get("color")
+    paths = list(paths) if paths is not None else [p for p in (color, x) if p]
+    others = ([color] if color else []) + [_vary_column(p) for p in paths if p not in (x, color)]
     out = []
-    keys = [color, x] if color else [x]
+    keys = [*others, x]
     for key, g in df.groupby(keys, sort=False, dropna=False):
         key = key if isinstance(key, tuple) else (key,)
         col = g[y] if y in g else pd.Series([], dtype=float)
@@ -639,6 +646,7 @@ def plot_table(df, plot: dict):
         elif n > 1:
             h = float(stats.t.ppf(0.975, n - 1) * vals.std(ddof=1) / math.sqrt(n))
             lo, hi = mean - h, mean + h
-        out.append({"color": key[0] if color else None, "x": key[-1], "mean": mean, "lo": lo, "hi": hi,
-                    "n": n, "runs": len(g)})
-    return pd.DataFrame(out, columns=["color", "x", "mean", "lo", "hi", "n", "runs"])
+        line = ", ".join(f"{k} = {v}" for k, v in zip(others, key[:-1], strict=True))
+        out.append({"line": line, "color": key[0] if color else None, "x": key[-1], "mean": mean, "lo": lo,
+                    "hi": hi, "n": n, "runs": len(g)})
+    return pd.DataFrame(out, columns=["line", "color", "x", "mean", "lo", "hi", "n", "runs"])

@@ -338,3 +338,16 @@ def test_plot_table_intervals_against_closed_forms():
     # Wilson with p = 1, n = 4: lower end n / (n + z^2)
     assert f["mean"] == 1.0 and f["hi"] == pytest.approx(1.0)
     assert f["lo"] == pytest.approx(4 / (4 + 1.959963984540054 ** 2), rel=1e-12)
+
+
+def test_plot_lines_keep_the_other_varied_values_apart():
+    df = pd.DataFrame({"mpc.R": [1, 2, 1, 2], "duration": [30.0, 30.0, 120.0, 120.0], "y": [1.0, 2.0, 10.0, 20.0],
+                       "coordination.scheme": ["hold"] * 4})
+    t = sweeps.plot_table(df, {"x": "mpc.R", "y": "y", "color": "coordination.scheme"},
+                          ["mpc.R", "coordination.scheme", "duration"])
+    assert t["line"].tolist() == ["coordination.scheme = hold, duration = 30.0"] * 2 + [
+        "coordination.scheme = hold, duration = 120.0"] * 2
+    assert t["mean"].tolist() == [1.0, 2.0, 10.0, 20.0]          # not averaged over the durations
+    from app.sweep_cli import sweep_figure
+    assert sweep_figure(t, {"x": "mpc.R", "y": "y", "color": "coordination.scheme", "logy": True}, 1,
+                        "t").startswith(PNG_MAGIC)
