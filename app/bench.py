@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -228,6 +229,7 @@ def sweep_speedup(n_r, repeats, workers=None):
     plan = sweeps.parse_spec(spec)
     n = len(plan.variants)
     sweeps.warm_up()                                     # this process's kernels, as each worker's
+    load = [os.getloadavg()[0]]                          # other programs on the cores change the speed-up
     drop = ("run_wall_s", "wall_time_s", "worker")
 
     def rows_of(rows):
@@ -249,16 +251,17 @@ def sweep_speedup(n_r, repeats, workers=None):
         client.close()
         cluster.close()
     same = rows_of(serial) == rows_of(par)
+    load.append(os.getloadavg()[0])
     # speed-up = workers x busy / slower: how full the workers were kept (their runs' time over workers x
     # wall) and how much longer a run took on a worker than in the serial loop (shared cores, caches)
     run_s = sum(r["run_wall_s"] for r in serial), sum(r["run_wall_s"] for r in par)
     return [{"mode": "serial, this process", "workers": 1, "runs": n, "wall_s": t_serial,
              "per_run_ms": 1e3 * t_serial / n, "speedup": 1.0, "busy": run_s[0] / t_serial, "slower": 1.0,
-             "startup_s": None, "rows_equal": True},
+             "startup_s": None, "rows_equal": True, "load_before": load[0], "load_after": load[1]},
             {"mode": "local Dask cluster", "workers": workers, "runs": n, "wall_s": t_cluster,
              "per_run_ms": 1e3 * t_cluster / n, "speedup": t_serial / t_cluster,
              "busy": run_s[1] / (workers * t_cluster), "slower": run_s[1] / run_s[0], "startup_s": startup,
-             "rows_equal": same}]
+             "rows_equal": same, "load_before": load[0], "load_after": load[1]}]
 
 
 def _fmt(v, nd=3):
@@ -318,7 +321,9 @@ def main(argv=None) -> int:
                                       ("slower", "run time vs serial"), ("startup_s", "start-up + warm-up [s]"),
                                       ("rows_equal", "rows equal serial")],
                        "4. Sweep of paper-case runs (R x hold/exchange, 30 s each), serial vs local Dask cluster "
-                       "(median of repeats; start-up not in the sweep time)"), flush=True)
+                       "(median of repeats; start-up not in the sweep time; 1-min load average "
+                       f"{out['sweep'][0]['load_before']:.2f} before, {out['sweep'][0]['load_after']:.2f} after, "
+                       f"{os.cpu_count()} cores)"), flush=True)
     if a.json:
         from core.preset import atomic_write
         atomic_write(a.json, json.dumps(out, indent=2, default=float))
