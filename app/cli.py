@@ -224,7 +224,7 @@ def _check_out_dir(out: Path, force: bool) -> None:
                            "or choose another folder with --out.")
 
 
-def _progress(total: int, label: str):
+def _progress(total: int, label: str, unit: str = "step"):
     from tqdm import tqdm
     tty = sys.stderr.isatty()
     try:
@@ -233,7 +233,7 @@ def _progress(total: int, label: str):
         size = None
     known = size is not None and size.columns > 0 and size.lines > 0
     # A terminal that reports no size (some ptys, CI) would get no bar at all: assume 80 x 24 there.
-    bar = tqdm(total=total, desc=label, unit="step", file=sys.stderr, dynamic_ncols=known,
+    bar = tqdm(total=total, desc=label, unit=unit, file=sys.stderr, dynamic_ncols=known,
                ncols=None if known else 80, nrows=None if known else 24, disable=not tty, leave=True,
                mininterval=0.2)
 

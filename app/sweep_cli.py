@@ -149,20 +149,6 @@ def sweep_figure(table, plot: dict, samples: int, title: str) -> bytes:
     return _png(fig)
 
 
-def _progress_bar(total_hint: int):
-    from tqdm import tqdm
-    tty = sys.stderr.isatty()
-    bar = tqdm(total=total_hint, desc="sweep", unit="run", file=sys.stderr, disable=not tty, leave=True,
-               mininterval=0.2, dynamic_ncols=True)
-
-    def cb(done: int, total: int) -> None:
-        if bar.total != total:
-            bar.total = total
-            bar.refresh()
-        bar.update(done - bar.n)
-    return bar, cb
-
-
 def _write_run(folder: Path, variant, out: dict) -> None:
     from . import outputs
     folder.mkdir(parents=True, exist_ok=True)
@@ -189,8 +175,10 @@ def cmd_sweep(args, bad) -> int:
         raise bad("--workers: is for the local cluster; with --scheduler the cluster's own workers run the sweep")
     out = Path(args.out)
     resume, stale = _check_folder(out, plan.spec, args.force, bad)
+    recorded = sweeps.read_journal(out / JOURNAL) if resume else {}
+    nothing_to_run = all(v.run_id in recorded for v in plan.variants)
     try:
-        client, cluster = (None, None) if args.workers == 0 and not args.scheduler else \
+        client, cluster = (None, None) if nothing_to_run or args.workers == 0 and not args.scheduler else \
             sweeps.connect(args.scheduler, args.workers)
     except (OSError, TimeoutError, ValueError) as e:
         raise bad(f"--scheduler: cannot connect to {args.scheduler} ({e})") from None
@@ -206,15 +194,16 @@ def cmd_sweep(args, bad) -> int:
         info = {"spec": plan.spec, "runs": len(plan.variants), "where": where, "versions": versions(),
                 "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "finished": None}
         atomic_write(out / SWEEP_JSON, json.dumps(info, indent=2) + "\n")
-        n_done = len(sweeps.read_journal(out / JOURNAL)) if resume else 0
         if resume:
-            print(f"Resuming the sweep in {out}: {n_done} runs recorded there are not run again.", file=sys.stderr)
+            print(f"Resuming the sweep in {out}: {len(recorded)} runs recorded there are not run again.",
+                  file=sys.stderr)
         keep = bool(args.keep_runs)
 
         def on_result(v, res):
             if keep:
                 _write_run(out / RUNS / v.run_id, v, res)
-        bar, cb = _progress_bar(len(plan.variants))
+        from .cli import _progress  # the run command's bar (terminals that report no size too)
+        bar, cb = _progress(len({v.run_id for v in plan.variants}), "sweep", unit="run")
         t0 = time.perf_counter()
         try:
             rows = sweeps.run_plan(plan, workers=0 if client is None else None, client=client,
