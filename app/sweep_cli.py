@@ -229,9 +229,16 @@ def cmd_sweep(args, bad) -> int:
     _parquet_safe(df).to_parquet(pq, index=False)
     atomic_write(out / RESULTS_PARQUET, pq.getvalue())
     written = [RESULTS_CSV, RESULTS_PARQUET, SWEEP_JSON, JOURNAL]
-    if plan.plot is not None:
-        table = sweeps.plot_table(df, plan.plot, plan.paths)
-        atomic_write(out / FIGURE, sweep_figure(table, plan.plot, plan.samples,
+    plot = plan.plot
+    if plot is not None:
+        try:
+            plot = {**plot, "y": sweeps.resolve_column(plot["y"], list(df.columns), "plot.y")}
+        except sweeps.SweepError as e:      # columns unknown before the runs (they all failed): no figure
+            print(f"formation-designer: no {FIGURE}: {e}", file=sys.stderr)
+            plot = None
+    if plot is not None:
+        table = sweeps.plot_table(df, plot, plan.paths)
+        atomic_write(out / FIGURE, sweep_figure(table, plot, plan.samples,
                                                 f"{plan.base.name}: {len(df)} runs"))
         written.append(FIGURE)
     if keep:

@@ -87,7 +87,8 @@ class Plan:
     variants: list[Variant]
     plot: dict | None
     samples: int
-    columns: list[str] = field(default_factory=list)    # of a row, known before anything runs
+    columns: list[str] = field(default_factory=list)    # of a row, known before anything runs (from a
+    # one-step run of the first variant; only the leading ones, up to 'error', if that run fails)
 
 
 # ---------------------------------------------------------------- spec parsing and validation
@@ -305,8 +306,8 @@ def parse_spec(spec, search=()) -> Plan:
         norm["plot"] = plot
     plan = Plan(spec=norm, base=base, paths=list(values), variants=variants, plot=plot, samples=samples)
     plan.columns = _row_columns(plan)
-    if plot is not None:
-        plot["y"] = _resolve_column(plot["y"], plan.columns, "plot.y")
+    if plot is not None and "error" not in plan.columns[-1:]:      # known columns: check y now
+        plot["y"] = resolve_column(plot["y"], plan.columns, "plot.y")
     return plan
 
 
@@ -333,7 +334,7 @@ def _parse_plot(plot, paths: list[str]) -> dict | None:
             "logy": bool(plot.get("logy", False))}
 
 
-def _resolve_column(name: str, columns: list[str], where: str) -> str:
+def resolve_column(name: str, columns: list[str], where: str) -> str:
     """A column, or a group of the summary (e.g. 'settling_time') standing for its first column."""
     if name in columns:
         return name
@@ -414,7 +415,10 @@ def _row_columns(plan: Plan) -> list[str]:
         return head
     data = json.loads(plan.variants[0].preset_json)
     data["duration"] = data["mpc"]["T"]
-    summary, _ = simulate_preset(json.dumps(data), backend="numpy")
+    try:
+        summary, _ = simulate_preset(json.dumps(data), backend="numpy")
+    except Exception:  # noqa: BLE001 - a run that fails is reported by its row; the columns are then unknown
+        return head
     return [*head, *flatten(summary), "run_wall_s", "worker"]
 
 

@@ -381,3 +381,15 @@ def test_progress_bar_with_time_left_on_a_terminal(tmp_path):
     assert os.WEXITSTATUS(status) == 0, text
     assert "sweep:" in text and "3/3" in text and "100%" in text and "<00:00" in text   # done / total, time left
     assert "run" in text and (out / "results.csv").is_file()
+
+
+def test_every_run_failing_still_gives_the_table(tmp_path, monkeypatch, capsys):
+    def broken(preset_json, backend="auto"):
+        raise RuntimeError("engine broken in the test")
+    monkeypatch.setattr(sweeps, "simulate_preset", broken)
+    out = tmp_path / "out"
+    spec = _spec(plot={"x": "mpc.R", "y": "converged"})
+    assert _serial(tmp_path, spec, out) == 0
+    df = pd.read_csv(out / "results.csv")
+    assert len(df) == 4 and (df["error"] == "RuntimeError: engine broken in the test").all()
+    assert not (out / "sweep.png").exists() and "no sweep.png" in capsys.readouterr().err
