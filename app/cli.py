@@ -4,6 +4,7 @@
     formation-designer check PRESET
     formation-designer serve [PRESET] [--host H] [--port P]      (also: formation-designer, no arguments)
     formation-designer bench [--json FILE] [--quick]
+    formation-designer sweep SPEC.json --out DIR [--scheduler ADDRESS] [--workers N] [--force] [--keep-runs]
 
 Exit codes: 0 success, 2 bad input (a message on stderr names the problem; nothing is written),
 1 an unexpected internal error, 130 interrupted.
@@ -97,6 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmark the solvers", add_help=False,
                        description="Benchmark (arguments are passed to app.bench).")
     b.add_argument("args", nargs=argparse.REMAINDER)
+
+    from .sweep_cli import add_parser as add_sweep
+    add_sweep(sub)
     return p
 
 
@@ -222,7 +226,7 @@ def _check_out_dir(out: Path, force: bool) -> None:
                            "or choose another folder with --out.")
 
 
-def _progress(total: int, label: str):
+def _progress(total: int, label: str, unit: str = "step"):
     from tqdm import tqdm
     tty = sys.stderr.isatty()
     try:
@@ -231,7 +235,7 @@ def _progress(total: int, label: str):
         size = None
     known = size is not None and size.columns > 0 and size.lines > 0
     # A terminal that reports no size (some ptys, CI) would get no bar at all: assume 80 x 24 there.
-    bar = tqdm(total=total, desc=label, unit="step", file=sys.stderr, dynamic_ncols=known,
+    bar = tqdm(total=total, desc=label, unit=unit, file=sys.stderr, dynamic_ncols=known,
                ncols=None if known else 80, nrows=None if known else 24, disable=not tty, leave=True,
                mininterval=0.2)
 
@@ -388,6 +392,9 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_check(args)
         if args.command == "serve":
             return cmd_serve(args.preset, args.host, args.port)
+        if args.command == "sweep":
+            from .sweep_cli import cmd_sweep
+            return cmd_sweep(args, BadInput)
         return EXIT_BAD_INPUT
     except BadInput as e:
         for ln in e.lines:
