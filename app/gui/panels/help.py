@@ -8,7 +8,9 @@ TOUR = """#### A tour
    whether the leader reaches every follower.
 2. **Design**: drag the coloured rings (the pattern's *slots*) around the leader, even while the run
    plays; switch *Drag* to move start poses. Pick a shape under *Pattern templates*. Click one robot
-   and then another to add or remove the arrow between them. *Undo* / *Redo* every edit.
+   and then another to add or remove the arrow between them. *Undo* / *Redo* every edit. Under
+   *Bodies and obstacles*, give the robots a body and put obstacles in the way (drag them in the
+   *Obstacles* mode); contacts show as red marks and in the status.
 3. **Graph**: who listens to whom (matrix *A*, row = receiver) and whom the leader talks to (*B*).
 4. **Parameters**: horizons, weights, limits, the leader's motion, the scheme and the solver.
 5. **Analysis**: the design in words, and the stability curve against *R*.
@@ -34,6 +36,8 @@ GLOSSARY = """#### Symbols (Xiao & Chen, IEEE Access 2019)
   until they agree; their last inputs held (Remark 2); ignored (19).
 - **GPNN**: the projection neural network (38)–(40) that solves each robot's quadratic program.
 - **spectral radius**: how much the linearised heading errors grow (> 1) or shrink (< 1) per step.
+- **body radius r**: two robots touch when their centres are closer than 2 r; with *avoid* each follower
+  slows down or stops when a contact is due at the next sample (its turn rate stays the MPC's).
 """
 
 
