@@ -1,6 +1,7 @@
 """Formation Designer's command line.
 
     formation-designer run PRESET [--out DIR] [--solver gpnn|exact] [--duration S] [--force]
+                           [--html] [--gif] [--mp4] [--fps F] [--size WxH] [--format png|svg|pdf] [--paper-figures]
     formation-designer check PRESET
     formation-designer serve [PRESET] [--host H] [--port P]      (also: formation-designer, no arguments)
     formation-designer bench [--json FILE] [--quick]
@@ -18,6 +19,8 @@ from pathlib import Path
 
 from core.metrics import deviation_text
 from core.preset import PresetError
+
+from . import share
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -83,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--solver", choices=("gpnn", "exact"), help="QP solver (default: the preset's)")
     r.add_argument("--duration", type=_duration, metavar="S", help="simulated time in s (default: the preset's)")
     r.add_argument("--force", action="store_true", help="overwrite files of an earlier run in the output folder")
+    share.add_arguments(r)      # --html, --gif, --mp4, --fps, --size, --format, --paper-figures
 
     c = sub.add_parser("check", help="validate a preset and explain the design",
                        description="Validate a preset and explain what the design will do.")
@@ -196,13 +200,15 @@ def cmd_check(args) -> int:
 
 # ---------------------------------------------------------------- run
 
-def _output_files() -> list[str]:
-    from .figures import FIGURE_NAMES
+def _output_files(args=None) -> list[str]:
+    from .figures import FIGURE_NAMES, figure_names
     from .outputs import SUMMARY_NAME, TRAJECTORY_NAME
-    return [SUMMARY_NAME, TRAJECTORY_NAME, *FIGURE_NAMES]
+    if args is None:
+        return [SUMMARY_NAME, TRAJECTORY_NAME, *FIGURE_NAMES]
+    return [SUMMARY_NAME, TRAJECTORY_NAME, *figure_names(args.format), *share.file_names(args)]
 
 
-def _check_out_dir(out: Path, force: bool) -> None:
+def _check_out_dir(out: Path, force: bool, args=None) -> None:
     if out.exists() and not out.is_dir():
         raise BadInput(f"--out: {out} exists and is not a folder")
     anc = out
@@ -213,7 +219,7 @@ def _check_out_dir(out: Path, force: bool) -> None:
     if not os.access(anc, os.W_OK | os.X_OK):
         raise BadInput(f"--out: cannot write into {anc} (permission denied)")
     if out.is_dir() and not force:
-        existing = [n for n in _output_files() if (out / n).exists()]
+        existing = [n for n in _output_files(args) if (out / n).exists()]
         if existing:
             raise BadInput(f"--out: the folder {out} already holds the results of a run "
                            f"({', '.join(existing)}); nothing was overwritten. Use --force to overwrite, "
@@ -299,8 +305,11 @@ def cmd_run(args) -> int:
             lines = [("--duration" + ln[len("duration"):]) if ln.startswith("duration") else ln for ln in e.errors]
             raise BadInput(*lines) from None
     _check_size(sc, "--duration" if args.duration is not None else f"{args.preset}: duration")
+    problem = share.frame_problem(args, sc.duration)
+    if problem:
+        raise BadInput(problem)
     out = Path(args.out) if args.out else Path("out") / Path(args.preset).stem
-    _check_out_dir(out, args.force)
+    _check_out_dir(out, args.force, args)
 
     # Validated: from here on, bad designs are simulated and explained, not rejected.
     from core.metrics import summarize
@@ -315,7 +324,7 @@ def cmd_run(args) -> int:
         bar.close()
     summary = summarize(result, an)
 
-    _check_out_dir(out, args.force)     # the folder may have appeared while we simulated
+    _check_out_dir(out, args.force, args)     # the folder may have appeared while we simulated
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -325,14 +334,15 @@ def cmd_run(args) -> int:
     try:
         outputs.write_summary(out / outputs.SUMMARY_NAME, summary)
         outputs.write_trajectory(out / outputs.TRAJECTORY_NAME, result)
-        for name, png in figures.all_figures(result).items():
+        for name, png in figures.all_figures(result, args.format).items():
             outputs.write_file(out / name, png)
+        share.write(args, result, out)
     except OSError as e:     # disk full, folder removed or made read-only meanwhile: not a bug
         print(f"{PROG}: cannot write the results to {out}: {e.strerror or e}"
               + (f" ({e.filename})" if e.filename else "") + ". Files already written are complete.",
               file=sys.stderr)
         return EXIT_INTERNAL
-    print(_human_summary(outputs.json_safe(summary), sc, an.sentences(sc.scheme), out, _output_files()))
+    print(_human_summary(outputs.json_safe(summary), sc, an.sentences(sc.scheme), out, _output_files(args)))
     return EXIT_OK
 
 

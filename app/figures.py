@@ -39,9 +39,18 @@ def _colors(M: int):
     return [cmap(i % cmap.N) for i in range(M)]
 
 
-def _png(fig) -> bytes:
+FORMATS = ("png", "svg", "pdf")
+# no creation date in vector files: the same run gives the same bytes
+_METADATA = {"png": None, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+
+
+def save_figure(fig, fmt: str = "png") -> bytes:
+    """The figure as PNG (DPI), SVG or PDF bytes; closes it."""
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown figure format {fmt!r} (one of {', '.join(FORMATS)})")
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
+    with plt.rc_context({"svg.hashsalt": "formation-designer"}):
+        fig.savefig(buf, format=fmt, dpi=DPI, metadata=_METADATA[fmt])
     plt.close(fig)
     return buf.getvalue()
 
@@ -113,7 +122,7 @@ def _label_directions(points: np.ndarray, path: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def trajectories_png(result) -> bytes:
+def trajectories_png(result, fmt: str = "png") -> bytes:
     """PNG of the leader's and followers' paths in the plane (x, y in m) of a core Result."""
     sc = result.scenario
     P, L = result.poses, result.leader
@@ -155,7 +164,7 @@ def trajectories_png(result) -> bytes:
     ax.set_title("Trajectories\n" + _title(result), fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best", framealpha=0.85)
-    return _png(fig)
+    return save_figure(fig, fmt)
 
 
 def _series_panel(ax, t, Y, leader=None, steps=False, unit="", name=""):
@@ -200,13 +209,13 @@ def _limit_lines(ax, data: np.ndarray, lo: float, hi: float, name: str, unit: st
                 transform=ax.transAxes, ha="right", va="bottom", fontsize=8, color="tab:red")
 
 
-def _input_png(result, which: str) -> bytes:
+def _input_png(result, which: str, fmt: str = "png") -> bytes:
     sc = result.scenario
     K = result.steps
     fig, ax = plt.subplots(figsize=(9, 4.8), layout="constrained")
     if K == 0:
         ax.text(0.5, 0.5, "no steps simulated", ha="center", va="center", transform=ax.transAxes)
-        return _png(fig)
+        return save_figure(fig, fmt)
     # Inputs are held over each period: draw them as steps, extended to the final time.
     t = result.t
     if which == "v":
@@ -223,20 +232,20 @@ def _input_png(result, which: str) -> bytes:
     ax.set_title(f"{title}\n" + _title(result), fontsize=10)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), ncol=1 if sc.M <= 10 else 2,
               framealpha=0.85)
-    return _png(fig)
+    return save_figure(fig, fmt)
 
 
-def velocities_png(result) -> bytes:
-    """PNG of the linear velocities v (m/s) over t (s), with the limits."""
-    return _input_png(result, "v")
+def velocities_png(result, fmt: str = "png") -> bytes:
+    """PNG (or fmt) of the linear velocities v (m/s) over t (s), with the limits."""
+    return _input_png(result, "v", fmt)
 
 
-def angular_velocities_png(result) -> bytes:
-    """PNG of the angular velocities omega (rad/s) over t (s), with the limits."""
-    return _input_png(result, "omega")
+def angular_velocities_png(result, fmt: str = "png") -> bytes:
+    """PNG (or fmt) of the angular velocities omega (rad/s) over t (s), with the limits."""
+    return _input_png(result, "omega", fmt)
 
 
-def errors_png(result) -> bytes:
+def errors_png(result, fmt: str = "png") -> bytes:
     """PNG of the consensus errors over t (s): e1 (rad), e2's z2 and z3 (m), and the largest of them (log)."""
     t = result.t
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, layout="constrained")
@@ -264,14 +273,18 @@ def errors_png(result) -> bytes:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85)
     fig.suptitle("Consensus errors\n" + _title(result), fontsize=10)
-    return _png(fig)
+    return save_figure(fig, fmt)
 
 
-def all_figures(result) -> dict[str, bytes]:
-    """{file name: PNG bytes} for every figure."""
-    return {
-        "trajectories.png": trajectories_png(result),
-        "velocities.png": velocities_png(result),
-        "angular_velocities.png": angular_velocities_png(result),
-        "errors.png": errors_png(result),
-    }
+def figure_names(fmt: str = "png") -> tuple[str, ...]:
+    """FIGURE_NAMES with the extension of fmt."""
+    return tuple(n.rsplit(".", 1)[0] + "." + fmt for n in FIGURE_NAMES)
+
+
+def all_figures(result, fmt: str = "png") -> dict[str, bytes]:
+    """{file name: bytes} for every figure, as PNG (default), SVG or PDF."""
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown figure format {fmt!r} (one of {', '.join(FORMATS)})")
+    figs = (trajectories_png(result, fmt), velocities_png(result, fmt), angular_velocities_png(result, fmt),
+            errors_png(result, fmt))
+    return dict(zip(figure_names(fmt), figs, strict=True))
