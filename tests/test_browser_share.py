@@ -1,0 +1,127 @@
+"""The exported replay in real Chromium, opened from disk with the network switched off: the robots move
+while it plays, and the time slider seeks (forwards and back) to where trajectory.csv has them."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from browser_util import VIEWPORT, wait_for
+
+pytestmark = pytest.mark.browser
+
+R1 = np.array((31, 119, 180))       # look.PALETTE[0]
+
+
+@pytest.fixture(scope="module")
+def replay_file(tmp_path_factory, paper_run):
+    from app.gui import replay
+    path = tmp_path_factory.mktemp("replay") / "replay.html"
+    rep = replay.write(path, paper_run)
+    _, msgs = replay.decode(rep.html)
+    cam = {m["type"]: m for _, m in msgs if m["type"].startswith("SetCamera")}
+    return path, cam
+
+
+def _project(cam: dict, p: np.ndarray, W: float, H: float) -> tuple[float, float]:
+    """World point -> CSS pixel for the recorded initial camera (position, look_at, fov; +z up)."""
+    c = np.asarray(cam["SetCameraPositionMessage"]["position"], float)
+    at = np.asarray(cam["SetCameraLookAtMessage"]["look_at"], float)
+    fov = float(cam["SetCameraFovMessage"]["fov"])
+    fwd = (at - c) / np.linalg.norm(at - c)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(fwd, right)
+    d = p - c
+    f = (H / 2) / math.tan(fov / 2)
+    return W / 2 + f * (d @ right) / (d @ fwd), H / 2 + f * (d @ down) / (d @ fwd)
+
+
+def _window(img: np.ndarray, u: float, v: float, r: int = 10) -> np.ndarray:
+    u0, v0 = int(round(u)), int(round(v))
+    return img[max(v0 - r, 0):v0 + r + 1, max(u0 - r, 0):u0 + r + 1, :3].astype(int)
+
+
+def _body_near(img: np.ndarray, u: float, v: float) -> int:
+    """Pixels of R1's body colour (within a tolerance for shading) in a 21 x 21 window around (u, v)."""
+    return int((np.abs(_window(img, u, v) - R1).max(axis=-1) < 45).sum())
+
+
+def _r1_near(img: np.ndarray, u: float, v: float) -> int:
+    """Pixels of R1's body or its (lighter drawn) trail near (u, v): blue well above red, green above red
+    (no other of the paper's five colours, the grid or the leader's grey is like that)."""
+    w = _window(img, u, v)
+    return int(((w[..., 2] - w[..., 0] > 60) & (w[..., 1] > w[..., 0])).sum())
+
+
+def _shot(page) -> np.ndarray:
+    from io import BytesIO
+
+    from PIL import Image
+    return np.asarray(Image.open(BytesIO(page.screenshot())).convert("RGB"))
+
+
+def test_replay_plays_offline_and_the_slider_seeks(browser, replay_file, paper_run):
+    path, cam = replay_file
+    ctx = browser.new_context(viewport=VIEWPORT, offline=True)
+    asked: list[str] = []
+
+    def route(r):                    # the network is off; anything but the file itself is refused and noted
+        url = r.request.url
+        if url.startswith(("file:", "data:", "blob:")):
+            r.continue_()
+        else:
+            asked.append(url)
+            r.abort()
+    ctx.route("**/*", route)
+    page = ctx.new_page()
+    try:
+        page.goto(path.as_uri())
+        page.locator("#fd-caption", has_text="Paper, Section VI").wait_for(timeout=20_000)
+        slider = page.locator(".mantine-Slider-root").first
+        slider.wait_for(timeout=20_000)
+        clock = page.locator("input.mantine-NumberInput-input").first
+
+        # it plays by itself: the clock advances
+        t0 = float(clock.input_value())
+        wait_for(lambda: float(clock.input_value()) > t0 + 0.5, timeout=15, what="the replay's clock to advance")
+
+        canvas = page.locator("canvas").first.bounding_box()
+        assert canvas is not None
+        W, H = canvas["width"], canvas["height"]
+        track = slider.bounding_box()
+        assert track is not None
+
+        def seek(frac: float) -> float:
+            page.mouse.click(track["x"] + frac * track["width"], track["y"] + track["height"] / 2)
+            time.sleep(0.3)
+            return float(clock.input_value())
+
+        def r1_at(t: float) -> tuple[float, float]:
+            k = int(np.argmin(np.abs(paper_run.t - t)))
+            x, y = paper_run.poses[k, 0, :2]
+            u, v = _project(cam, np.array([x, y, 0.01]), W, H)
+            return canvas["x"] + u, canvas["y"] + v
+
+        t_late = seek(0.8)
+        assert 22.0 < t_late < 26.0
+        page.wait_for_timeout(400)
+        assert abs(float(clock.input_value()) - t_late) < 0.05            # a seek pauses the replay
+        late = r1_at(t_late)
+        early_pos = r1_at(4.0)
+        img = _shot(page)
+        assert _body_near(img, *late) > 5                                # R1 is where the CSV has it then
+        assert _r1_near(img, *early_pos) > 5                             # (its trail passed there)
+
+        t_early = seek(0.12)                                             # backwards
+        assert 2.5 < t_early < 5.0
+        page.wait_for_timeout(400)
+        img2 = _shot(page)
+        here = r1_at(t_early)
+        assert _body_near(img2, *here) > 5
+        assert _r1_near(img2, *late) == 0                                # neither R1 nor its trail there yet
+        assert asked == []
+    finally:
+        ctx.close()
