@@ -7,8 +7,7 @@ import time
 
 import numpy as np
 import pytest
-
-from browser_util import VIEWPORT, wait_for
+from browser_util import VIEWPORT, click_run, goto_tab, reset, row, wait_for
 
 pytestmark = pytest.mark.browser
 
@@ -125,3 +124,53 @@ def test_replay_plays_offline_and_the_slider_seeks(browser, replay_file, paper_r
         assert asked == []
     finally:
         ctx.close()
+
+
+def test_share_tab_downloads_the_run(tab, tmp_path):
+    """The Share tab's buttons hand the browser the run so far: a replay page whose last poses are the
+    session's, a GIF of 2 frames per simulated second, a plot as SVG and PNG, and the view as PNG."""
+    from io import BytesIO
+
+    from PIL import Image
+
+    from app.gui import replay
+    page, s = tab
+    reset(page, s)
+    click_run(page, "Play")
+    wait_for(lambda: s.sim_k >= 10, 30, what="ten steps")
+    click_run(page, "Pause")
+    wait_for(lambda: s.wait_idle() and not s.playing, 30, what="the pause")
+    k = s.sim_k
+    goto_tab(page, "Share")
+
+    def download(button: str):
+        with page.expect_download(timeout=30_000) as dl:
+            page.get_by_role("button", name=button).click()
+        path = tmp_path / dl.value.suggested_filename
+        dl.value.save_as(path)
+        return path
+
+    html = download("Export replay (HTML)")
+    assert html.name == "Paper-Section-VI-replay.html"
+    _, msgs = replay.decode(html.read_text(encoding="utf-8"))
+    assert len({t for t, _ in msgs}) == k + 1                   # t = 0 .. k T
+    last = [m["position"] for _, m in msgs if m["type"] == "SetPositionMessage" and m["name"] == "/robots/R1"][-1]
+    assert np.allclose(last[:2], s.sim.history("poses")[-1, 0, :2], atol=1e-9, rtol=0)
+
+    row(page, "Frames per second").locator("input").fill("2")
+    wait_for(lambda: s.views.panels.share.fps.value == 2, 10, what="the frame rate")
+    gif = download("Animation (GIF)")
+    with Image.open(gif) as im:
+        assert im.n_frames == int(np.floor(k * 0.1 * 2 + 1e-9)) + 1 and im.size == (800, 600)    # 2 per s
+
+    svg = download("Save plot (SVG)").read_text(encoding="utf-8")
+    assert svg.lstrip().startswith("<?xml") and "<svg" in svg and "R1" in svg and "heading consensus" in svg
+    png = download("Save plot (PNG)")
+    assert png.name == "Paper-Section-VI-e1.png" and png.read_bytes().startswith(b"\x89PNG")
+
+    view = download("Save the view (PNG)")
+    with Image.open(BytesIO(view.read_bytes())) as im:
+        a = np.asarray(im.convert("RGB"))
+    assert a.shape[0] > 100 and a.shape[1] > 100
+    assert len(np.unique(a.reshape(-1, 3), axis=0)) > 20         # the scene, not a blank image
+    assert not s.errors

@@ -179,6 +179,31 @@ class DownloadCsv:
 
 
 @dataclass(frozen=True)
+class ExportReplay:
+    """Download the run as one self-contained HTML replay (app.gui.replay)."""
+
+
+@dataclass(frozen=True)
+class ExportAnimation:
+    """Download the run as an animation: kind 'gif' or 'mp4', fps frames per simulated second, size (W, H) px."""
+    kind: Literal["gif", "mp4"]
+    fps: float
+    size: tuple[int, int]
+
+
+@dataclass(frozen=True)
+class SavePlot:
+    """Download one plot (a PlotSpec key) drawn by matplotlib from the same data: fmt 'png' or 'svg'."""
+    key: str
+    fmt: Literal["png", "svg"]
+
+
+@dataclass(frozen=True)
+class SaveView:
+    """Download the scene as the page shows it now, as PNG (rendered by the page)."""
+
+
+@dataclass(frozen=True)
 class Undo:
     """Back to the design before the last edit (a whole drag is one edit)."""
 
@@ -261,5 +286,6 @@ class Stop:
 Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | SetView | Select | SlotDrag | StartDrag
           | EditSlot | EditStart | EditHeading | SetParam | ToggleEdge | TogglePin | ChooseAdjRow | SetTopology
           | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | Undo | Redo
+          | ExportReplay | ExportAnimation | SavePlot | SaveView
           | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | Scrub | KeepGhost | ClearGhost
           | PredictionReady | PredictionFailed | Sync | Stop)

@@ -24,6 +24,7 @@ from .panels.params import ParamsPanel
 from .panels.plots import PLOT_POINTS, PlotsPanel
 from .panels.presets import PresetsPanel
 from .panels.run_bar import RunBar
+from .panels.share import SharePanel
 from .panels.wiring import Wiring
 from .scene import ClickCallback, DragCallback, SceneView
 from .state import ViewState
@@ -53,6 +54,7 @@ class Panels:
     plots: PlotsPanel
     presets: PresetsPanel
     help: HelpPanel
+    share: SharePanel
 
 
 def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Panels:
@@ -75,9 +77,11 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
         plots = PlotsPanel(gui, wiring, plots_tab)
     with tabs.add_tab("Presets", viser.Icon.FILE):
         presets = PresetsPanel(gui, wiring, p, bundled_presets())
+    with tabs.add_tab("Share", viser.Icon.SHARE):
+        share = SharePanel(gui, wiring)
     with tabs.add_tab("Help", viser.Icon.HELP):
         help_ = HelpPanel(gui)
-    return Panels(run, design, graph, params, analysis, plots, presets, help_)
+    return Panels(run, design, graph, params, analysis, plots, presets, help_, share)
 
 
 def prediction_paths(res: Result) -> list[np.ndarray]:
