@@ -180,12 +180,15 @@ class _Scene:
         plt.close(self.fig)
 
 
+def _scene(result: Result, size: tuple[int, int]) -> _Scene:
+    sc = result.scenario
+    return _Scene(result, size, f"{sc.preset.name}  ({sc.M} followers)")
+
+
 def frames(result: Result, fps: float = DEFAULT_FPS, size: tuple[int, int] = DEFAULT_SIZE) -> Iterator[np.ndarray]:
     """The animation's frames (H, W, 3) uint8, one per frame_times entry."""
     times, idx = frame_times(result, fps)
-    sc = result.scenario
-    title = f"{sc.preset.name}  ({sc.M} followers)"
-    scene = _Scene(result, size, title)
+    scene = _scene(result, size)
     try:
         for t, k in zip(times.tolist(), idx.tolist(), strict=True):
             yield scene.draw(k, t)
@@ -207,11 +210,21 @@ def _finish(tmp: Path, path: Path) -> None:
 
 
 def write_gif(path, result: Result, fps: float = DEFAULT_FPS, size: tuple[int, int] = DEFAULT_SIZE) -> int:
-    """Write the animation as a looping GIF (atomically); returns the number of frames."""
+    """Write the animation as a looping GIF (atomically); returns the number of frames.
+
+    One palette for all frames, taken from the last one (every trail, body and label is in it): the colours
+    do not flicker, each frame only maps to it, and the writer stores just what changed between frames."""
     from PIL import Image
     path = Path(path)
-    imgs = [Image.fromarray(f).quantize(colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-            for f in frames(result, fps, size)]
+    times, idx = frame_times(result, fps)
+    scene = _scene(result, size)
+    try:
+        palette = Image.fromarray(scene.draw(int(idx[-1]), float(times[-1]))).quantize(
+            colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        imgs = [Image.fromarray(scene.draw(k, t)).quantize(palette=palette, dither=Image.Dither.NONE)
+                for t, k in zip(times.tolist(), idx.tolist(), strict=True)]
+    finally:
+        scene.close()
     tmp = _temp_beside(path, ".gif")
     try:
         imgs[0].save(tmp, format="GIF", save_all=True, append_images=imgs[1:], duration=1000.0 / fps, loop=0,

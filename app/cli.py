@@ -336,13 +336,14 @@ def cmd_run(args) -> int:
         outputs.write_trajectory(out / outputs.TRAJECTORY_NAME, result)
         for name, png in figures.all_figures(result, args.format).items():
             outputs.write_file(out / name, png)
-        share.write(args, result, out)
+        took = share.write(args, result, out)
     except OSError as e:     # disk full, folder removed or made read-only meanwhile: not a bug
         print(f"{PROG}: cannot write the results to {out}: {e.strerror or e}"
               + (f" ({e.filename})" if e.filename else "") + ". Files already written are complete.",
               file=sys.stderr)
         return EXIT_INTERNAL
     print(_human_summary(outputs.json_safe(summary), sc, an.sentences(sc.scheme), out, _output_files(args)))
+    print(share.report(took, out), end="")
     return EXIT_OK
 
 

@@ -108,3 +108,17 @@ def write(args: argparse.Namespace, result, out: Path) -> dict[str, float]:
             (animation.write_gif if kind == "gif" else animation.write_mp4)(out / name, result, args.fps, args.size)
             took[name] = time.perf_counter() - t0
     return took
+
+
+def report(took: dict[str, float], out: Path) -> str:
+    """Lines naming each shared file with its size and the time it took ('' when there are none)."""
+    groups: dict[str, list[str]] = {}
+    for name in took:
+        key = "paper figures" if name.startswith("paper-") else name
+        groups.setdefault(key, []).append(name)
+    lines = []
+    for key, names in groups.items():
+        size = sum((out / n).stat().st_size for n in names if (out / n).exists())
+        secs = sum(took[n] for n in names)
+        lines.append(f"  {key}: {size / 1e6:.2f} MB, {secs:.1f} s")
+    return ("Shared:\n" + "\n".join(lines) + "\n") if lines else ""

@@ -220,6 +220,11 @@ def test_run_writes_the_shared_files(tmp_path):
                      "angular_velocities.svg", "errors.svg", "replay.html", "animation.gif", "animation.mp4",
                      *paper_figures.names("svg")}
     assert "replay.html" in p.stdout and "animation.mp4" in p.stdout
+    shared = p.stdout.split("Shared:\n")[1].splitlines()
+    assert [ln.split(":")[0].strip() for ln in shared] == ["paper figures", "replay.html", "animation.gif",
+                                                           "animation.mp4"]
+    mb = float(shared[1].split(":")[1].split("MB")[0])
+    assert mb == pytest.approx((out / "replay.html").stat().st_size / 1e6, abs=0.006)
     from PIL import Image
     with Image.open(out / "animation.gif") as im:
         assert im.n_frames == 6 and im.size == (160, 120)

@@ -73,7 +73,9 @@ def key_figures(result: Result) -> list[tuple[str, str]]:
         return f"{x:.3g} {unit}" if math.isfinite(x) else "n/a"
     return [
         ("followers", f"{sc.M}, scheme '{sc.scheme}', solver {sc.method}"),
-        ("duration", f"{float(result.t[-1]):g} s in steps of T = {sc.T:g} s"),
+        ("time", (f"0 to {float(result.t[-1]):g} s" if result.t[0] == 0 else
+                  f"{float(result.t[0]):g} to {float(result.t[-1]):g} s (the last part of the run; the replay's "
+                  "clock starts at 0)") + f" in steps of T = {sc.T:g} s"),
         ("final shape error", g(float(np.asarray(shape).ravel()[0]), "m")),
         ("final consensus error", f"{float(err[-1]):.3g}" if math.isfinite(float(err[-1])) else "n/a"),
         ("consensus error < 0.01", f"from {st:.3g} s" if st is not None else "never (within the run)"),
