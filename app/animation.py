@@ -27,12 +27,11 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 
 from core.simulate import Result  # noqa: E402
 
-from .gui.look import ARROW_V, LEADER_COLOR, PALETTE, body_size, edge_arrows  # noqa: E402
+from .gui.look import ARROW_V, LABELS_UP_TO, LEADER_COLOR, PALETTE, body_size, edge_arrows  # noqa: E402
 
 DEFAULT_FPS = 10.0
 DEFAULT_SIZE = (800, 600)
 MAX_FRAMES = 20_000
-LABELS_UP_TO = 20          # robot names are drawn for at most this many followers (as the designer's labels)
 _OUTLINE = ARROW_V[:4, :2].astype(float)     # the body's arrowhead in the plane, unit length, pointing +x
 _RING = np.c_[np.cos(np.linspace(0, 2 * np.pi, 33)), np.sin(np.linspace(0, 2 * np.pi, 33))] * 0.5
 

@@ -92,6 +92,18 @@ def test_replayed_poses_match_trajectory_csv(paper_run):
     assert checked == 301 * (M + 1)
 
 
+def test_a_hundred_followers_replay_without_names_and_at_their_poses():
+    from app.gui import replay
+    res = core.simulate(core.load_preset(ROOT / "presets" / "swarm-tree-100.json").with_preset_changes(duration=0.3))
+    page = replay.record(res).html
+    _, states = _replayed_states(page)
+    last = states[max(states)]
+    assert max(np.hypot(*(last[f"/robots/R{i + 1}"][0][:2] - res.poses[-1, i, :2])) for i in range(100)) < 1e-6
+    _, msgs = replay.decode(page)
+    hidden = {m["name"] for _, m in msgs if m["type"] == "SetSceneNodeVisibilityMessage" and not m["visible"]}
+    assert {f"/robots/R{i}/label" for i in range(1, 101)} <= hidden
+
+
 def test_replay_page_names_the_preset_and_key_figures(short_run):
     from app.gui import replay
     rep = replay.record(short_run)

@@ -21,6 +21,7 @@ _LEADER = np.array(LEADER_COLOR, np.uint8)
 Z_PRED, Z_TRAIL, Z_SLOT, Z_EDGE, Z_BODY = 0.001, 0.002, 0.004, 0.012, 0.01
 Z_SLOT_GIZMO, Z_START_GIZMO = 0.30, 0.34
 GIZMO_PX = 60.0
+LABELS_UP_TO = 20       # exported replays and animations name the robots only up to this many followers
 
 
 def color(i: int) -> RGB:

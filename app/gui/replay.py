@@ -33,7 +33,7 @@ from core.simulate import Result
 
 from .. import outputs
 from . import camera, look
-from .look import LEADER_COLOR
+from .look import LABELS_UP_TO, LEADER_COLOR
 from .scene import SceneView
 
 REPLAY_RATE = 10.0          # samples per simulated second at most (every sample of a run with T >= 0.1 s)
@@ -127,6 +127,9 @@ def record(result: Result, rate: float = REPLAY_RATE, size_wh: tuple[float, floa
         view = SceneView(server.scene, lambda *a: None, lambda *a: None)
         view.rebuild(p)
         view.show_design(p, "Off", True, set())
+        if sc.M > LABELS_UP_TO:              # a hundred names cover the formation: as in the animation
+            for r in view.robots:
+                r.label.visible = False
         reach = float(np.abs(sc.offsets).max(initial=0.0))
         view.show_scale(camera.nice(max(reach, 0.05)), reach + 3 * view.size)
         P, L = result.poses, result.leader
