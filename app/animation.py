@@ -135,6 +135,7 @@ class _Scene:
                              family="monospace", zorder=7,
                              bbox=dict(boxstyle="round,pad=0.3", fc="white", ec="0.7", alpha=0.9))
         ax.text(0.985, 0.985, title, transform=ax.transAxes, ha="right", va="top", fontsize=10, zorder=7,
+                parse_math=False,                       # a '$' in the preset's name is text, not math
                 bbox=dict(boxstyle="round,pad=0.3", fc="white", ec="0.7", alpha=0.9))
 
     def _grid(self, ax, c, half_w, half_h) -> None:

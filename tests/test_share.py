@@ -116,6 +116,14 @@ def test_replay_page_names_the_preset_and_key_figures(short_run):
     assert {"/edges", "/leader", "/slots", "/robots/R1", "/slots/R5/ghost"} <= names
 
 
+def test_replay_page_shows_a_preset_name_as_text(short_run):
+    from app.gui import replay
+    sc = short_run.scenario.with_preset_changes(name="<img src=x onerror=alert(1)>")
+    res = core.simulate(sc, duration=0.2)
+    page = replay.record(res).html
+    assert "<img src=x" not in page and "&lt;img src=x onerror=alert(1)&gt;" in page
+
+
 def test_replay_decimates_a_fine_run_to_ten_samples_per_second():
     from app.gui.replay import sample_indices
     t = np.arange(0, 301) * 0.02                    # T = 0.02 s
@@ -147,6 +155,12 @@ def test_gif_and_mp4_have_one_frame_per_tick_and_frames_differ(short_run, tmp_pa
     assert len(mp4) == 11
     assert np.abs(mp4[0] - mp4[-1]).mean() > 0.5
     assert not list(tmp_path.glob(".*"))             # no temporary file left
+
+
+def test_a_dollar_in_the_name_is_not_math(short_run, tmp_path):
+    sc = short_run.scenario.with_preset_changes(name=r"costs $\\foo$")
+    res = core.simulate(sc, duration=0.2)
+    assert animation.write_gif(tmp_path / "a.gif", res, fps=10, size=(160, 120)) == 3
 
 
 def test_frame_times_pick_the_nearest_sample(short_run):
