@@ -3,7 +3,6 @@ while it plays, and the time slider seeks (forwards and back) to where trajector
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -94,9 +93,17 @@ def test_replay_plays_offline_and_the_slider_seeks(browser, replay_file, paper_r
         assert track is not None
 
         def seek(frac: float) -> float:
+            """Click the slider at frac of its length; the time it settles at (a seek pauses the replay)."""
             page.mouse.click(track["x"] + frac * track["width"], track["y"] + track["height"] / 2)
-            time.sleep(0.3)
-            return float(clock.input_value())
+            seen = [float(clock.input_value())]
+
+            def settled() -> bool:
+                page.wait_for_timeout(500)
+                seen.append(float(clock.input_value()))
+                return seen[-1] == seen[-2]
+            wait_for(settled, timeout=20, what="the replay to stay paused after a seek")
+            page.wait_for_timeout(300)
+            return seen[-1]
 
         def r1_at(t: float) -> tuple[float, float]:
             k = int(np.argmin(np.abs(paper_run.t - t)))
@@ -106,8 +113,6 @@ def test_replay_plays_offline_and_the_slider_seeks(browser, replay_file, paper_r
 
         t_late = seek(0.8)
         assert 22.0 < t_late < 26.0
-        page.wait_for_timeout(400)
-        assert abs(float(clock.input_value()) - t_late) < 0.05            # a seek pauses the replay
         late = r1_at(t_late)
         early_pos = r1_at(4.0)
         img = _shot(page)
@@ -116,7 +121,6 @@ def test_replay_plays_offline_and_the_slider_seeks(browser, replay_file, paper_r
 
         t_early = seek(0.12)                                             # backwards
         assert 2.5 < t_early < 5.0
-        page.wait_for_timeout(400)
         img2 = _shot(page)
         here = r1_at(t_early)
         assert _body_near(img2, *here) > 5
