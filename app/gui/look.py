@@ -24,6 +24,7 @@ OBSTACLE_COLOR: RGB = (110, 110, 120)
 CONTACT_COLOR: RGB = (230, 0, 20)
 Z_SLOT_GIZMO, Z_START_GIZMO = 0.30, 0.34
 GIZMO_PX = 60.0
+LABELS_UP_TO = 20       # exported replays and animations name the robots only up to this many followers
 
 
 def color(i: int) -> RGB:
