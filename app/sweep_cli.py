@@ -116,7 +116,7 @@ def sweep_figure(table, plot: dict, samples: int, title: str) -> bytes:
     """The plot request as PNG bytes: y against x, one line per combination of the other varied values
     (the color path's value sets the colour, the rest the line style), with the 95 % interval (shaded)
     when samples > 1. table: core.sweeps.plot_table."""
-    from .figures import _png, plt
+    from .figures import plt, save_figure
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in table["x"])
     cats = list(dict.fromkeys(table["x"])) if not numeric else []
@@ -146,7 +146,7 @@ def sweep_figure(table, plot: dict, samples: int, title: str) -> bytes:
     if table["line"].ne("").any():
         ax.legend(fontsize=8)
     fig.tight_layout()
-    return _png(fig)
+    return save_figure(fig, "png")
 
 
 def _write_run(folder: Path, variant, out: dict) -> None:
