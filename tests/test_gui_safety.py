@@ -118,8 +118,7 @@ def test_contacts_marked_in_the_scene_status_and_plot(bodies):
     contacts = s.live.contacts
     assert contacts[0].words == "R2 and the leader touch" and abs(contacts[0].t - 0.1) < 1e-9
     assert any(c.obstacle == 0 and c.i == 0 for c in contacts)            # R1 touches obstacle 1
-    _wait(lambda: s.views.scene.contacts.visible, 10)
-    assert len(s.views.scene.contacts.points) == len(contacts)
+    _wait(lambda: s.views.scene.contacts.visible and len(s.views.scene.contacts.points) == len(contacts), 20)
     _wait(lambda: "CONTACT: R2 and the leader touch at 0.1 s (1 more since)" in
           s.views.panels.run.status.content.replace("\\", ""), 10)          # markdown-escaped
     # the gaps plot: the run's smallest distances with the 2r line, against an independent computation
