@@ -49,11 +49,11 @@ def bundled_label(filename):
     return next(lab for lab, path in gd.bundled_presets() if path.name == filename)
 
 
-def load(page, s, filename=PAPER):
-    """Load a bundled preset, back at t = 0 at 1x, notifications closed, the Design tab shown."""
+def load(page, s, filename=PAPER, speed="1x"):
+    """Load a bundled preset, back at t = 0 at the speed (1x), notifications closed, the Design tab shown."""
     from app.gui import intents as it
     label = bundled_label(filename)
-    s.post(it.SetSpeed("1x"))
+    s.post(it.SetSpeed(speed))
     s.post(it.LoadBundled(label))
     wait_for(lambda: s.wait_idle() and s.notifications and s.notifications[-1] == ("Preset loaded", label), 30,
              what=f"{filename} loaded")

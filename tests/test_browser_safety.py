@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from browser_util import clear_notifications, dismiss_webgl_toast, goto_tab, project, reset, row, wait_for
-from test_browser_lecture import STATUS_JS, bundled_label, checkbox, play_until
+from browser_util import dismiss_webgl_toast, project, row, wait_for
+from test_browser_lecture import STATUS_JS, checkbox, play_until
+from test_browser_lecture import load as lecture_load
 
 pytestmark = pytest.mark.browser
 
@@ -16,15 +17,7 @@ sync_api = pytest.importorskip("playwright.sync_api")
 
 
 def load(page, s, filename):
-    from app.gui import intents as it
-    label = bundled_label(filename)
-    s.post(it.SetSpeed("8x"))
-    s.post(it.LoadBundled(label))
-    wait_for(lambda: s.wait_idle() and s.notifications and s.notifications[-1] == ("Preset loaded", label), 30,
-             what=f"{filename} loaded")
-    reset(page, s)
-    clear_notifications(page)
-    goto_tab(page, "Design")
+    lecture_load(page, s, filename, speed="8x")
 
 
 def obstacle_shown(page):

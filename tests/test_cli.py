@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pty_util import cli_on_a_terminal
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESETS = ROOT / "presets"
@@ -110,29 +111,9 @@ def test_default_out_dir_is_out_slash_stem(tmp_path):
 
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 def test_progress_bar_on_a_terminal(tmp_path):
-    import pty
-    import select
     out = tmp_path / "o"
-    pid, fd = pty.fork()
-    if pid == 0:  # child: the CLI with a terminal as stdout and stderr
-        os.chdir(ROOT)
-        os.execvp(sys.executable, [sys.executable, "-m", "app.cli", "run", str(PAPER), "--out", str(out),
-                                   "--duration", "1"])
-    data = b""
-    while True:
-        r, _, _ = select.select([fd], [], [], 120)
-        if not r:
-            break
-        try:
-            chunk = os.read(fd, 65536)
-        except OSError:
-            break
-        if not chunk:
-            break
-        data += chunk
-    _, status = os.waitpid(pid, 0)
-    text = data.decode("utf-8", "replace")
-    assert os.WEXITSTATUS(status) == 0, text
+    status, text = cli_on_a_terminal("run", str(PAPER), "--out", str(out), "--duration", "1")
+    assert status == 0, text
     assert "10/10" in text and "step/s" in text and "100%" in text
     assert (out / "summary.json").is_file()
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from pty_util import cli_on_a_terminal
 
 from app import cli
 from core import sweeps
@@ -355,30 +356,10 @@ def test_plot_lines_keep_the_other_varied_values_apart():
 
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 def test_progress_bar_with_time_left_on_a_terminal(tmp_path):
-    import pty
-    import select
     spec = _write(tmp_path, _spec(vary={"mpc.R": [10, 100, 1000], "duration": [1.0]}))
     out = tmp_path / "o"
-    pid, fd = pty.fork()
-    if pid == 0:  # child: the CLI with a terminal as stdout and stderr
-        os.chdir(ROOT)
-        os.execvp(sys.executable, [sys.executable, "-m", "app.cli", "sweep", str(spec), "--out", str(out),
-                                   "--workers", "0"])
-    data = b""
-    while True:
-        r, _, _ = select.select([fd], [], [], 120)
-        if not r:
-            break
-        try:
-            chunk = os.read(fd, 65536)
-        except OSError:
-            break
-        if not chunk:
-            break
-        data += chunk
-    _, status = os.waitpid(pid, 0)
-    text = data.decode("utf-8", "replace")
-    assert os.WEXITSTATUS(status) == 0, text
+    status, text = cli_on_a_terminal("sweep", str(spec), "--out", str(out), "--workers", "0")
+    assert status == 0, text
     assert "sweep:" in text and "3/3" in text and "100%" in text and "<00:00" in text   # done / total, time left
     assert "run" in text and (out / "results.csv").is_file()
 
