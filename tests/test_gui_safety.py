@@ -121,6 +121,8 @@ def test_contacts_marked_in_the_scene_status_and_plot(bodies):
     _wait(lambda: s.views.scene.contacts.visible and len(s.views.scene.contacts.points) == len(contacts), 20)
     _wait(lambda: "CONTACT: R2 and the leader touch at 0.1 s (1 more since)" in
           s.views.panels.run.status.content.replace("\\", ""), 10)          # markdown-escaped
+    _wait(lambda: f"contacts ({len(contacts)})" in s.views.panels.analysis.run_so_far.content and
+          "0.1 s: R2 and the leader touch" in s.views.panels.analysis.run_so_far.content.replace("\\", ""), 10)
     # the gaps plot: the run's smallest distances with the 2r line, against an independent computation
     _wait(lambda: len(s.views.panels.plots.plots["gaps"].data[0]) > 100, 10)
     t, pair, two_r, clear, zero = s.views.panels.plots.plots["gaps"].data

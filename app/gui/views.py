@@ -201,7 +201,7 @@ class Views:
             message = (message + " " if message else "") + "QPs NOT SOLVED this step: inputs from unconverged iterates"
         self.panels.run.show_status(sim.t, sc.duration, state, speed, spanning_text(sc.A, sc.B), message)
         self.panels.analysis.show_run(sim.t, sim.k, sc.steps, live.shape_now(), live.consensus_now,
-                                      live.settling_time(), dev, last)
+                                      live.settling_time(), dev, last, [(c.t, c.words) for c in live.contacts])
 
     def show_prediction(self, res: Result | None, visible: bool) -> None:
         """Draw a new predicted run (res), or only show / hide the one drawn (res None)."""

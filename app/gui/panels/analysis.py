@@ -42,10 +42,10 @@ class AnalysisPanel:
         set_if_changed(self.analysis, "content", "\n".join(md))
 
     def show_run(self, t: float, k: int, steps: int, shape: float, largest: float, settling: float | None,
-                 deviations: dict, last: list[int]) -> None:
-        """t s, step k of steps, shape error m, largest consensus error, settling time s (None: not yet), and
-        the QPs' departures from their posed form (core.metrics.deviations; last: this step's widened rows,
-        dropped rows, QPs not solved as posed, failed QPs)."""
+                 deviations: dict, last: list[int], contacts: list[tuple[float, str]] | None = None) -> None:
+        """t s, step k of steps, shape error m, largest consensus error, settling time s (None: not yet), the
+        QPs' departures from their posed form (core.metrics.deviations; last: this step's widened rows,
+        dropped rows, QPs not solved as posed, failed QPs), and the contacts that began (time s, words)."""
         st = "not yet" if settling is None or k == 0 else f"{settling:.1f} s (so far)"
         now = ("every QP as posed" if not any(last) else
                f"{last[0]} input-bound rows widened · {last[1]} error-bound rows dropped · {last[2]} QPs not solved "
@@ -57,7 +57,8 @@ class AnalysisPanel:
                        f"- largest consensus error now: {largest:.3g}\n"
                        f"- settling time (all errors < 1e-2 from then on): {st}\n"
                        f"- this step's QPs: {now}\n"
-                       f"- over the run: {md_escape(metrics.deviation_text(deviations))}")
+                       f"- over the run: {md_escape(metrics.deviation_text(deviations))}"
+                       + _contact_lines(contacts or []))
 
     def show_computing(self) -> None:
         """Say that a new predicted run is being computed."""
@@ -103,3 +104,15 @@ class AnalysisPanel:
                        + ("" if radii_nu is None else "  \nAgainst N_u (this R): " + ", ".join(
                            f"N_u = {n + 1}: {r:.3g}" + (" (this design)" if n + 1 == sc.Nu else "")
                            for n, r in enumerate(radii_nu))))
+
+
+CONTACTS_LISTED = 8
+
+
+def _contact_lines(contacts: list[tuple[float, str]]) -> str:
+    """The contacts as list items: the first CONTACTS_LISTED with their times, then how many more."""
+    if not contacts:
+        return ""
+    items = "".join(f"\n  - {t:.1f} s: {md_escape(w)}" for t, w in contacts[:CONTACTS_LISTED])
+    more = len(contacts) - CONTACTS_LISTED
+    return f"\n- contacts ({len(contacts)}):{items}" + (f"\n  - … and {more} more" if more > 0 else "")
