@@ -187,6 +187,17 @@ def _analysis(sc):
     return analyze(sc)
 
 
+def _timeline_lines(sc) -> list[str]:
+    """A changing scenario's notes (rounded times, changes after the end) and its phases, predicted."""
+    tl = sc.timeline
+    if tl is None:
+        return []
+    from core.timeline import phase_analysis, phase_lines
+    out = ["", "Over time (leader schedule and events; docs/SCENARIO.md):"]
+    out += [f"  note: {n}" for n in tl.notes]
+    return out + phase_lines(phase_analysis(sc))
+
+
 # ---------------------------------------------------------------- check
 
 def cmd_check(args) -> int:
@@ -195,6 +206,7 @@ def cmd_check(args) -> int:
     an = _analysis(sc)
     out = [f"{args.preset}: valid preset.", *_design_lines(sc), "", "What to expect:"]
     out += [f"  - {s}" for s in an.sentences(sc.scheme)]
+    out += _timeline_lines(sc)
     out += ["", *_eig_text(an.f_eigenvalues)]
     print("\n".join(out))
     return EXIT_OK
@@ -285,6 +297,10 @@ def _human_summary(s: dict, sc, sentences: list[str], out: Path, files: list[str
                  f"{s['wall_time_s']:.1f} s of compute")
     lines.append(f"  QPs as posed: {deviation_text(so['deviations'])}")
     lines.append(f"  bodies: {safety_text(s['safety'])}")
+    if "phases" in s:
+        from core.timeline import phase_lines
+        lines.append(f"Phases (time without a spanning tree: {s['time_without_spanning_tree']:g} s):")
+        lines += phase_lines(s["phases"])
     lines.append("Design analysis:")
     lines += [f"  - {x}" for x in sentences]
     lines.append(f"Wrote {out}{os.sep}: {', '.join(files)}")

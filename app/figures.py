@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from core import metrics  # noqa: E402
+from core.timeline import event_times, leader_twist  # noqa: E402
 
 MAX_LINES = 20          # followers drawn one by one; beyond this: envelope + sample
 SAMPLE = 8              # followers drawn as lines over the envelope
@@ -200,6 +201,13 @@ def _limit_lines(ax, data: np.ndarray, lo: float, hi: float, name: str, unit: st
                 transform=ax.transAxes, ha="right", va="bottom", fontsize=8, color="tab:red")
 
 
+def _event_lines(axes, sc) -> None:
+    """Grey vertical lines at the times a changing scenario changes (core.timeline; none otherwise)."""
+    for k, te in enumerate(event_times(sc)):
+        for ax in axes:
+            ax.axvline(te, color="0.5", ls="-", lw=0.8, alpha=0.7, label="scenario change" if k == 0 else None)
+
+
 def _input_png(result, which: str) -> bytes:
     sc = result.scenario
     K = result.steps
@@ -216,8 +224,11 @@ def _input_png(result, which: str) -> bytes:
         Y, lead, lo, hi, name, unit = result.omega, sc.omega_L, -sc.omega_max, sc.omega_max, "ω", "rad/s"
         title = "Angular velocities"
     Yx = np.vstack([Y, Y[-1:]])
-    _series_panel(ax, t, Yx, leader=np.full(len(t), lead), steps=True, unit=unit, name=name)
-    _limit_lines(ax, np.concatenate([Yx.ravel(), [lead]]), lo, hi, name, unit)
+    twist = leader_twist(sc, K)[0 if which == "v" else 1]      # the leader's schedule, if it has one
+    lead = np.append(twist, twist[-1])
+    _series_panel(ax, t, Yx, leader=lead, steps=True, unit=unit, name=name)
+    _limit_lines(ax, np.concatenate([Yx.ravel(), lead]), lo, hi, name, unit)
+    _event_lines([ax], sc)
     ax.set_xlabel("t (s)")
     ax.set_xlim(t[0], t[-1])
     ax.set_title(f"{title}\n" + _title(result), fontsize=10)
@@ -258,6 +269,7 @@ def errors_png(result) -> bytes:
             right = ts > t[0] + 0.75 * (t[-1] - t[0])
             ax.annotate(f"< {tol:g} from {ts:.3g} s", (ts, tol), textcoords="offset points",
                         xytext=(-4 if right else 4, 4), ha="right" if right else "left", fontsize=8, color=c)
+    _event_lines(axes, result.scenario)
     ax.set_ylabel("max consensus error")
     ax.set_xlabel("t (s)")
     ax.set_xlim(t[0], t[-1] if len(t) > 1 else t[0] + 1)

@@ -15,6 +15,7 @@ import re
 import numpy as np
 
 from core.preset import atomic_write
+from core.timeline import leader_twist
 
 CSV_HEADER = "t,robot,x,y,theta,v,omega,e1,e2_z2,e2_z3"
 _NONFINITE = re.compile(r"(?<=,)(?:nan|-?inf)(?=[,\n])")
@@ -80,8 +81,7 @@ def trajectory_table(result) -> tuple[np.ndarray, np.ndarray]:
     vals[:, :, 0] = result.t[:, None]
     vals[:, 0, 1:4] = result.leader
     vals[:, 1:, 1:4] = result.poses
-    vals[:K, 0, 4] = sc.v_L
-    vals[:K, 0, 5] = sc.omega_L
+    vals[:K, 0, 4], vals[:K, 0, 5] = leader_twist(sc, K)     # the schedule's twist when it has one
     vals[:K, 1:, 4] = result.v
     vals[:K, 1:, 5] = result.omega
     vals[:, 1:, 6] = result.e1

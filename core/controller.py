@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernels
-from .model import common_sign, propagate_xi_physical, transform, u2_from_v, v_from_u2, with_leader
+from .model import propagate_xi_physical, scenario_sign, transform, u2_from_v, v_from_u2, with_leader
 from .qp import QP, relax_chain
 from .solvers import STEP, GpnnFactors, gpnn_factor, gpnn_iterate, solve_exact
 
@@ -220,7 +220,7 @@ class Controller:
         self.S1 = T * self.f[:, None, None] * self.Lam[None]
         self.H1 = self._hessian(self.S1)
         self.A1 = self._rows(self.S1)
-        self.s = common_sign(sc.omega_L)
+        self.s = scenario_sign(sc)      # per phase of a changing scenario (docs/SCENARIO.md)
         self.has_edges = bool(sc.A.any())
         self.shifted = bool(np.any(sc.origin != 0))
         self.csr = kernels.csr(sc.A)

@@ -210,6 +210,9 @@ def summarize(result, analysis=None) -> dict:
         "safety": safety_summary(result),
         "wall_time_s": float(result.wall_time_s),
     }
+    if getattr(sc, "timeline", None) is not None:       # a scenario that changes over time
+        from .timeline import phase_summary
+        out["phases"], out["time_without_spanning_tree"] = phase_summary(result)
     return out
 
 

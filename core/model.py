@@ -12,6 +12,12 @@ def common_sign(omega_L: float) -> float:
     return -1.0 if omega_L < 0 else 1.0
 
 
+def scenario_sign(sc) -> float:
+    """The sign s of a scenario's transform: its phase's (core.timeline) if set, else common_sign(omega_L)."""
+    s = getattr(sc, "sign", None)
+    return common_sign(sc.omega_L) if s is None else float(s)
+
+
 def with_leader(followers: np.ndarray, leader) -> np.ndarray:
     """Followers' rows (M, ...) with the leader's row appended (M + 1, ...): one batch for both."""
     out = np.empty((followers.shape[0] + 1,) + followers.shape[1:])

@@ -83,11 +83,64 @@ NumList = Annotated[list[Num], _FailFast()]
 WeightList = Annotated[list[Weight], _FailFast()]
 
 
+MAX_TIMELINE = 10000    # schedule entries and events at most (each costs a live reconfiguration)
+
+
+class Twist(_Model):
+    """One entry of the leader's schedule: from time t (s) on, the twist (v m/s, omega rad/s)."""
+    t: Num = Field(ge=0, le=BIG, description="time from which this twist holds, s (rounded to the grid k T)")
+    v: Num = Field(ge=-BIG, le=BIG, description="linear speed, m/s")
+    omega: Num = Field(ge=-BIG, le=BIG, description="angular speed, rad/s")
+
+
 class Leader(_Model):
-    """The leader: start pose and constant twist (v m/s, omega rad/s)."""
+    """The leader: start pose and twist (v m/s, omega rad/s), optionally changed over time by a schedule."""
     pose: Pose = Field(description="[x m, y m, theta rad]")
     v: Num = Field(ge=-BIG, le=BIG, description="linear speed, m/s")
     omega: Num = Field(ge=-BIG, le=BIG, description="angular speed, rad/s (0 violates Assumption 1)")
+    schedule: Optional[Annotated[list[Twist], _FailFast()]] = Field(
+        None, max_length=MAX_TIMELINE, description="[{t, v, omega}, ...]: from each t on the leader drives "
+        "(v, omega) until the next entry (exact arcs); times increasing; empty: (v, omega) throughout")
+
+
+EVENT_KINDS = ("formation", "edge", "pin", "fail")
+
+
+class Event(_Model):
+    """A change at time t (s), exactly one of: formation (new offsets of all followers, m), edge [j, i]
+    with weight (a_ij: follower i receives from j, 1-based; 0 removes it), pin i with weight (b_i),
+    fail i (follower i stops and sends nothing from t on)."""
+    t: Num = Field(ge=0, le=BIG, description="time of the change, s (rounded to the grid k T)")
+    formation: Optional[Annotated[list[Offset], _FailFast()]] = Field(
+        None, max_length=MAX_FOLLOWERS, description="new slots (p_x, p_y) of all followers, m")
+    edge: Optional[list[Int]] = Field(None, description="[j, i]: the weight a_ij with which follower i "
+                                      "receives from j (1-based)")
+    pin: Optional[Int] = Field(None, description="follower i (1-based) whose pinning weight b_i is set")
+    fail: Optional[Int] = Field(None, description="follower i (1-based) that fails: stops, sends nothing")
+    weight: Optional[Weight] = Field(None, description="the new a_ij (edge) or b_i (pin), >= 0; 0 removes it")
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        given = [k for k in EVENT_KINDS if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of 'formation', 'edge', 'pin' and 'fail'"
+                             + (f" (got {', '.join(given)})" if given else ""))
+        kind = given[0]
+        if kind in ("edge", "pin"):
+            if self.weight is None:
+                raise ValueError(f"weight: a '{kind}' event needs the new weight (>= 0; 0 removes it)")
+            if self.weight < 0:
+                raise ValueError(f"weight: {self.weight:g} is negative; use 0 (removed) or > 0")
+        elif self.weight is not None:
+            raise ValueError(f"weight: a '{kind}' event takes no weight")
+        if kind == "edge" and self.edge is not None and len(self.edge) != 2:
+            raise ValueError(f"edge: expected [j, i] (two follower numbers), got {len(self.edge)} numbers")
+        return self
+
+    @property
+    def kind(self) -> str:
+        """'formation', 'edge', 'pin' or 'fail'."""
+        return next(k for k in EVENT_KINDS if getattr(self, k) is not None)
 
 
 class Follower(_Model):
@@ -204,6 +257,9 @@ class Preset(_Model):
     coordination: Coordination = Field(default_factory=Coordination)
     solver: Solver = Field(default_factory=Solver)
     safety: Optional[Safety] = Field(None, description="robot bodies and obstacles; empty: points, no obstacles")
+    events: Optional[Annotated[list[Event], _FailFast()]] = Field(
+        None, max_length=MAX_TIMELINE, description="changes over time: formation, edge, pin, fail "
+        "(docs/SCENARIO.md); same-time events apply in the order given; empty: nothing changes")
 
     @field_validator("schema_version")
     @classmethod
@@ -256,6 +312,10 @@ class Preset(_Model):
                     errs.append(f"{where}: weight {e[2]} must be > 0")
                 elif len(e) == 3 and e[2] > BIG:
                     errs.append(f"{where}: weight {e[2]:g} is larger than the limit of {BIG:g}")
+        ts = [e.t for e in self.leader.schedule or []]
+        errs += [f"leader.schedule.{n}.t: {ts[n]:g} s is not after the previous entry's {ts[n - 1]:g} s "
+                 "(the schedule's times must increase)" for n in range(1, len(ts)) if not ts[n] > ts[n - 1]][:5]
+        errs += _event_errors(self.events or [], M)
         steps = self.duration / self.mpc.T
         if steps > MAX_STEPS:
             errs.append(f"duration: {self.duration:g} s at T = {self.mpc.T:g} s is {steps:.4g} steps; "
@@ -283,6 +343,28 @@ class Preset(_Model):
     def to_json(self) -> str:
         """Canonical JSON text; unset optional fields are left out so a reload gives the same preset."""
         return json.dumps(self.model_dump(mode="json", exclude_none=True), indent=2) + "\n"
+
+
+def _event_errors(events: list[Event], M: int) -> list[str]:
+    """What the events say about followers that do not exist (numbered 1..M) or patterns of the wrong size."""
+    errs: list[str] = []
+    for n, ev in enumerate(events):
+        if len(errs) > MAX_ERRORS:
+            break
+        where = f"events.{n}"
+        if ev.formation is not None and len(ev.formation) != M:
+            errs.append(f"{where}.formation: has {len(ev.formation)} slots, expected {M} (one per follower)")
+        if ev.edge is not None:
+            j, i = ev.edge
+            if not (1 <= j <= M and 1 <= i <= M):
+                errs.append(f"{where}.edge: followers are numbered 1..{M}, got [{j}, {i}]")
+            elif i == j:
+                errs.append(f"{where}.edge: an edge from a follower to itself is not allowed")
+        for key in ("pin", "fail"):
+            i = getattr(ev, key)
+            if i is not None and not 1 <= i <= M:
+                errs.append(f"{where}.{key}: followers are numbered 1..{M}, got {i}")
+    return errs
 
 
 def _format_validation_error(err: ValidationError) -> list[str]:

@@ -197,7 +197,10 @@ def design_warnings(sc) -> list[str]:
 
 
 def leader_path(sc) -> np.ndarray:
-    """The leader's poses at every sample of the run (steps + 1, 3): its twist's exact arc, closed form."""
+    """The leader's poses at every sample of the run (steps + 1, 3): its twist's exact arc, closed form
+    (per schedule entry when the leader has one, core.timeline)."""
+    if getattr(sc, "timeline", None) is not None:
+        return sc.timeline.leader_path(sc.leader_pose)
     return unicycle_step(np.asarray(sc.leader_pose, float), sc.v_L, sc.omega_L, sc.T * np.arange(sc.steps + 1.0))
 
 

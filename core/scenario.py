@@ -8,6 +8,7 @@ import numpy as np
 from .graph import pinned_laplacian
 from .preset import Preset, read_preset
 from .safety import SafetySpec
+from .timeline import Timeline
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,11 @@ class Scenario:
     origin: np.ndarray = field(default_factory=lambda: np.zeros(2))   # of the transform's coordinates, m
     step_budget: int | None = None    # GPNN iterations of one robot's QP per step (all rounds); None: max_iter
     safety: SafetySpec | None = None  # bodies and obstacles (None: points, nothing avoided)
+    # a scenario that changes over time (core.timeline, docs/SCENARIO.md); None: nothing changes
+    timeline: Timeline | None = field(default=None, repr=False)
+    sign: float | None = None         # the transform's sign s in force (None: common_sign(omega_L))
+    failed: np.ndarray | None = None  # (M,) bool: followers that have failed (None: none)
+    phase_of: Scenario | None = field(default=None, repr=False, compare=False)   # the base of a phase
 
     @property
     def iter_budget(self) -> int:
@@ -81,6 +87,7 @@ class Scenario:
             step_budget=so.step_budget, safety=SafetySpec.from_preset(p.safety),
             duration=p.duration, F=pinned_laplacian(A, B),
             origin=np.array(p.leader.pose[:2], dtype=float) if mpc.frame == "leader_start" else np.zeros(2),
+            timeline=Timeline.from_preset(p),
         )
 
     def with_preset_changes(self, **changes) -> Scenario:

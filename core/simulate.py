@@ -12,6 +12,7 @@ from .history import Ring
 from .metrics import shape_error
 from .model import unicycle_step, with_leader
 from .safety import FilterInfo, SafetyFilter
+from .timeline import at_step
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -96,6 +97,13 @@ def _filter(scenario) -> SafetyFilter | None:
     return SafetyFilter(scenario) if spec is not None and spec.avoid else None
 
 
+def _stop_failed(c: Controller, v: np.ndarray, omega: np.ndarray, failed: np.ndarray):
+    """A failed follower (failed (M,) bool) stands still: v = omega = 0 applied and remembered."""
+    v, omega = np.where(failed, 0.0, v), np.where(failed, 0.0, omega)
+    c.v_prev, c.omega_prev, c.u2_prev = v, omega, np.where(failed, 0.0, c.u2_prev)
+    return v, omega
+
+
 _STATE_FIELDS = ("poses", "leader", "z", "zL", "e1", "e2", "shape")
 
 
@@ -112,6 +120,7 @@ class Simulation:
     def __init__(self, scenario, history: int | None = None):
         """history: keep only the last `history` periods (bounded memory for endless live runs);
         result() then covers that window. None keeps everything."""
+        scenario = at_step(scenario, 0)          # a changing scenario starts in its first phase
         self.scenario = scenario
         self.controller = Controller(scenario)
         self.k = 0
@@ -164,6 +173,7 @@ class Simulation:
     def reconfigure(self, scenario) -> None:
         """Take a changed scenario from the next step on; ValueError if ``reset_reason`` forbids it."""
         old = self.scenario
+        scenario = at_step(scenario, self.k)     # the phase of a changing scenario in force now
         why = reset_reason(old, scenario)
         if why is not None:
             raise ValueError(f"{why}: this cannot change during a run; reset it instead")
@@ -210,10 +220,14 @@ class Simulation:
             v, self.filter_info = self.safety.filter(self.poses, self.leader, v, omega)
             if self.filter_info.changed is not None:
                 c.apply_speeds(v, self.filter_info.changed)
+        if sc.failed is not None:
+            v, omega = _stop_failed(self.controller, v, omega, sc.failed)
         P = unicycle_step(with_leader(self.poses, self.leader), with_leader(v, sc.v_L),
                           with_leader(omega, sc.omega_L), sc.T)
         self.poses, self.leader = P[:-1], P[-1]
         self.k += 1
+        if sc.timeline is not None and self.k in sc.timeline.change_steps:
+            self.reconfigure(sc)                 # the next phase (core.timeline), from t_k on
         rec = self._rec
         rec["v"].append(v)
         rec["omega"].append(omega)
