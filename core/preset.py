@@ -83,7 +83,7 @@ NumList = Annotated[list[Num], _FailFast()]
 WeightList = Annotated[list[Weight], _FailFast()]
 
 
-MAX_TIMELINE = 10000    # schedule entries and events at most (each costs a live reconfiguration)
+MAX_TIMELINE = 1000     # schedule entries and events at most (each change replays the ones before it)
 
 
 class Twist(_Model):

@@ -235,28 +235,33 @@ def phase_summary(result) -> tuple[list[dict], float]:
     """(phases, time without a spanning tree in s) of a run: phase_analysis plus, from the record, each
     phase's end (s), the largest and the final consensus error of its live followers, and its settling
     time after the phase start (s; the errors stay below SETTLE_TOL from then to the phase's end; None:
-    not within the phase), and the live followers' shape error at its last sample (m). Phases after an
-    early stop are left out."""
+    not within the phase), and the live followers' shape error at its last sample (m); these are None for
+    a phase before the start of a windowed record (Simulation(history=H)). Phases after an early stop
+    are left out."""
     from .metrics import largest_error, settling_time, shape_error
     sc = result.scenario
     t = result.t
-    K = len(t) - 1
-    phases = [p for p in phase_analysis(sc) if p["start_step"] <= K]
-    base = base_of(sc)
     tl = sc.timeline
+    first = int(round(t[0] / tl.T)) if len(t) else 0      # a windowed record (history=H) starts later
+    K = len(t) - 1
+    phases = [p for p in phase_analysis(sc) if p["start_step"] <= first + K]
+    base = base_of(sc)
     for n, p in enumerate(phases):
-        k0 = p["start_step"]
-        k1 = phases[n + 1]["start_step"] if n + 1 < len(phases) else K + 1   # samples k0..k1-1
-        ph = tl.at_step(base, k0)
+        p["end"] = phases[n + 1]["start"] if n + 1 < len(phases) else round(float(t[-1]), 12)
+        k0 = max(p["start_step"] - first, 0)           # record indices of the phase's samples k0..k1-1
+        k1 = phases[n + 1]["start_step"] - first if n + 1 < len(phases) else K + 1
+        ph = tl.at_step(base, p["start_step"])
         live = live_scenario(ph)[1]
         err = largest_error(result.e1[k0:k1][:, live], result.e2[k0:k1][:, live])
-        ts = settling_time(t[k0:k1], err, SETTLE_TOL) if len(err) else None
-        p["end"] = round(float(t[k1]) if k1 <= K else float(t[-1]), 12)
-        p["peak_error"] = float(err.max()) if len(err) else 0.0
-        p["final_error"] = float(err[-1]) if len(err) else 0.0
-        p["settling_time"] = None if ts is None else round(float(ts - t[k0]), 12)
+        if k1 <= k0 or not len(live):                  # before a windowed record, or nobody left
+            p.update(peak_error=None, final_error=None, settling_time=None, shape_error=None)
+            continue
+        ts = settling_time(t[k0:k1], err, SETTLE_TOL)
+        p["peak_error"] = float(err.max())
+        p["final_error"] = float(err[-1])
+        p["settling_time"] = None if ts is None else round(float(ts - p["start"]), 12)
         # the live followers' shape error at the phase's last sample, m (orphans' errors read 0: this does not)
-        p["shape_error"] = float(shape_error(result.poses[k1 - 1][live], ph.offsets[live])) if len(live) else 0.0
+        p["shape_error"] = float(shape_error(result.poses[k1 - 1][live], ph.offsets[live]))
     lost = sum(p["end"] - p["start"] for p in phases if not p["spanning_tree"])
     return phases, float(lost)
 
@@ -274,7 +279,7 @@ def phase_lines(phases: list[dict]) -> list[str]:
                 f"{p['lateral_decay_rate']:.3g} 1/s (s = {p['sign']:+g})")
         if p["failed_followers"]:
             line += "; failed: " + ", ".join(f"R{i}" for i in p["failed_followers"])
-        if "end" in p:
+        if p.get("peak_error") is not None:
             st = p["settling_time"]
             line += (f"; peak error {p['peak_error']:.3g}, settled below {SETTLE_TOL:g} "
                      + (f"{st:.3g} s after the start" if st is not None else "not within the phase")

@@ -288,3 +288,18 @@ def test_cli_run_writes_and_prints_the_phases(tmp_path, capsys):
     assert "20 s-25 s: b_1 (leader pins R1) = 0. NO spanning tree" in text
     s = json.loads((out_dir / "summary.json").read_text())
     assert [p["start"] for p in s["phases"]] == [0.0, 20.0] and s["time_without_spanning_tree"] == 5.0
+    api = simulate(scenario_from_dict(preset("lost-pin", duration=25.0)))          # the Python API, same run
+    assert (out_dir / "trajectory.csv").read_text() == trajectory_csv(api)
+
+
+def test_phases_of_a_windowed_record_use_the_samples_it_has():
+    d = paper(duration=12.0, events=[{"t": 4.0, "pin": 1, "weight": 0.0}, {"t": 8.0, "pin": 1, "weight": 1.0}])
+    sc = scenario_from_dict(d)
+    full = Simulation(sc).run()
+    win = Simulation(sc, history=50).run()                   # the last 5 s: samples from t = 7 s
+    pf, lost_f = summarize(full)["phases"], summarize(full)["time_without_spanning_tree"]
+    pw, lost_w = summarize(win)["phases"], summarize(win)["time_without_spanning_tree"]
+    assert lost_f == lost_w == pytest.approx(4.0)
+    assert pw[0]["peak_error"] is None and pw[0]["end"] == pf[0]["end"] == 4.0
+    assert pw[2] == pf[2]                                    # the last phase lies inside the window
+    assert pw[1]["final_error"] == pf[1]["final_error"]
