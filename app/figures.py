@@ -224,7 +224,7 @@ def _input_png(result, which: str) -> bytes:
         Y, lead, lo, hi, name, unit = result.omega, sc.omega_L, -sc.omega_max, sc.omega_max, "ω", "rad/s"
         title = "Angular velocities"
     Yx = np.vstack([Y, Y[-1:]])
-    twist = leader_twist(sc, K)[0 if which == "v" else 1]      # the leader's schedule, if it has one
+    twist = leader_twist(sc, K, t[0])[0 if which == "v" else 1]      # the leader's schedule, if it has one
     lead = np.append(twist, twist[-1])
     _series_panel(ax, t, Yx, leader=lead, steps=True, unit=unit, name=name)
     _limit_lines(ax, np.concatenate([Yx.ravel(), lead]), lo, hi, name, unit)

@@ -81,7 +81,7 @@ def trajectory_table(result) -> tuple[np.ndarray, np.ndarray]:
     vals[:, :, 0] = result.t[:, None]
     vals[:, 0, 1:4] = result.leader
     vals[:, 1:, 1:4] = result.poses
-    vals[:K, 0, 4], vals[:K, 0, 5] = leader_twist(sc, K)     # the schedule's twist when it has one
+    vals[:K, 0, 4], vals[:K, 0, 5] = leader_twist(sc, K, result.t[0])     # the schedule's twist when it has one
     vals[:K, 1:, 4] = result.v
     vals[:K, 1:, 5] = result.omega
     vals[:, 1:, 6] = result.e1

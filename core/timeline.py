@@ -178,12 +178,15 @@ def at_step(sc: Scenario, k: int) -> Scenario:
     return sc if tl is None else tl.at_step(base_of(sc), k)
 
 
-def leader_twist(sc: Scenario, K: int) -> tuple[np.ndarray, np.ndarray]:
-    """The leader's (v (K,), omega (K,)) over the first K periods, schedule included."""
+def leader_twist(sc: Scenario, K: int, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The leader's (v (K,), omega (K,)) over K periods from time t0 (s; a windowed record's first
+    sample), schedule included."""
     tl = sc.timeline
     if tl is None:
         return np.full(K, sc.v_L), np.full(K, sc.omega_L)
-    return tl.twists(K)
+    first = int(round(t0 / tl.T))
+    v, w = tl.twists(first + K)
+    return v[first:], w[first:]
 
 
 def event_times(sc: Scenario) -> list[float]:

@@ -296,10 +296,17 @@ def test_phases_of_a_windowed_record_use_the_samples_it_has():
     d = paper(duration=12.0, events=[{"t": 4.0, "pin": 1, "weight": 0.0}, {"t": 8.0, "pin": 1, "weight": 1.0}])
     sc = scenario_from_dict(d)
     full = Simulation(sc).run()
-    win = Simulation(sc, history=50).run()                   # the last 5 s: samples from t = 7 s
+    win = Simulation(sc, history=50).run()                   # about the last 5 s
     pf, lost_f = summarize(full)["phases"], summarize(full)["time_without_spanning_tree"]
     pw, lost_w = summarize(win)["phases"], summarize(win)["time_without_spanning_tree"]
     assert lost_f == lost_w == pytest.approx(4.0)
     assert pw[0]["peak_error"] is None and pw[0]["end"] == pf[0]["end"] == 4.0
     assert pw[2] == pf[2]                                    # the last phase lies inside the window
     assert pw[1]["final_error"] == pf[1]["final_error"]
+    from app.outputs import trajectory_table
+    vals, _ = trajectory_table(win)
+    np.testing.assert_array_equal(vals[:-1, 0, 5], full.scenario.omega_L)   # no schedule: constant
+    sched = scenario_from_dict(paper(duration=12.0, schedule=[{"t": 9.0, "v": 0.4, "omega": -0.2}]))
+    vals, _ = trajectory_table(Simulation(sched, history=50).run())       # a window of the last samples
+    i = int(np.argmin(np.abs(vals[:, 0, 0] - 9.0)))
+    assert vals[0, 0, 0] > 6.5 and vals[i - 1, 0, 5] == 0.2 and vals[i, 0, 5] == -0.2   # the switch at 9 s
