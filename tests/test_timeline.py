@@ -310,3 +310,20 @@ def test_phases_of_a_windowed_record_use_the_samples_it_has():
     vals, _ = trajectory_table(Simulation(sched, history=50).run())       # a window of the last samples
     i = int(np.argmin(np.abs(vals[:, 0, 0] - 9.0)))
     assert vals[0, 0, 0] > 6.5 and vals[i - 1, 0, 5] == 0.2 and vals[i, 0, 5] == -0.2   # the switch at 9 s
+
+
+def test_changes_at_t_0_hold_from_the_first_sample():
+    line = [[0.0, 0.3 * i] for i in range(5)]
+    d = paper(duration=2.0, schedule=[{"t": 0.0, "v": 0.3, "omega": -0.1}],
+              events=[{"t": 0.0, "formation": line}, {"t": 0.0, "fail": 5}])
+    sc = scenario_from_dict(d)
+    sim = Simulation(sc)
+    assert sim.scenario.sign == -1.0 and sim.scenario.omega_L == -0.1
+    np.testing.assert_array_equal(sim.scenario.offsets, line)
+    r = sim.run()
+    np.testing.assert_allclose(r.leader, arcs(sc.leader_pose, [(2.0, 0.3, -0.1)], 0.1), atol=1e-9)
+    np.testing.assert_array_equal(r.poses[:, 4], np.repeat(r.poses[:1, 4], len(r.t), axis=0))   # never moves
+    z = transform(r.poses[0], np.array(line, float), sc.alpha, -1.0)
+    zL = transform(r.leader[0], np.zeros(2), sc.alpha, -1.0)
+    np.testing.assert_allclose(r.e2[0], (sim.scenario.F @ (z - zL))[:, 1:], atol=1e-12)
+    assert phase_analysis(sc)[0]["changes"] == ["new formation", "R5 fails"]
