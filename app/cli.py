@@ -16,7 +16,7 @@ import os
 import sys
 from pathlib import Path
 
-from core.metrics import deviation_text
+from core.metrics import deviation_text, network_text
 from core.preset import PresetError
 
 EXIT_OK = 0
@@ -173,7 +173,16 @@ def _design_lines(sc) -> list[str]:
         + f"; QP solver: {sc.method}",
         f"  limits: v in [{sc.v_min:g}, {sc.v_max:g}] m/s, |omega| <= {sc.omega_max:g} rad/s, "
         f"|du2| <= {sc.dv_max:g} m/s, |domega| <= {sc.domega_max:g} rad/s per step, |e| <= {sc.e_max:g}",
-    ]
+    ] + _network_line(sc)
+
+
+def _network_line(sc) -> list[str]:
+    """The design's network section in one line (none with a perfect network)."""
+    n = sc.network
+    if n is None:
+        return []
+    rng = "unlimited" if n.range is None else f"{n.range:g} m"
+    return [f"  network: loss {n.loss:g}, burst {n.burst:g}, delay {n.delay} periods, range {rng}, seed {n.seed}"]
 
 
 def _analysis(sc):
@@ -196,10 +205,11 @@ def cmd_check(args) -> int:
 
 # ---------------------------------------------------------------- run
 
-def _output_files() -> list[str]:
+def _output_files(links: bool = False) -> list[str]:
+    """The files a run writes (links.csv with an imperfect network)."""
     from .figures import FIGURE_NAMES
-    from .outputs import SUMMARY_NAME, TRAJECTORY_NAME
-    return [SUMMARY_NAME, TRAJECTORY_NAME, *FIGURE_NAMES]
+    from .outputs import LINKS_NAME, SUMMARY_NAME, TRAJECTORY_NAME
+    return [SUMMARY_NAME, TRAJECTORY_NAME, *FIGURE_NAMES] + ([LINKS_NAME] if links else [])
 
 
 def _check_out_dir(out: Path, force: bool) -> None:
@@ -213,7 +223,7 @@ def _check_out_dir(out: Path, force: bool) -> None:
     if not os.access(anc, os.W_OK | os.X_OK):
         raise BadInput(f"--out: cannot write into {anc} (permission denied)")
     if out.is_dir() and not force:
-        existing = [n for n in _output_files() if (out / n).exists()]
+        existing = [n for n in _output_files(links=True) if (out / n).exists()]
         if existing:
             raise BadInput(f"--out: the folder {out} already holds the results of a run "
                            f"({', '.join(existing)}); nothing was overwritten. Use --force to overwrite, "
@@ -278,6 +288,8 @@ def _human_summary(s: dict, sc, sentences: list[str], out: Path, files: list[str
                  f"(heading / lateral), {so['relaxed_qps']} relaxed and {so['unsolved_qps']} unsolved QPs; "
                  f"{s['wall_time_s']:.1f} s of compute")
     lines.append(f"  QPs as posed: {deviation_text(so['deviations'])}")
+    if s.get("network") is not None:
+        lines.append(f"  {network_text(s['network'])}")
     lines.append("Design analysis:")
     lines += [f"  - {x}" for x in sentences]
     lines.append(f"Wrote {out}{os.sep}: {', '.join(files)}")
@@ -325,6 +337,7 @@ def cmd_run(args) -> int:
     try:
         outputs.write_summary(out / outputs.SUMMARY_NAME, summary)
         outputs.write_trajectory(out / outputs.TRAJECTORY_NAME, result)
+        links = outputs.write_links(out / outputs.LINKS_NAME, result)
         for name, png in figures.all_figures(result).items():
             outputs.write_file(out / name, png)
     except OSError as e:     # disk full, folder removed or made read-only meanwhile: not a bug
@@ -332,7 +345,7 @@ def cmd_run(args) -> int:
               + (f" ({e.filename})" if e.filename else "") + ". Files already written are complete.",
               file=sys.stderr)
         return EXIT_INTERNAL
-    print(_human_summary(outputs.json_safe(summary), sc, an.sentences(sc.scheme), out, _output_files()))
+    print(_human_summary(outputs.json_safe(summary), sc, an.sentences(sc.scheme), out, _output_files(links)))
     return EXIT_OK
 
 

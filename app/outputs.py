@@ -1,4 +1,5 @@
-"""Writers for a run's files: summary.json and trajectory.csv (atomic: temp file, then rename).
+"""Writers for a run's files: summary.json, trajectory.csv and, with an imperfect network, links.csv
+(atomic: temp file, then rename).
 
 trajectory.csv has one row per (time, robot): robot ``L`` (the leader) first, then ``R1``..``RM``.
 Columns ``t,robot,x,y,theta,v,omega,e1,e2_z2,e2_z3`` in s, m, m, rad, m/s, rad/s, rad, m, m.
@@ -20,6 +21,8 @@ CSV_HEADER = "t,robot,x,y,theta,v,omega,e1,e2_z2,e2_z3"
 _NONFINITE = re.compile(r"(?<=,)(?:nan|-?inf)(?=[,\n])")
 SUMMARY_NAME = "summary.json"
 TRAJECTORY_NAME = "trajectory.csv"
+LINKS_NAME = "links.csv"          # only with an imperfect network (preset section "network")
+LINKS_HEADER = "sender,receiver,sent,delivered,lost"
 
 
 def _umask() -> int:
@@ -111,3 +114,19 @@ def trajectory_csv(result, digits: int = 10) -> str:
 def write_trajectory(path, result) -> None:
     """Write the run's trajectory.csv (see the module docstring) to path atomically."""
     write_file(path, trajectory_csv(result))
+
+
+def links_csv(result) -> str | None:
+    """links.csv: one row per directed link (sender, receiver: L, R1..RM; counts over the run), or None
+    when the run had a perfect network."""
+    if result.network is None:
+        return None
+    return LINKS_HEADER + "\n" + "".join(f"{a},{b},{n},{d},{lost}\n" for a, b, n, d, lost in result.network["links"])
+
+
+def write_links(path, result) -> bool:
+    """Write links.csv to path atomically if the run had an imperfect network; whether it was written."""
+    text = links_csv(result)
+    if text is not None:
+        write_file(path, text)
+    return text is not None

@@ -9,13 +9,13 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .graph import f_eigenvalues, hops_from_leader, unreachable_followers
+from .graph import f_eigenvalues, has_spanning_tree, hops_from_leader, unreachable_followers
 
 DENSE_LIMIT = 300
 # A radius this close to 1 is 1: without a spanning tree F has an eigenvalue 0 and the heading loop one
@@ -37,6 +37,7 @@ class Analysis:
     max_hops: int = 1                   # longest shortest path leader -> follower (exchange needs >= this many rounds)
     max_rounds: int = 200
     origin_distance: float = 0.0        # m, farthest start from the transform's origin (frame 'world')
+    network: list[str] = field(default_factory=list)   # sentences on an imperfect network (network_sentences)
 
     def as_dict(self) -> dict:
         """The fields for summary.json; eigenvalues as [real, imag] pairs (None when not computed)."""
@@ -110,7 +111,7 @@ class Analysis:
         else:
             out.append(f"Lateral errors: they decay at about {self.lateral_decay_rate:.3g} 1/s (alpha |omega_L|), "
                        f"a time constant of {1 / self.lateral_decay_rate:.3g} s; the MPC does not speed this up.")
-        return out
+        return out + self.network
 
 
 def _heading_gains(sc):
@@ -289,6 +290,72 @@ def boundary_crossings(R_values, radii) -> list[float]:
     return out
 
 
+def _link_names(src, dst, M) -> list[str]:
+    name = [f"R{i + 1}" for i in range(M)] + ["L"]
+    return [f"{name[a]}->{name[b]}" for a, b in zip(src, dst, strict=True)]
+
+
+def _range_graph(sc, points, r):
+    """Links (docs/NETWORK.md) longer than r at these positions (M+1, 2) (leader last): (names with lengths,
+    whether the links within range still contain a spanning tree)."""
+    from .network import links
+    src, dst, _ = links(sc.A, sc.B)
+    length = np.hypot(*(points[src] - points[dst]).T)
+    far = length > r
+    M = sc.M
+    A_in = sc.A.copy()
+    f = far & (src < M)
+    A_in[dst[f], src[f]] = 0.0
+    B_in = sc.B.copy()
+    B_in[dst[far & (src == M)]] = 0.0
+    names = [f"{n} ({x:.2g} m)" for n, x in zip(_link_names(src[far], dst[far], M), length[far], strict=True)]
+    return names, has_spanning_tree(A_in, B_in), len(src)
+
+
+def network_sentences(sc) -> list[str]:
+    """What the network section means for this design, in words: loss, delay, and what the range does to
+    the graph at the start and once the formation has its shape (leader at the centre, followers at their
+    offsets)."""
+    net = sc.network
+    if net is None:
+        return []
+    out = []
+    if net.loss > 0:
+        how = "independently" if net.burst == 1 else f"in runs of {net.burst:g} periods on average"
+        out.append(f"Network: each message is lost with probability {net.loss:g}, {how} (seed {net.seed}). A "
+                   "robot that gets nothing from a neighbour uses the latest message it has, moved on by dead "
+                   "reckoning with the neighbour's last inputs (docs/NETWORK.md).")
+    if net.delay > 0:
+        txt = (f"Network: messages arrive {net.delay} period(s) late, so every neighbour is known "
+               f"{net.delay * sc.T:g} s in the past and dead-reckoned to now.")
+        if sc.scheme == "exchange":
+            txt += (" Plans cannot be exchanged within a period: 'exchange' uses the neighbours' older plans, "
+                    "which is close to 'hold' (with the paper's R = 10 the formation may diverge).")
+        out.append(txt)
+    if net.range is not None:
+        r = net.range
+        start = np.vstack([sc.poses[:, :2], sc.leader_pose[None, :2]])
+        names, tree, E = _range_graph(sc, start, r)
+        if names:
+            shown = ", ".join(names[:8]) + (" ..." if len(names) > 8 else "")
+            out.append(f"Range {r:g} m: at the start {len(names)} of {E} links are out of range ({shown}); the "
+                       "links in range " + ("still reach every follower from the leader." if tree else
+                                            "do NOT contain a spanning tree: some followers start cut off."))
+        else:
+            out.append(f"Range {r:g} m: every link is in range at the start.")
+        shape = np.vstack([sc.offsets, np.zeros((1, 2))])
+        names, tree, _ = _range_graph(sc, shape, r)
+        if names:
+            shown = ", ".join(names[:8]) + (" ..." if len(names) > 8 else "")
+            out.append(f"Range {r:g} m: in the formation's shape {len(names)} links are longer than the range "
+                       f"({shown}) and stay down once it forms; without them the graph "
+                       + ("still has a spanning tree." if tree else "has NO spanning tree: the formation cannot "
+                                                                    "hold together."))
+        else:
+            out.append(f"Range {r:g} m: in the formation's shape every link is within range.")
+    return out
+
+
 def analyze(sc) -> Analysis:
     """Analyse a Scenario: graph (spanning tree, hops, F's eigenvalues), heading-loop stability, lateral decay."""
     unreach = unreachable_followers(sc.A, sc.B)
@@ -303,4 +370,5 @@ def analyze(sc) -> Analysis:
         max_hops=int(hops_from_leader(sc.A, sc.B).max()), max_rounds=sc.max_rounds,
         origin_distance=float(np.abs(np.vstack([sc.poses[:, :2], sc.leader_pose[None, :2]])
                                      - sc.origin).max()),
+        network=network_sentences(sc),
     )

@@ -27,6 +27,7 @@ import numpy as np
 
 from . import kernels
 from .model import common_sign, propagate_xi_physical, transform, v_from_u2, with_leader
+from .network import Network
 from .qp import QP, relax_chain
 from .solvers import STEP, GpnnFactors, gpnn_factor, gpnn_iterate, solve_exact
 
@@ -203,6 +204,7 @@ class Controller:
         self.u2_prev = np.zeros(M)
         self.v_prev = np.zeros(M)
         self.y = [None, None]
+        self.net: Network | None = None       # imperfect communication (core.network); None: perfect
         self.configure(sc)
 
     def configure(self, sc) -> None:
@@ -234,6 +236,13 @@ class Controller:
         self.A2_fixed = np.zeros((M, 2 * Nu + 2 * N, Nu))
         self.A2_fixed[:, :Nu] = self.Ct
         self.A2_fixed[:, Nu + 2 * N:] = np.eye(Nu)
+        spec = getattr(sc, "network", None)
+        if spec is None:
+            self.net = None                        # perfect network: today's path, untouched
+        elif self.net is None:
+            self.net = Network(spec, sc)
+        else:
+            self.net.configure(spec, sc)
 
     def _hessian(self, S):
         sc = self.sc
@@ -320,8 +329,10 @@ class Controller:
             X[:, p, 0], X[:, p, 1] = s2, s3
         return Xi_free, X, z3_now
 
-    def lateral_problem(self, z, zL, e2, plan, omega, info):
-        """Subsystem 2 (xi = [z2, z3]) of every robot with the planned omega: its QPs and free responses."""
+    def lateral_problem(self, z, zL, e2, plan, omega, info, leader_pred=None):
+        """Subsystem 2 (xi = [z2, z3]) of every robot with the planned omega: its QPs and free responses.
+        leader_pred (M, N, 2): the leader's xi prediction as each follower has it (imperfect network);
+        None: from zL."""
         sc = self.sc
         M, N, Nu, T = sc.M, sc.N, sc.Nu, sc.T
         Xi_free, X, z3_now = self.lateral_model(z, plan)
@@ -346,7 +357,8 @@ class Controller:
             N, T, sc.alpha, self.s)
         XiL = P[-1]                                                                        # (N, 2)
         Xi_hat = np.repeat(z[:, None, 1:], N, axis=1) if sc.scheme == "drop" else P[:-1]
-        own = (self.f[:, None, None] * Xi_free - sc.B[:, None, None] * XiL[None]).reshape(M, 2 * N)
+        XiL_i = XiL[None] if leader_pred is None else leader_pred
+        own = (self.f[:, None, None] * Xi_free - sc.B[:, None, None] * XiL_i).reshape(M, 2 * N)
 
         def efree(Xi_hat_flat):
             return own - self._neigh(Xi_hat_flat)
@@ -356,6 +368,8 @@ class Controller:
         """One period: returns v (M,) m/s, omega (M,) rad/s, StepInfo.
 
         measured: this state's measure(poses, leader_pose), if the caller has it already."""
+        if self.net is not None:
+            return self._network_step(poses, leader_pose, measured)
         sc = self.sc
         N = sc.N
         info = StepInfo()
@@ -388,16 +402,19 @@ class Controller:
         self.omega_prev, self.u2_prev, self.v_prev = omega, u2, v
         return v, omega, info
 
-    def _coordinate(self, solver, c, G, Y0, Wd, Y, rounds: int, exchange: bool):
+    def _coordinate(self, solver, c, G, Y0, Wd, Y, rounds: int, exchange: bool, neigh=None):
         """The rounds of one subsystem (the numpy reference of kernels.coordinate). Each round every
         robot solves with e_free = c - (sum_j a_ij Y_j) @ G and broadcasts Y0 + Wd du (its plan or
         predicted trajectory); 'exchange' repeats until no broadcast changes by more than the
-        tolerance. Returns du (M, N_u), the last broadcast, rounds, last change."""
-        if self.backend == "numba" and solver.gpnn:
+        tolerance. Returns du (M, N_u), the last broadcast, rounds, last change. neigh: the neighbour
+        sum Y -> (M, q) of an imperfect network (Network.neighbours; numpy loop); None: sum_j a_ij Y_j."""
+        if neigh is None and self.backend == "numba" and solver.gpnn:
             return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange)
+        if neigh is None:
+            neigh = self._neigh
         change = 0.0
         for rnd in range(rounds):  # noqa: B007 (the round count is returned)
-            du = solver.solve(c - self._neigh(Y) @ G)
+            du = solver.solve(c - neigh(Y) @ G)
             Ynew = Y0 + (Wd @ du[:, :, None])[:, :, 0]
             if not exchange:
                 break
@@ -415,3 +432,75 @@ class Controller:
         info.unsolved[which] = solver.unsolved
         info.failed[which] = solver.failed
         info.dropped_rows[which] = int(solver.dropped.sum()) * solver.sub.S.shape[1]
+
+    # -- imperfect network (docs/NETWORK.md) ----------------------------------------------------------
+    def _propagate(self, xi0, v, omega):
+        """propagate_xi_physical on this backend: xi0 (n, 2), v and omega (n,) -> (n, N, 2)."""
+        sc = self.sc
+        f = kernels.propagate_xi if self.backend == "numba" else propagate_xi_physical
+        c_ = np.ascontiguousarray
+        return f(c_(xi0, dtype=float), c_(v, dtype=float), c_(omega, dtype=float), sc.N, sc.T, sc.alpha, self.s)
+
+    def _network_step(self, poses, leader_pose, measured):
+        """One period as ``step`` over an imperfect network: every robot uses, per neighbour, the latest
+        message it has (core.network.Received): fresh (delay 0, delivered this period) exactly as with a
+        perfect network; otherwise the sender dead-reckoned from its latest message, predicted over the
+        horizon with its latest inputs held ('hold', and 'exchange' for xi) or its last received plan
+        ('exchange', heading), fixed over all rounds of the period. The consensus errors are formed from
+        these estimates, e_i = sum_j a_ij (z_i - z^_j) + b_i (z_i - z^_L). Coordination rounds run in the
+        numpy loop (the compiled kernel reads A directly)."""
+        sc, net = self.sc, self.net
+        assert net is not None
+        M, N = sc.M, sc.N
+        info = StepInfo()
+        z, zL, _, _ = self.measure(poses, leader_pose) if measured is None else measured
+        got = net.receive(with_leader(poses, leader_pose), with_leader(self.v_prev, sc.v_L),
+                          with_leader(self.omega_prev, sc.omega_L))
+        src, fresh, fl = net.src, got.fresh, net.follower
+        Ph = got.pose
+        if self.shifted:
+            Ph[:, :2] -= sc.origin
+        Zhat = transform(Ph, self.offsets_ext[src], sc.alpha, self.s)        # (E, 3) the senders as known
+        Zhat[fresh] = with_leader(z, zL)[src[fresh]]
+        e = self.f[:, None] * z - net.gather @ Zhat                # gather holds the weights
+        e1, e2 = e[:, 0], e[:, 1:]
+        exchange = sc.scheme == "exchange"
+        drop = sc.scheme == "drop"
+        rounds = sc.max_rounds if exchange else 1
+        warm = sc.warm_start
+        Ef = int(fl.sum())
+
+        # subsystem 1: heading; stale neighbours: last plan ('exchange') or latest omega held ('hold')
+        sub1, efree1 = self.heading_problem(e1, info)
+        if sc.method == "gpnn" and self.fac1 is None:
+            self.fac1 = SubSolver.factor(sub1)
+        solver = SubSolver(sub1, sc, self.y[0] if warm else None, self.fac1)
+        held = np.repeat(self.omega_prev[:, None], N, axis=1)
+        Om_hat = np.zeros((M, N)) if drop else held
+        stale1 = (np.zeros((Ef, N)) if drop else got.plan[fl] if exchange
+                  else np.repeat(got.omega[fl][:, None], N, axis=1))
+        _, plan, info.rounds[0], info.plan_change[0] = self._coordinate(
+            solver, efree1(np.zeros_like(Om_hat)), self.TU, held, self.C_robots, Om_hat, rounds, exchange,
+            net.neighbours(stale1))
+        self._collect(solver, 0, info)
+        omega = plan[:, 0].copy()
+
+        # subsystem 2: the leader and stale neighbours propagated from their estimated xi, inputs held
+        lead = np.flatnonzero(~fl)
+        XiL = np.zeros((M, N, 2))
+        XiL[net.dst[lead]] = self._propagate(Zhat[lead, 1:], np.full(len(lead), sc.v_L),
+                                             np.full(len(lead), sc.omega_L))
+        sub2, efree2, Xi_free, X, Xi_hat = self.lateral_problem(z, zL, e2, plan, omega, info, XiL)
+        xi_f = Zhat[fl, 1:]
+        stale2 = (np.repeat(xi_f[:, None], N, axis=1) if drop
+                  else self._propagate(xi_f, got.v[fl], got.omega[fl])).reshape(Ef, 2 * N)
+        solver = SubSolver(sub2, sc, self.y[1] if warm else None, self.fac2)
+        du2, _, info.rounds[1], info.plan_change[1] = self._coordinate(
+            solver, efree2(np.zeros_like(Xi_hat)), self.I2N, Xi_free, X, Xi_hat, rounds, exchange,
+            net.neighbours(stale2))
+        self._collect(solver, 1, info)
+        u2 = self.u2_prev + du2[:, 0]
+        v = v_from_u2(u2, omega, z[:, 2], sc.alpha)
+        self.omega_prev, self.u2_prev, self.v_prev = omega, u2, v
+        net.send(omega, v, plan, sc.v_L, sc.omega_L)
+        return v, omega, info

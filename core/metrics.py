@@ -202,4 +202,24 @@ def summarize(result, analysis=None) -> dict:
         },
         "wall_time_s": float(result.wall_time_s),
     }
+    if getattr(result, "network", None) is not None:       # only with an imperfect network (core.network)
+        out["network"] = network_summary(result.network)
     return out
+
+
+NETWORK_KEYS = ("sent", "delivered", "lost", "lost_fraction", "max_age", "time_without_spanning_tree",
+                "out_of_range")
+
+
+def network_summary(report: dict) -> dict:
+    """summary.json's "network": messages sent, delivered and lost (channel or range) over all directed
+    links and periods, lost_fraction, max_age (periods) of any message used, time_without_spanning_tree (s)
+    the links up did not reach every follower from the leader, out_of_range (messages)."""
+    return {k: report[k] for k in NETWORK_KEYS}
+
+
+def network_text(net: dict) -> str:
+    """One line on the network of a run (network_summary)."""
+    return (f"network: {net['sent']} messages sent, {net['delivered']} delivered, {net['lost']} lost "
+            f"({100 * net['lost_fraction']:.1f}%, {net['out_of_range']} out of range); oldest message used "
+            f"{net['max_age']} periods old; no spanning tree for {net['time_without_spanning_tree']:.1f} s")

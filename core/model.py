@@ -33,8 +33,9 @@ def transform(pose: np.ndarray, offset: np.ndarray, alpha: float, s: float) -> n
     return out
 
 
-def unicycle_step(pose: np.ndarray, v, omega, T: float) -> np.ndarray:
-    """Exact unicycle over one period with constant (v m/s, omega rad/s): a circular arc."""
+def unicycle_step(pose: np.ndarray, v, omega, T) -> np.ndarray:
+    """Exact unicycle over one period T s (a float, or one per pose) with constant (v m/s, omega rad/s):
+    a circular arc."""
     th = pose[..., 2]
     half = 0.5 * omega * T
     arc = v * T * np.sinc(half / np.pi)          # v T sin(half)/half, stable at omega = 0

@@ -171,6 +171,35 @@ class Solver(_Model):
     warm_start: StrictBool = Field(True, description="start each GPNN from the previous step's duals")
 
 
+class Network(_Model):
+    """Imperfect communication (docs/NETWORK.md): per directed link j -> i (leader -> pinned followers
+    included) and sampling period, one message; lost, late or out of range. Without this section, or with
+    loss 0, delay 0 and no range, every message arrives at once as before (the same results, bit for bit)."""
+    loss: Num = Field(0.0, ge=0.0, lt=1.0, description="long-run fraction of messages lost on each directed "
+                      "link (0 <= loss < 1)")
+    burst: Num = Field(1.0, ge=1.0, le=1000.0, description="mean length of a run of lost messages, periods: 1 "
+                       "means independent (Bernoulli) losses, larger a two-state Gilbert-Elliott channel with the "
+                       "same mean loss")
+    delay: Int = Field(0, ge=0, le=50, description="whole sampling periods a message takes to arrive")
+    range: Optional[Num] = Field(None, gt=0.0, le=BIG, description="a link carries messages only while its two "
+                                 "robots are within this distance, m; empty: unlimited")
+    seed: Int = Field(0, ge=0, le=2**63 - 1, description="seed of the loss draws: the same seed gives the same run")
+
+    @model_validator(mode="after")
+    def _chain(self):
+        if self.burst > 1.0 and self.loss > 0.0 and self.loss / (1.0 - self.loss) > self.burst:
+            raise ValueError(
+                f"burst: a mean run of {self.burst:g} lost messages cannot give a loss of {self.loss:g} (the "
+                f"good runs would be shorter than one period); use burst >= loss / (1 - loss) = "
+                f"{self.loss / (1.0 - self.loss):.3g}, or burst = 1 (independent losses)")
+        return self
+
+    @property
+    def neutral(self) -> bool:
+        """Whether every message arrives at once (loss 0, delay 0, no range): then the section changes nothing."""
+        return self.loss == 0.0 and self.delay == 0 and self.range is None
+
+
 class Preset(_Model):
     """A whole design, as saved and loaded (JSON, schema_version 1)."""
     schema_version: Int
@@ -184,6 +213,8 @@ class Preset(_Model):
     limits: Limits = Field(default_factory=Limits)
     coordination: Coordination = Field(default_factory=Coordination)
     solver: Solver = Field(default_factory=Solver)
+    network: Optional[Network] = Field(None, description="imperfect communication: loss, burst, delay, range, "
+                                       "seed; empty: every message arrives at once")
 
     @field_validator("schema_version")
     @classmethod
@@ -300,7 +331,8 @@ def _precheck(data: dict) -> list[str]:
     # Thousands of unknown keys would each give an error (pydantic has no fail-fast for objects).
     objs: list[tuple[str, object, type[BaseModel]]] = [("", data, Preset)]
     for key, part in (("leader", Leader), ("graph", Graph), ("mpc", Mpc), ("limits", Limits),
-                      ("coordination", Coordination), ("solver", Solver)):
+                      ("coordination", Coordination), ("solver", Solver),
+                        ("network", Network)):
         objs.append((key, data.get(key), part))
     if isinstance(fol, list):
         objs += [(f"followers.{i}", f, Follower) for i, f in enumerate(fol[:MAX_FOLLOWERS])]

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .graph import pinned_laplacian
-from .preset import Preset, read_preset
+from .preset import Network, Preset, read_preset
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,7 @@ class Scenario:
     F: np.ndarray = field(repr=False)
     origin: np.ndarray = field(default_factory=lambda: np.zeros(2))   # of the transform's coordinates, m
     step_budget: int | None = None    # GPNN iterations of one robot's QP per step (all rounds); None: max_iter
+    network: Network | None = None    # imperfect communication; None: perfect (no section, or a neutral one)
 
     @property
     def iter_budget(self) -> int:
@@ -77,6 +78,7 @@ class Scenario:
             scheme=co.scheme, max_rounds=co.max_rounds, coord_tol=co.tol,
             method=so.method, solver_tol=so.tol, max_iter=so.max_iter, warm_start=so.warm_start,
             step_budget=so.step_budget,
+            network=p.network if p.network is not None and not p.network.neutral else None,
             duration=p.duration, F=pinned_laplacian(A, B),
             origin=np.array(p.leader.pose[:2], dtype=float) if mpc.frame == "leader_start" else np.zeros(2),
         )

@@ -47,6 +47,7 @@ class Result:
     failed: np.ndarray
     stopped: str | None       # why the run stopped early (non-finite or runaway state), else None
     wall_time_s: float
+    network: dict | None = None   # imperfect network: Network.stats() plus 'links' (link_rows); None: perfect
 
     @property
     def steps(self) -> int:
@@ -227,8 +228,19 @@ class Simulation:
             scenario=self.scenario, t=h("t"), poses=h("poses"), leader=h("leader"), z=h("z"), zL=h("zL"),
             e1=h("e1"), e2=h("e2"), v=h("v").reshape(-1, M), omega=h("omega").reshape(-1, M),
             **{f: h(f).reshape(-1, 2).astype(float if f in _FLOAT_STATS else np.int64) for f in _STAT_FIELDS},
-            stopped=self.stopped, wall_time_s=self.wall_time,
+            stopped=self.stopped, wall_time_s=self.wall_time, network=self.network_report(),
         )
+
+    # -- imperfect network (core.network; None when every message arrives at once) -------------------
+    @property
+    def network(self):
+        """The run's core.network.Network (read only: links src/dst, last_delivered, spanning_tree), or None."""
+        return self.controller.net
+
+    def network_report(self) -> dict | None:
+        """The network's counts so far (Network.stats) with the per-link rows under 'links', or None."""
+        net = self.controller.net
+        return None if net is None else {**net.stats(), "links": net.link_rows()}
 
 
 def simulate(scenario, duration: float | None = None, progress=None) -> Result:

@@ -15,7 +15,7 @@ from core.fields import FieldSpec
 from core.simulate import RESET_FIELDS
 
 FOLDERS = {"duration": "Run", "mpc": "MPC", "limits": "Limits", "leader": "Leader", "coordination": "Coordination",
-           "solver": "Solver"}
+           "solver": "Solver", "network": "Network"}
 OPEN_FOLDERS = ("Run", "MPC", "Leader")
 
 
@@ -52,6 +52,11 @@ PARAMS: tuple[Param, ...] = (
     Param("Solver tol", "solver.tol"),
     Param("Max solver iterations", "solver.max_iter", 1000),
     Param("Warm start", "solver.warm_start"),
+    Param("Loss: fraction of messages lost", "network.loss"),
+    Param("Burst: mean run of losses (periods)", "network.burst"),
+    Param("Delay (periods)", "network.delay"),
+    Param("Range (m)", "network.range"),
+    Param("Seed of the losses", "network.seed"),
 )
 LABELS = {p.path: p.label for p in PARAMS} | {"name": "Name", "description": "Description"}
 

@@ -1,0 +1,262 @@
+"""Imperfect communication (docs/NETWORK.md): a channel per directed link and what each receiver keeps.
+
+Links are directed j -> i with A[i, j] > 0 (follower to follower) and L -> i with B[i] > 0 (the leader to a
+pinned follower); the leader is sender index M. Arrays are link-first (E, ...): follower links first, then
+the leader's. Each sampling period k every link carries one message: everything its sender broadcasts in
+that period. It is lost (the channel), out of range (the robots farther apart than ``range`` at k) or
+delivered, and a delivered message is used from period k + delay on. Every receiver keeps, per link, the
+latest message it has (its send period, hence its age) and dead-reckons the sender from it.
+
+The channel: burst == 1 is independent (Bernoulli) loss with probability ``loss``; burst > 1 a two-state
+Gilbert-Elliott chain (Good: delivered, Bad: lost) with P(Bad -> Good) = 1 / burst, so that runs of losses
+have mean length ``burst``, and P(Good -> Bad) = loss / (burst (1 - loss)), so that the stationary loss is
+``loss``; the chain starts in its stationary distribution. One numpy Generator seeded by ``seed`` draws all
+links' states, one vector a period: the same seed gives the same run.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order
+
+from .model import unicycle_step
+
+
+def links(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The directed links (src (E,), dst (E,), weight (E,)): follower links (A[i, j] > 0: j -> i, row-major
+    in i) first, then leader -> i for B[i] > 0; the leader is sender M."""
+    M = len(B)
+    rows, cols = np.nonzero(A)
+    pins = np.flatnonzero(np.asarray(B) > 0)
+    src = np.concatenate([cols, np.full(len(pins), M)]).astype(np.int64)
+    dst = np.concatenate([rows, pins]).astype(np.int64)
+    w = np.concatenate([A[rows, cols], np.asarray(B, float)[pins]]).astype(float)
+    return src, dst, w
+
+
+def chain(loss: float, burst: float) -> tuple[float, float]:
+    """Gilbert-Elliott transition probabilities (P(Good -> Bad), P(Bad -> Good)) with stationary loss
+    ``loss`` and mean loss-run length ``burst`` (> 1) periods."""
+    r = 1.0 / burst
+    return loss * r / (1.0 - loss), r
+
+
+class Channel:
+    """The loss process of n links: ``draw()`` gives one period's lost flags (n,) bool."""
+
+    def __init__(self, n: int, loss: float, burst: float, seed: int):
+        self.n = n
+        self.rng = np.random.default_rng(seed)
+        self.bad: np.ndarray | None = None     # the chain's state (None: not started)
+        self.set(loss, burst)
+
+    def set(self, loss: float, burst: float) -> None:
+        """New loss and burst (a live change): the chain keeps its state and goes on from it."""
+        self.loss, self.burst = float(loss), float(burst)
+        self.bernoulli = self.burst == 1.0
+        self.p_gb, self.p_bg = (self.loss, 1.0 - self.loss) if self.bernoulli else chain(self.loss, self.burst)
+
+    def draw(self) -> np.ndarray:
+        """The next period's lost flags (n,) bool."""
+        u = self.rng.random(self.n)
+        if self.bernoulli or self.bad is None or len(self.bad) != self.n:
+            bad = u < self.loss                       # independent, or the chain's stationary start
+        else:
+            bad = np.where(self.bad, u < 1.0 - self.p_bg, u < self.p_gb)
+        self.bad = bad
+        return bad
+
+
+def run_lengths(lost: np.ndarray) -> np.ndarray:
+    """Lengths of the runs of True in each row of lost (n, K) bool (concatenated), for tests and reports."""
+    lost = np.atleast_2d(np.asarray(lost, bool))
+    pad = np.zeros((lost.shape[0], 1), dtype=bool)
+    d = np.diff(np.hstack([pad, lost, pad]).astype(np.int8), axis=1).ravel()
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    return ends - starts
+
+
+@dataclass
+class Received:
+    """What the receivers have this period, per link (E,): fresh (the period's own message, delay 0),
+    age (periods since the message used was sent; 0 when fresh), and from the latest message the sender's
+    dead-reckoned pose now (E, 3) [x, y, theta], its latest known inputs v (E,) m/s and omega (E,) rad/s,
+    and its last received heading plan aligned to now (E, N) rad/s (shifted by the age, held at its end)."""
+    fresh: np.ndarray
+    age: np.ndarray
+    pose: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    plan: np.ndarray
+
+
+class Network:
+    """The links, their channel, the receivers' memory and the counts of one run (owned by the Controller).
+
+    Per period: ``receive(P, v_prev, omega_prev)`` before the controller solves, ``send(omega, v, plan,
+    v_L, omega_L)`` after, with the inputs each robot applies over the period and its final heading plan.
+    """
+
+    def __init__(self, spec, sc):
+        self.k = 0                  # periods since the network began
+        self.M, self.N, self.T = sc.M, sc.N, sc.T
+        self.sent = np.zeros((sc.M + 1, sc.M), dtype=np.int64)        # [sender, receiver], over the run
+        self.delivered = np.zeros_like(self.sent)
+        self.out_of_range = 0
+        self.max_age = 0
+        self.periods_without_tree = 0
+        self.spanning_tree = True       # of the links that carried this period's messages
+        self.channel = Channel(0, spec.loss, spec.burst, spec.seed)
+        self.spec = spec
+        self.src = np.zeros(0, dtype=np.int64)
+        self.dst = np.zeros(0, dtype=np.int64)
+        self.mem_k: np.ndarray | None = None          # the receivers' memory; None: starts at the next receive
+        self.delay = -1
+        self.configure(spec, sc)
+
+    # -- set-up and live changes --------------------------------------------------------------------
+    def configure(self, spec, sc) -> None:
+        """Take a (possibly live-changed) network section and graph. A changed graph starts the receivers'
+        memory afresh at the next period; a changed delay drops the messages in flight; a changed seed
+        starts a new Generator; loss and burst go on from the chain's state."""
+        src, dst, w = links(sc.A, sc.B)
+        if self.delay < 0 or not (np.array_equal(src, self.src) and np.array_equal(dst, self.dst)):
+            self.src, self.dst = src, dst
+            self.follower = src < self.M
+            self.mem_k = None
+            self.channel.n, self.channel.bad = len(src), None
+            self.last_delivered = np.ones(len(src), dtype=bool)
+        self.w = w
+        E, M = len(src), self.M
+        self.gather = csr_matrix((w, (dst, np.arange(E))), shape=(M, E))           # sum over links into i
+        self.gather_f = self.gather[:, np.flatnonzero(self.follower)]
+        if spec.seed != self.spec.seed:
+            self.channel.rng = np.random.default_rng(spec.seed)
+            self.channel.bad = None
+        self.channel.set(spec.loss, spec.burst)
+        if spec.delay != self.delay:
+            self.delay = int(spec.delay)
+            R = self.delay + 1                 # ring of the senders' records, by send period
+            self.rec_k = np.full(R, -1, dtype=np.int64)
+            self.rec_pose = np.zeros((R, M + 1, 3))
+            self.rec_v = np.zeros((R, M + 1))
+            self.rec_w = np.zeros((R, M + 1))
+            self.rec_plan = np.zeros((R, M + 1, self.N))
+            self.rec_deliv = np.zeros((R, E), dtype=bool)
+        if self.rec_deliv.shape[1] != E:
+            self.rec_k[:] = -1
+            self.rec_deliv = np.zeros((self.delay + 1, E), dtype=bool)
+        self.range = spec.range
+        self.spec = spec
+
+    def _start_memory(self, P, v_prev, omega_prev) -> None:
+        """Before any message: each receiver knows its neighbours' current pose and held inputs (at t = 0
+        the design's start poses, at rest: common knowledge), as a message of age 0."""
+        s = self.src
+        self.mem_k = np.full(len(s), self.k, dtype=np.int64)
+        self.mem_pose = P[s].copy()
+        self.mem_v = v_prev[s].copy()
+        self.mem_w = omega_prev[s].copy()
+        self.mem_plan = np.repeat(self.mem_w[:, None], self.N, axis=1)
+
+    # -- one period -----------------------------------------------------------------------------------
+    def receive(self, P: np.ndarray, v_prev: np.ndarray, omega_prev: np.ndarray) -> Received:
+        """This period's messages: P (M+1, 3) the true poses now (leader last), v_prev and omega_prev
+        (M+1,) the inputs applied over the last period (the held inputs every message carries)."""
+        if self.mem_k is None:
+            self._start_memory(P, v_prev, omega_prev)
+        assert self.mem_k is not None
+        k, d, src, dst = self.k, self.delay, self.src, self.dst
+        slot = k % (d + 1)
+        self.rec_k[slot] = k
+        self.rec_pose[slot] = P
+        lost = self.channel.draw()
+        if self.range is not None:
+            gap = P[src, :2] - P[dst, :2]
+            near = np.hypot(gap[:, 0], gap[:, 1]) <= self.range
+            self.out_of_range += int((~near).sum())
+            deliv = ~lost & near
+        else:
+            deliv = ~lost
+        self.rec_deliv[slot] = deliv
+        self.last_delivered = deliv
+        self.sent[src, dst] += 1
+        self.delivered[src, dst] += deliv
+        self.spanning_tree = self._tree(deliv)
+        self.periods_without_tree += not self.spanning_tree
+        if d == 0:
+            fresh = deliv
+        else:
+            fresh = np.zeros(len(src), dtype=bool)
+            old = (k - d) % (d + 1)
+            if self.rec_k[old] == k - d:                      # messages sent d periods ago arrive now
+                a = np.flatnonzero(self.rec_deliv[old])
+                j = src[a]
+                self.mem_k[a] = k - d
+                self.mem_pose[a] = self.rec_pose[old, j]
+                self.mem_v[a] = self.rec_v[old, j]
+                self.mem_w[a] = self.rec_w[old, j]
+                self.mem_plan[a] = self.rec_plan[old, j]
+        self.fresh = fresh
+        age = np.where(fresh, 0, k - self.mem_k)
+        if len(age):
+            self.max_age = max(self.max_age, int(age.max()))
+        # dead reckoning: the latest pose moved on with the latest inputs held over the age (exact arcs)
+        pose = unicycle_step(self.mem_pose, self.mem_v, self.mem_w, self.T * age)
+        pose[fresh] = P[src[fresh]]
+        idx = np.minimum(age[:, None] + np.arange(self.N), self.N - 1)
+        plan = np.take_along_axis(self.mem_plan, idx, axis=1)
+        return Received(fresh=fresh, age=age, pose=pose, v=self.mem_v.copy(), omega=self.mem_w.copy(), plan=plan)
+
+    def send(self, omega: np.ndarray, v: np.ndarray, plan: np.ndarray, v_L: float, omega_L: float) -> None:
+        """Close the period: the inputs (M,) each follower applies over it and its final heading plan
+        (M, N) complete its message of this period (the leader's: its twist); then the next period."""
+        slot = self.k % (self.delay + 1)
+        self.rec_v[slot, :-1], self.rec_v[slot, -1] = v, v_L
+        self.rec_w[slot, :-1], self.rec_w[slot, -1] = omega, omega_L
+        self.rec_plan[slot, :-1], self.rec_plan[slot, -1] = plan, omega_L
+        if self.delay == 0 and self.mem_k is not None:        # this period's delivered messages are the latest
+            a = np.flatnonzero(self.fresh)
+            j = self.src[a]
+            self.mem_k[a] = self.k
+            self.mem_pose[a] = self.rec_pose[slot, j]
+            self.mem_v[a] = self.rec_v[slot, j]
+            self.mem_w[a] = self.rec_w[slot, j]
+            self.mem_plan[a] = self.rec_plan[slot, j]
+        self.k += 1
+
+    def neighbours(self, stale: np.ndarray):
+        """The neighbour term of the coordination rounds: Y (M, q) -> sum over follower links into i of
+        a_ij * (Y_j if the link's message is fresh, else stale (E_f, q), fixed over the rounds)."""
+        fresh = self.fresh[self.follower][:, None]
+        src = self.src[self.follower]
+        g = self.gather_f
+
+        def neigh(Y):
+            return g @ np.where(fresh, Y[src], stale)
+        return neigh
+
+    def _tree(self, up: np.ndarray) -> bool:
+        """Whether the links up this period contain a directed spanning tree rooted at the leader."""
+        M = self.M
+        G = csr_matrix((np.ones(int(up.sum())), (self.src[up], self.dst[up])), shape=(M + 1, M + 1))
+        return len(breadth_first_order(G, M, directed=True, return_predecessors=False)) == M + 1
+
+    # -- reports --------------------------------------------------------------------------------------
+    def stats(self) -> dict:
+        """Counts over the run: sent, delivered, lost (channel or range), lost_fraction, out_of_range,
+        max_age (periods), time_without_spanning_tree (s), periods."""
+        sent, deliv = int(self.sent.sum()), int(self.delivered.sum())
+        return {"sent": sent, "delivered": deliv, "lost": sent - deliv,
+                "lost_fraction": (sent - deliv) / sent if sent else 0.0,
+                "out_of_range": self.out_of_range, "max_age": self.max_age,
+                "time_without_spanning_tree": self.periods_without_tree * self.T, "periods": self.k}
+
+    def link_rows(self) -> list[tuple[str, str, int, int, int]]:
+        """Per link that carried messages: (sender, receiver, sent, delivered, lost); robots named L, R1..RM."""
+        s, r = np.nonzero(self.sent)
+        name = [f"R{i + 1}" for i in range(self.M)] + ["L"]
+        return [(name[a], name[b], int(self.sent[a, b]), int(self.delivered[a, b]),
+                 int(self.sent[a, b] - self.delivered[a, b])) for a, b in zip(s, r, strict=True)]
