@@ -1,7 +1,8 @@
 """formation-designer bench: everything measured in one run, so that ratios hold on a shared machine.
 
 Each figure is the median of several repeats. Sections:
- 1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel);
+ 1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel), and over
+    an imperfect network (whose coordination rounds run in the numpy loop: docs/NETWORK.md);
  2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step;
  3. one step's QP batch from a real run, solved by our GPNN (warm, cold), our batched exact
     enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance.
@@ -45,10 +46,14 @@ def paper_runs(repeats):
     """Section 1: the paper's 30 s run per scheme x solver; rows with wall time in s, per step in ms."""
     base = core.load_preset(default_preset())
     rows = []
-    cases = [("exchange", {}, "gpnn", "auto"), ("exchange", {}, "gpnn", "numpy"), ("exchange", {}, "exact", "auto"),
+    cases: list[tuple[str, dict[str, Any], str, str]] = [
+             ("exchange", {}, "gpnn", "auto"), ("exchange", {}, "gpnn", "numpy"), ("exchange", {}, "exact", "auto"),
              ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "gpnn", "auto"),
              ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "gpnn", "numpy"),
-             ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "exact", "auto")]
+             ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "exact", "auto"),
+             # an active network section runs the coordination rounds in the numpy loop (docs/NETWORK.md)
+             ("exchange, network: all delivered", {"network": {"range": 1e5}}, "gpnn", "auto"),
+             ("exchange, network: loss 0.3", {"network": {"loss": 0.3, "seed": 7}}, "gpnn", "auto")]
     _run(base.with_preset_changes(duration=0.3))          # compile the kernel outside the timings
     for label, ch, method, backend in cases:
         sc = base.with_preset_changes(**ch, solver={"method": method})
@@ -57,7 +62,8 @@ def paper_runs(repeats):
         s = summarize(r)
         rows.append({
             "case": label,
-            "solver": method if method == "exact" else f"gpnn ({'compiled' if backend == 'auto' else 'numpy'})",
+            "solver": method if method == "exact" else
+            f"gpnn ({'compiled' if backend == 'auto' and 'network' not in ch else 'numpy'})",
             "wall_s": t, "per_step_ms": 1e3 * t / r.steps,
             "gpnn_iterations_per_step": (r.iterations.sum() / r.steps) if method == "gpnn" else None,
             "rounds_per_step": [float(x) for x in r.rounds.mean(axis=0)],

@@ -16,6 +16,8 @@ from core.analysis import Analysis
 from . import camera
 from .design_edits import bundled_presets
 from .live import LiveRun, decimate
+from .network_look import network_status
+from .network_view import NetworkOverlay
 from .panels.analysis import AnalysisPanel
 from .panels.design import DesignPanel
 from .panels.graph import GraphPanel, spanning_text
@@ -95,6 +97,7 @@ class Views:
                  p: Preset, speed: str):
         self.client = client
         self.scene = SceneView(client.scene, on_drag, on_click)
+        self.network = NetworkOverlay(client.scene)       # faded links down, range circle (imperfect network)
         self.presentation_css = client.gui.add_html(PRESENTATION_CSS, visible=False)
         self.panels = build_panels(client.gui, wiring, p, speed)
         self.fit: camera.CameraFit | None = None
@@ -152,6 +155,8 @@ class Views:
             self.scene.show_state(poses, leader, move_slots=view.follow or not any(
                 w == "slot" for w, _ in view.held))
             self.scene.show_edges(sim.scenario.A, sim.scenario.B, poses, leader, view.show["edges"])
+            self.network.show(self.scene.edges, sim.network if upto is None else None, poses, leader,
+                              view.selected, view.show["edges"])
             if view.follow and view.follow_offsets is not None:
                 # absolute pose every frame: relative updates would be lost to the client's camera echoes
                 look_off, cam_off = view.follow_offsets
@@ -185,7 +190,8 @@ class Views:
         dev, last = live.deviations()
         if last[3]:
             message = (message + " " if message else "") + "QPs NOT SOLVED this step: inputs from unconverged iterates"
-        self.panels.run.show_status(sim.t, sc.duration, state, speed, spanning_text(sc.A, sc.B), message)
+        self.panels.run.show_status(sim.t, sc.duration, state, speed,
+                                    spanning_text(sc.A, sc.B) + network_status(sim.network), message)
         self.panels.analysis.show_run(sim.t, sim.k, sc.steps, live.shape_now(), live.consensus_now,
                                       live.settling_time(), dev, last)
 
