@@ -9,7 +9,7 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -329,8 +329,14 @@ def network_sentences(sc) -> list[str]:
         txt = (f"Network: messages arrive {net.delay} period(s) late, so every neighbour is known "
                f"{net.delay * sc.T:g} s in the past and dead-reckoned to now.")
         if sc.scheme == "exchange":
+            rho, _ = heading_loop(replace(sc, scheme="hold"))
             txt += (" Plans cannot be exchanged within a period: 'exchange' uses the neighbours' older plans, "
-                    "which is close to 'hold' (with the paper's R = 10 the formation may diverge).")
+                    "which is close to 'hold'")
+            if rho is not None and rho > 1 + MARGINAL_TOL:
+                txt += (f", and under 'hold' this design's heading loop has spectral radius {rho:.3g} > 1: expect "
+                        "it to DIVERGE (raise R).")
+            else:
+                txt += "."
         out.append(txt)
     if net.range is not None:
         r = net.range

@@ -209,7 +209,10 @@ def test_losses_change_the_run_and_it_stays_sane(paper):
 
 
 def test_delay_makes_exchange_behave_like_hold_and_rounds_collapse(paper):
-    res = run(with_net(paper, 5.0, delay=1))
+    sc = with_net(paper, 5.0, delay=1)
+    assert "spectral radius 1.65 > 1: expect it to DIVERGE" in " ".join(analyze(sc).network)
+    assert "DIVERGE" not in " ".join(analyze(sc.with_preset_changes(mpc={"R": 1000.0})).network)
+    res = run(sc)
     assert res.network["max_age"] == 1 and res.network["lost"] == 0
     # no plan can arrive within the period: the rounds stop as soon as the own plan is formed
     assert res.rounds[:, 0].max() <= 2
