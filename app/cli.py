@@ -18,7 +18,7 @@ import os
 import sys
 from pathlib import Path
 
-from core.metrics import deviation_text, safety_text
+from core.metrics import deviation_text, network_text, safety_text
 from core.preset import PresetError
 
 from . import share
@@ -183,7 +183,16 @@ def _design_lines(sc) -> list[str]:
         f"|du2| <= {sc.dv_max:g} m/s, |domega| <= {sc.domega_max:g} rad/s per step, |e| <= {sc.e_max:g}",
     ] + ([] if sc.safety is None else [
         f"  bodies: radius {sc.safety.radius:g} m, {len(sc.safety.radii)} obstacles, followers "
-        + ("avoid contacts" if sc.safety.avoid else "do not avoid")])
+        + ("avoid contacts" if sc.safety.avoid else "do not avoid")]) + _network_line(sc)
+
+
+def _network_line(sc) -> list[str]:
+    """The design's network section in one line (none with a perfect network)."""
+    n = sc.network
+    if n is None:
+        return []
+    rng = "unlimited" if n.range is None else f"{n.range:g} m"
+    return [f"  network: loss {n.loss:g}, burst {n.burst:g}, delay {n.delay} periods, range {rng}, seed {n.seed}"]
 
 
 def _analysis(sc):
@@ -218,12 +227,15 @@ def cmd_check(args) -> int:
 
 # ---------------------------------------------------------------- run
 
-def _output_files(args=None) -> list[str]:
+def _output_files(args=None, links: bool = False) -> list[str]:
+    """The files a run writes: with args, in its figure format and with its sharing options; links.csv with
+    an imperfect network."""
     from .figures import FIGURE_NAMES, figure_names
-    from .outputs import SUMMARY_NAME, TRAJECTORY_NAME
+    from .outputs import LINKS_NAME, SUMMARY_NAME, TRAJECTORY_NAME
+    extra = [LINKS_NAME] if links else []
     if args is None:
-        return [SUMMARY_NAME, TRAJECTORY_NAME, *FIGURE_NAMES]
-    return [SUMMARY_NAME, TRAJECTORY_NAME, *figure_names(args.format), *share.file_names(args)]
+        return [SUMMARY_NAME, TRAJECTORY_NAME, *FIGURE_NAMES, *extra]
+    return [SUMMARY_NAME, TRAJECTORY_NAME, *figure_names(args.format), *share.file_names(args), *extra]
 
 
 def _check_out_dir(out: Path, force: bool, args=None) -> None:
@@ -237,7 +249,7 @@ def _check_out_dir(out: Path, force: bool, args=None) -> None:
     if not os.access(anc, os.W_OK | os.X_OK):
         raise BadInput(f"--out: cannot write into {anc} (permission denied)")
     if out.is_dir() and not force:
-        existing = [n for n in _output_files(args) if (out / n).exists()]
+        existing = [n for n in _output_files(args, links=True) if (out / n).exists()]
         if existing:
             raise BadInput(f"--out: the folder {out} already holds the results of a run "
                            f"({', '.join(existing)}); nothing was overwritten. Use --force to overwrite, "
@@ -307,6 +319,8 @@ def _human_summary(s: dict, sc, sentences: list[str], out: Path, files: list[str
         from core.timeline import phase_lines
         lines.append(f"Phases (time without a spanning tree: {s['time_without_spanning_tree']:g} s):")
         lines += phase_lines(s["phases"])
+    if s.get("network") is not None:
+        lines.append(f"  {network_text(s['network'])}")
     lines.append("Design analysis:")
     lines += [f"  - {x}" for x in sentences]
     lines.append(f"Wrote {out}{os.sep}: {', '.join(files)}")
@@ -357,6 +371,7 @@ def cmd_run(args) -> int:
     try:
         outputs.write_summary(out / outputs.SUMMARY_NAME, summary)
         outputs.write_trajectory(out / outputs.TRAJECTORY_NAME, result)
+        links = outputs.write_links(out / outputs.LINKS_NAME, result)
         for name, png in figures.all_figures(result, args.format).items():
             outputs.write_file(out / name, png)
         took = share.write(args, result, out)
@@ -365,7 +380,7 @@ def cmd_run(args) -> int:
               + (f" ({e.filename})" if e.filename else "") + ". Files already written are complete.",
               file=sys.stderr)
         return EXIT_INTERNAL
-    print(_human_summary(outputs.json_safe(summary), sc, an.sentences(sc.scheme), out, _output_files(args)))
+    print(_human_summary(outputs.json_safe(summary), sc, an.sentences(sc.scheme), out, _output_files(args, links)))
     print(share.report(took, out), end="")
     return EXIT_OK
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .graph import pinned_laplacian
-from .preset import Preset, read_preset
+from .preset import Network, Preset, read_preset
 from .safety import SafetySpec
 from .timeline import Timeline
 
@@ -51,6 +51,7 @@ class Scenario:
     sign: float | None = None         # the transform's sign s in force (None: common_sign(omega_L))
     failed: np.ndarray | None = None  # (M,) bool: followers that have failed (None: none)
     phase_of: Scenario | None = field(default=None, repr=False, compare=False)   # the base of a phase
+    network: Network | None = None    # imperfect communication; None: perfect (no section, or a neutral one)
 
     @property
     def iter_budget(self) -> int:
@@ -85,6 +86,7 @@ class Scenario:
             scheme=co.scheme, max_rounds=co.max_rounds, coord_tol=co.tol,
             method=so.method, solver_tol=so.tol, max_iter=so.max_iter, warm_start=so.warm_start,
             step_budget=so.step_budget, safety=SafetySpec.from_preset(p.safety),
+            network=p.network if p.network is not None and not p.network.neutral else None,
             duration=p.duration, F=pinned_laplacian(A, B),
             origin=np.array(p.leader.pose[:2], dtype=float) if mpc.frame == "leader_start" else np.zeros(2),
             timeline=Timeline.from_preset(p),

@@ -138,7 +138,7 @@ class Timeline:
             if n + 1 < len(self.ks) and b <= a:
                 continue
             t = self.T * np.arange(b - a + 1.0)
-            out[a:b + 1] = unicycle_step(pose, self.v[n], self.omega[n], t)  # type: ignore[arg-type]
+            out[a:b + 1] = unicycle_step(pose, self.v[n], self.omega[n], t)
             pose = out[b]
         return out
 

@@ -248,7 +248,7 @@ def test_divergence_rule_known_cases():
 def _figures(monkeypatch, result):
     from app import figures
     figs = []
-    monkeypatch.setattr(figures, "_png", lambda fig: figs.append(fig) or b"")
+    monkeypatch.setattr(figures, "save_figure", lambda fig, fmt="png": figs.append(fig) or b"")
     figures.all_figures(result)
     return dict(zip(figures.FIGURE_NAMES, figs, strict=True))
 

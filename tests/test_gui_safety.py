@@ -124,7 +124,8 @@ def test_contacts_marked_in_the_scene_status_and_plot(bodies):
     _wait(lambda: f"contacts ({len(contacts)})" in s.views.panels.analysis.run_so_far.content and
           "0.1 s: R2 and the leader touch" in s.views.panels.analysis.run_so_far.content.replace("\\", ""), 10)
     # the gaps plot: the run's smallest distances with the 2r line, against an independent computation
-    _wait(lambda: len(s.views.panels.plots.plots["gaps"].data[0]) > 100, 10)
+    hit = next(c.t for c in contacts if c.obstacle == 0)
+    _wait(lambda: s.views.panels.plots.plots["gaps"].data[0][-1] >= hit, 20)      # drawn past R1's hit
     t, pair, two_r, clear, zero = s.views.panels.plots.plots["gaps"].data
     P = np.concatenate([s.sim.history("poses")[:, :, :2], s.sim.history("leader")[:, None, :2]], axis=1)
     D = np.linalg.norm(P[:, :, None] - P[:, None], axis=-1) + np.where(np.eye(6, dtype=bool), np.inf, 0)

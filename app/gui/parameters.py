@@ -15,7 +15,7 @@ from core.fields import FieldSpec
 from core.simulate import RESET_FIELDS
 
 FOLDERS = {"duration": "Run", "mpc": "MPC", "limits": "Limits", "leader": "Leader", "coordination": "Coordination",
-           "solver": "Solver", "safety": "Bodies"}
+           "solver": "Solver", "safety": "Bodies", "network": "Network"}
 OPEN_FOLDERS = ("Run", "MPC", "Leader")
 
 
@@ -55,6 +55,11 @@ PARAMS: tuple[Param, ...] = (
     Param("Body radius (m)", "safety.radius"),
     Param("Avoid contacts", "safety.avoid"),
     Param("Barrier rate gamma", "safety.gamma"),
+    Param("Loss: fraction of messages lost", "network.loss"),
+    Param("Burst: mean run of losses (periods)", "network.burst"),
+    Param("Delay (periods)", "network.delay"),
+    Param("Range (m)", "network.range"),
+    Param("Seed of the losses", "network.seed"),
 )
 LABELS = {p.path: p.label for p in PARAMS} | {"name": "Name", "description": "Description"}
 
