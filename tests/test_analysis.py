@@ -6,6 +6,7 @@ from hypothesis.extra.numpy import arrays
 
 import core
 from core.analysis import _component, _heading_gains, analyze, heading_loop
+from core.graph import has_spanning_tree, hops_from_leader
 
 
 @st.composite
@@ -34,10 +35,14 @@ def test_component_decomposition_matches_whole_matrix(d, paper):
     rho, jac = heading_loop(sc)
     g1, g2, KL = _heading_gains(sc)
     whole, whole_jac = _component(sc, np.arange(M), g1, g2, KL)
-    # defective eigenvalues (a Jordan block at 1 when followers are cut off) are only good to ~sqrt(eps)
-    assert rho == pytest.approx(whole, rel=1e-6, abs=1e-6)
+    # A defective eigenvalue of the whole matrix (a Jordan block of size k) is only good to ~eps^(1/k):
+    # followers with the same in-neighbourhood have identical blocks, so a chain of k such hops (L -> R1 ->
+    # R2 -> R6 in a saved failing example, k = 3: 0.2539200 against 0.2539210) gives a block of size k.
+    k = max(1, int(hops_from_leader(A, B).max())) if has_spanning_tree(A, B) else 2
+    tol = max(1e-6, 2 * np.finfo(float).eps ** (1 / k))
+    assert rho == pytest.approx(whole, rel=tol, abs=tol)
     if scheme == "exchange":
-        assert jac == pytest.approx(whole_jac, rel=1e-6, abs=1e-6)
+        assert jac == pytest.approx(whole_jac, rel=tol, abs=tol)
 
 
 def test_large_chain_and_tree_are_analysed(paper):
