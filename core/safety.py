@@ -187,21 +187,13 @@ def design_warnings(sc) -> list[str]:
             out.append(f"Bodies: {robot_name(int(i), M)} and {robot_name(int(j), M)} start in contact "
                        f"(centres closer than {2 * r:g} m).")
     if len(spec.radii):
-        path = leader_path(sc)
+        path = sc.leader_path()
         gap = np.hypot(*(path[:, None, :2] - spec.centers[None]).transpose(2, 0, 1)) - spec.radii - r
         k, o = np.unravel_index(int(np.argmin(gap)), gap.shape)
         if gap[k, o] < 0:
             out.append(f"Obstacles: the leader's own path runs through obstacle {o + 1} (at t = {k * sc.T:.1f} s); "
                        "the leader does not avoid, so it will touch it. Move the obstacle off the leader's path.")
     return out
-
-
-def leader_path(sc) -> np.ndarray:
-    """The leader's poses at every sample of the run (steps + 1, 3): its twist's exact arc, closed form
-    (per schedule entry when the leader has one, core.timeline)."""
-    if getattr(sc, "timeline", None) is not None:
-        return sc.timeline.leader_path(sc.leader_pose)
-    return unicycle_step(np.asarray(sc.leader_pose, float), sc.v_L, sc.omega_L, sc.T * np.arange(sc.steps + 1.0))
 
 
 # ---------------------------------------------------------------- the filter

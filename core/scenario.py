@@ -6,6 +6,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .graph import pinned_laplacian
+from .model import unicycle_step
 from .preset import Network, Preset, read_preset
 from .safety import SafetySpec
 from .timeline import Timeline
@@ -62,6 +63,14 @@ class Scenario:
     def M(self) -> int:
         """Number of followers."""
         return len(self.B)
+
+    def leader_path(self) -> np.ndarray:
+        """The leader's poses at every sample of the run (steps + 1, 3) [m, m, rad]: exact arcs of its
+        twist, closed form (per schedule entry when the leader has one, core.timeline)."""
+        if self.timeline is not None:
+            return self.timeline.leader_path(self.leader_pose)
+        return unicycle_step(np.asarray(self.leader_pose, float), self.v_L, self.omega_L,
+                             self.T * np.arange(self.steps + 1.0))
 
     @property
     def steps(self) -> int:

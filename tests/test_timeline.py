@@ -18,7 +18,6 @@ from core.analysis import analyze
 from core.graph import unreachable_followers
 from core.metrics import summarize
 from core.model import transform
-from core.safety import leader_path
 from core.timeline import phase_analysis
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,7 +121,7 @@ def test_leader_follows_the_schedule_as_exact_arcs():
     ref = arcs(sc.leader_pose, [(5.0, 0.4, 0.2), (5.0, 0.5, -0.3), (5.0, 0.3, 0.0), (5.0, 0.4, 0.25)], 0.1)
     r = simulate(sc)
     np.testing.assert_allclose(r.leader, ref, atol=1e-9)
-    np.testing.assert_allclose(leader_path(sc), ref, atol=1e-9)          # the obstacle warning's path
+    np.testing.assert_allclose(sc.leader_path(), ref, atol=1e-9)          # the obstacle warning's path
     rows = list(csv.DictReader(io.StringIO(trajectory_csv(r))))
     lead = [(float(x["t"]), float(x["v"]), float(x["omega"])) for x in rows if x["robot"] == "L" and x["v"]]
     assert lead[49][1:] == (0.4, 0.2) and lead[50][1:] == (0.5, -0.3) and lead[120][1:] == (0.3, 0.0)

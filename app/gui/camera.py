@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core import Preset
+from core import Preset, Scenario
 
 FOV = math.radians(30.0)
 PANEL_PX = 420.0         # the control panel covers about this much of the right side
@@ -42,14 +42,10 @@ def nice(x: float) -> float:
 
 
 def leader_path(p: Preset, n: int = 240) -> np.ndarray:
-    """The leader's planned path (n, 2) m under its constant twist."""
-    x0, y0, th0 = p.leader.pose
-    t = np.linspace(0, p.duration, n)
-    v, w = p.leader.v, p.leader.omega
-    th = th0 + w * t
-    if abs(w) < 1e-9:
-        return np.c_[x0 + v * t * np.cos(th0), y0 + v * t * np.sin(th0)]
-    return np.c_[x0 + v / w * (np.sin(th) - np.sin(th0)), y0 - v / w * (np.cos(th) - np.cos(th0))]
+    """The leader's planned path (at most n points, 2) m: its twist's arcs, or its schedule's."""
+    P = Scenario.from_preset(p).leader_path()
+    idx = np.unique(np.linspace(0, len(P) - 1, min(n, len(P))).round().astype(int))
+    return P[idx, :2]
 
 
 def fit(p: Preset, kind: str, leader_xy: np.ndarray, poses_xy: np.ndarray, predicted_xy: np.ndarray | None,

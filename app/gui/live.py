@@ -119,9 +119,12 @@ class LiveRun:
     def step(self) -> str | None:
         """Advance one period; the reason if the run has diverged (the run stays where it is), else None.
         While ``watching``, only an engine stop (a run that cannot go on) is a reason."""
+        before = self.sim.scenario
         info = self.sim.step()
         if info is not None:
             self._note_error()
+            if self.sim.scenario is not before:        # a timeline change (core.timeline) moved the goal
+                self.start_error = max(self.start_error, self.consensus_now)
         if self.watching and not self.sim.stopped:
             return None
         return self.divergence()
