@@ -168,19 +168,26 @@ def trajectories_png(result, fmt: str = "png") -> bytes:
     return save_figure(fig, fmt)
 
 
-def _series_panel(ax, t, Y, leader=None, steps=False, unit="", name=""):
-    """Per-follower lines (or envelope + sample) of Y (K, M) on ax."""
+def follower_lines(ax, t, Y, steps: bool = False, lw: float = 1.0, label=lambda i: f"R{i + 1}",
+                   range_label: str = "range over all {M} followers") -> str:
+    """Per-follower lines of Y (K, M) over t (K,) s; beyond MAX_LINES followers a sample of them over the
+    shaded range of all. Returns the drawstyle used (steps: inputs held over each period)."""
     M = Y.shape[1]
     show = _sample(M)
-    cols = _colors(len(show))
     ds = "steps-post" if steps else "default"
     if M > MAX_LINES:
         with np.errstate(all="ignore"):
             lo, hi = np.nanmin(Y, axis=1), np.nanmax(Y, axis=1)
         ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.2, lw=0, step="post" if steps else None,
-                        label=f"range over all {M} followers")
-    for c, i in zip(cols, show, strict=True):
-        ax.plot(t, Y[:, i], color=c, lw=1.0, drawstyle=ds, label=f"R{i + 1}")
+                        label=range_label.format(M=M))
+    for c, i in zip(_colors(len(show)), show, strict=True):
+        ax.plot(t, Y[:, i], color=c, lw=lw, drawstyle=ds, label=label(i))
+    return ds
+
+
+def _series_panel(ax, t, Y, leader=None, steps=False, unit="", name=""):
+    """Per-follower lines (or envelope + sample) of Y (K, M) on ax."""
+    ds = follower_lines(ax, t, Y, steps)
     if leader is not None:
         ax.plot(t, leader, "--", color=LEADER_COLOR, lw=1.5, drawstyle=ds, label="leader")
     ax.set_ylabel(f"{name} ({unit})" if unit else name)

@@ -28,6 +28,7 @@ from .figures import (  # noqa: E402
     _formation_outline,
     _sample,
     _snapshot_indices,
+    follower_lines,
     save_figure,
 )
 
@@ -83,16 +84,8 @@ def _trajectories(ax, result: Result) -> None:
 def _series(ax, t: np.ndarray, Y: np.ndarray, ylabel: str, leader: float | None = None,
             limits: tuple[float, float] | None = None, steps: bool = False) -> None:
     """Per-follower lines (a sample over the range beyond MAX_LINES) of Y (K, M) over t (K,) s."""
-    M = Y.shape[1]
-    show = _sample(M)
-    cols = _colors(len(show))
-    ds = "steps-post" if steps else "default"
-    if M > MAX_LINES:
-        with np.errstate(all="ignore"):
-            ax.fill_between(t, np.nanmin(Y, axis=1), np.nanmax(Y, axis=1), color="tab:blue", alpha=0.2, lw=0,
-                            step="post" if steps else None, label=f"range of all {M}")
-    for c, i in zip(cols, show, strict=True):
-        ax.plot(t, Y[:, i], color=c, lw=0.9, drawstyle=ds, label=f"$R_{{{i + 1}}}$")
+    ds = follower_lines(ax, t, Y, steps, lw=0.9, label=lambda i: f"$R_{{{i + 1}}}$",
+                        range_label="range of all {M}")
     if leader is not None:
         ax.plot(t, np.full(len(t), leader), "--", color=LEADER_COLOR, lw=1.1, drawstyle=ds, label="leader")
     if limits is not None:
