@@ -409,6 +409,8 @@ class Controller:
         from, and the held v(k) of neighbours' predictions. The others keep theirs bit for bit."""
         self.u2_prev = np.where(changed, u2_from_v(v, self.omega_prev, self.z3, self.sc.alpha), self.u2_prev)
         self.v_prev = v
+        if self.net is not None:
+            self.net.applied(v)         # this period's messages carry the applied speeds
 
     def _coordinate(self, solver, c, G, Y0, Wd, Y, rounds: int, exchange: bool, neigh=None):
         """The rounds of one subsystem (the numpy reference of kernels.coordinate). Each round every
@@ -509,6 +511,7 @@ class Controller:
         self._collect(solver, 1, info)
         u2 = self.u2_prev + du2[:, 0]
         v = v_from_u2(u2, omega, z[:, 2], sc.alpha)
+        self.z3 = z[:, 2]
         self.omega_prev, self.u2_prev, self.v_prev = omega, u2, v
         net.send(omega, v, plan, sc.v_L, sc.omega_L)
         return v, omega, info

@@ -227,6 +227,15 @@ class Network:
             self.mem_plan[a] = self.rec_plan[slot, j]
         self.k += 1
 
+    def applied(self, v: np.ndarray) -> None:
+        """The speeds (M,) m/s the followers really applied over the period just closed (the safety filter
+        changed some after ``send``): that period's messages carry them."""
+        slot = (self.k - 1) % (self.delay + 1)
+        self.rec_v[slot, :-1] = v
+        if self.delay == 0 and self.mem_k is not None:
+            a = np.flatnonzero(self.fresh & (self.mem_k == self.k - 1))
+            self.mem_v[a] = self.rec_v[slot, self.src[a]]
+
     def neighbours(self, stale: np.ndarray):
         """The neighbour term of the coordination rounds: Y (M, q) -> sum over follower links into i of
         a_ij * (Y_j if the link's message is fresh, else stale (E_f, q), fixed over the rounds)."""

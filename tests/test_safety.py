@@ -315,3 +315,22 @@ def test_filter_equals_the_closed_form_of_its_full_qp():
             assert v[i] - v_hat[i] == pytest.approx(min(max(0.0, lo_f), hi_f), abs=1e-7)
             checked += 1
     assert checked >= 10
+
+
+def test_avoidance_over_an_imperfect_network_sends_the_applied_speeds():
+    """With a lossy network the safety filter still runs (the network path records z3 for it), and the
+    period's messages carry the speeds the filter applied, not the NMPC's plan."""
+    d = json.loads((PRESETS / "paper-lossy.json").read_text())
+    d["safety"] = {"radius": 0.05, "avoid": True}
+    d["duration"] = 2.0
+    sim = Simulation(scenario_from_dict(d))
+    checked = 0
+    while not sim.done:
+        sim.step()
+        net = sim.controller.net
+        assert net is not None
+        slot = (net.k - 1) % (net.delay + 1)
+        assert np.array_equal(net.rec_v[slot, :-1], sim.history("v")[-1])
+        checked += int(sim.filter_info.changed is not None and sim.filter_info.changed.any())
+    assert checked >= 1
+    assert summarize(sim.result())["safety"]["collisions"] == 0
