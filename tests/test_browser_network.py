@@ -40,5 +40,5 @@ def test_network_parameters_live_status_and_range_circle(tab):
     _type(page, "Range (m)", "")
     _type(page, "Loss: fraction of messages lost", "0")
     wait_for(lambda: s.wait_idle() and s.sim.network is None, 20, what="the perfect network again")
-    assert not s.views.network.range_circle.visible
+    wait_for(lambda: not s.views.network.range_circle.visible, 20, what="the range circle hidden (next frame)")
     assert not s.errors, s.errors

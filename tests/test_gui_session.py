@@ -534,7 +534,8 @@ def test_prediction_failure_is_reported_by_the_worker(session, monkeypatch):
     monkeypatch.setattr(core_mod, "simulate", boom)
     s.post(it.SetParam("mpc.R", "123"))
     _wait(lambda: any("no prediction today" in e for e in s.errors), 30)
-    assert s.notifications[-1][0] == "Internal error"
+    # the predictor thread logs the error; the worker says so when it takes the failure (a moment later)
+    _wait(lambda: s.notifications and s.notifications[-1][0] == "Internal error", 30)
     s.post(it.Step())
     assert s.wait_idle() and s.sim_k == 1                # the session goes on
 
