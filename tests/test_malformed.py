@@ -26,8 +26,9 @@ BIG = 1024 * 1024
 
 
 def budget(raw: bytes) -> float:
-    """Seconds a case may take: generous, to catch hangs, not to benchmark (a few MB get more)."""
-    return 5.0 if len(raw) > BIG else 2.0
+    """Seconds a case may take: generous, to catch hangs, not to benchmark (a few MB get more). A case takes
+    about 0.1 s; on the loaded 2-core CI machine one took over 3 s, so the bound is far above that."""
+    return 30.0 if len(raw) > BIG else 15.0
 
 
 def env():
