@@ -39,11 +39,17 @@ def test_links_down_are_faded_and_the_range_circle_follows_the_selection(lossy_s
     assert not up.all()                                   # R1->R4, R2->R5 start out of range (1.4 m > 1.2 m)
     sc = s.sim.scenario
     _, cols = look.edge_arrows(sc.A, sc.B, s.sim.poses[:, :2], s.sim.leader[:2], s.views.scene.size)
+    faded = nl.faded_colours(cols, up)
+
+    def drawn():       # the worker draws the step's frame a moment after the step (its drawing rate)
+        e = s.views.scene.edges
+        return e is not None and np.array_equal(np.asarray(e.colors), np.where(up[:, None], cols, faded))
+    _wait(drawn, 10)
     shown = np.asarray(s.views.scene.edges.colors)
     assert np.array_equal(shown[up], cols[up])
-    assert np.array_equal(shown[~up], nl.faded_colours(cols, up)[~up]) and not np.array_equal(shown[~up], cols[~up])
+    assert np.array_equal(shown[~up], faded[~up]) and not np.array_equal(shown[~up], cols[~up])
     ring = s.views.network.range_circle
-    assert ring.visible
+    _wait(lambda: ring.visible, 10)
     pts = np.asarray(ring.points)[:, 0, :2]
     sel = s.view.selected
     centre = s.sim.leader[:2] if sel < 0 else s.sim.poses[sel, :2]
@@ -69,7 +75,8 @@ def test_network_parameters_apply_live(lossy_session):
     assert (net.loss, net.delay, net.range) == (0.5, 2, None)
     s.post(it.Step())
     assert s.wait_idle()
-    assert s.sim.network.stats()["max_age"] >= 2 and not s.views.network.range_circle.visible
+    assert s.sim.network.stats()["max_age"] >= 2
+    _wait(lambda: not s.views.network.range_circle.visible, 10)         # hidden at the next frame
     s.post(it.SetParam("network.loss", "1.5", typed=False))       # refused, state unchanged
     assert s.wait_idle()
     assert s.sim.scenario.network.loss == 0.5 and any("network.loss" in b for _, b in s.notifications)
