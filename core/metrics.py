@@ -207,7 +207,7 @@ def summarize(result, analysis=None) -> dict:
             "transient_gain": analysis.transient_gain if np.isfinite(analysis.transient_gain) else None,
             "unreachable_followers": analysis.unreachable,
         },
-        "safety": safety_summary(result),
+        "safety": safety_summary(result, viol),
         "wall_time_s": float(result.wall_time_s),
     }
     if getattr(sc, "timeline", None) is not None:       # a scenario that changes over time
@@ -218,9 +218,10 @@ def summarize(result, analysis=None) -> dict:
     return out
 
 
-def safety_summary(result) -> dict:
+def safety_summary(result, violations: dict | None = None) -> dict:
     """summary.json's 'safety' block: contacts (core.safety.contacts, always measured) and what avoidance
-    did: followers' speeds changed, the largest slack (m), increment bounds overridden."""
+    did: followers' speeds changed, the largest slack (m), increment bounds overridden. violations: the run's
+    limit_violations if the caller has them already."""
     spec = result.scenario.safety
     c = contacts(result.t, result.poses, result.leader, spec)
     out = c.summary(spec is not None and len(spec.radii) > 0)
@@ -229,7 +230,7 @@ def safety_summary(result) -> dict:
         "steps": int(avoided.any(axis=1).sum()), "speed_changes": int(avoided.sum()),
         "max_slack": float(np.max(result.slack, initial=0.0)),
         "slack_steps": int((np.asarray(result.slack) > 0).sum()),
-        "du2_overrides": limit_violations(result)["du2_by_avoidance"]}
+        "du2_overrides": (violations or limit_violations(result))["du2_by_avoidance"]}
     return out
 
 
