@@ -9,6 +9,8 @@
 """
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -364,17 +366,42 @@ def network_sentences(sc) -> list[str]:
     return out
 
 
+_LOOP_CACHE: OrderedDict[tuple, tuple[float | None, float | None, float]] = OrderedDict()
+_LOOP_CACHE_SIZE = 256
+_LOOP_LOCK = threading.Lock()
+
+
+def _heading_figures(sc) -> tuple[float | None, float | None, float]:
+    """(spectral radius, exchange radius, transient gain) of the heading loop, computed once per loop: they
+    depend only on the graph, the MPC's weights and horizons, the period and the scheme, so dragging a slot
+    or a start pose reuses them (issue 11)."""
+    key = (sc.A.tobytes(), sc.B.tobytes(), sc.A.shape, sc.N, sc.Nu, float(sc.T), np.asarray(sc.Q).tobytes(),
+           np.asarray(sc.R).tobytes(), sc.scheme, int(sc.steps))
+    with _LOOP_LOCK:
+        hit = _LOOP_CACHE.get(key)
+        if hit is not None:
+            _LOOP_CACHE.move_to_end(key)
+            return hit
+    rho, jac = heading_loop(sc)
+    gain = transient_gain(sc) if rho is not None and rho < 1 else float("inf")
+    with _LOOP_LOCK:
+        _LOOP_CACHE[key] = (rho, jac, gain)
+        while len(_LOOP_CACHE) > _LOOP_CACHE_SIZE:
+            _LOOP_CACHE.popitem(last=False)
+    return rho, jac, gain
+
+
 def analyze(sc) -> Analysis:
     """Analyse a Scenario: graph (spanning tree, hops, F's eigenvalues), heading-loop stability, lateral decay."""
     unreach = unreachable_followers(sc.A, sc.B)
     ev = f_eigenvalues(sc.F)
-    rho, jac = heading_loop(sc)
+    rho, jac, gain = _heading_figures(sc)
     return Analysis(
         spanning_tree=not unreach, unreachable=unreach,
         f_eigenvalues=None if ev is None else list(ev),
         heading_loop_spectral_radius=rho, exchange_iteration_radius=jac,
         lateral_decay_rate=float(sc.alpha * abs(sc.omega_L)),
-        transient_gain=transient_gain(sc) if rho is not None and rho < 1 else float("inf"),
+        transient_gain=gain,
         max_hops=int(hops_from_leader(sc.A, sc.B).max()), max_rounds=sc.max_rounds,
         origin_distance=float(np.abs(np.vstack([sc.poses[:, :2], sc.leader_pose[None, :2]])
                                      - sc.origin).max()),

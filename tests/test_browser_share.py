@@ -158,8 +158,10 @@ def test_share_tab_downloads_the_run(tab, tmp_path):
     assert html.name == "Paper-Section-VI-replay.html"
     _, msgs = replay.decode(html.read_text(encoding="utf-8"))
     assert len({t for t, _ in msgs}) == k + 1                   # t = 0 .. k T
-    last = [m["position"] for _, m in msgs if m["type"] == "SetPositionMessage" and m["name"] == "/robots/R1"][-1]
-    assert np.allclose(last[:2], s.sim.history("poses")[-1, 0, :2], atol=1e-9, rtol=0)
+    from test_share import _replayed_states
+    states = _replayed_states(html.read_text(encoding="utf-8"))[1]
+    last = states[max(states)]["/robots/R1"][0]
+    assert np.allclose(last[:2], s.sim.history("poses")[-1, 0, :2], atol=1e-6, rtol=0)     # float32 on the wire
 
     row(page, "Frames per second").locator("input").fill("2")
     wait_for(lambda: s.views.panels.share.fps.value == 2, 10, what="the frame rate")

@@ -728,16 +728,17 @@ def test_time_slider_shows_the_run_as_it_was(session):
     for _ in range(20):
         s.post(it.Step())
     s.wait_idle()
-    body = s.views.scene.robots[0].frame
+    def r1():
+        return s.views.scene.drawn_xy()[0]
     s.post(it.Scrub(0.5))
     s.wait_idle()
-    _wait(lambda: np.allclose(body.position[:2], s.sim.history("poses")[5, 0, :2]), 5)   # R1 as at t = 0.5 s
+    _wait(lambda: np.allclose(r1(), s.sim.history("poses")[5, 0, :2], atol=1e-3 * s.views.scene.size), 5)  # at 0.5 s
     _wait(lambda: "Showing t = 0.5 s" in s.views.panels.run.status.content.replace("\\", ""), 5)
     assert s.views.panels.run.time.value == 0.5 and s.sim_k == 20          # the run itself did not move
     s.post(it.Scrub(2.0))                                                  # the end of the record: now
     s.wait_idle()
     assert s.view.scrub_t is None
-    _wait(lambda: np.allclose(body.position[:2], s.sim.poses[0, :2]), 5)
+    _wait(lambda: np.allclose(r1(), s.sim.poses[0, :2], atol=0.03 * s.views.scene.size), 5)
 
 
 def test_ghost_compares_two_designs(session):

@@ -42,20 +42,28 @@ def _csv_table(result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _replayed_states(page: str) -> tuple[float, dict[float, dict[str, tuple[np.ndarray, np.ndarray]]]]:
-    """Play the recording's messages in order: {time s: {node: (position, wxyz)}} after each time's messages."""
+    """Play the recording's messages in order: {time s: {"/robots/Ri" or "/leader": (world position, wxyz)}}
+    after each time's messages. The bodies are one batched mesh under /slots (which sits at the leader): a
+    body's world position is /slots' position plus its instance's position."""
     from app.gui import replay
     duration, msgs = replay.decode(page)
-    pos: dict[str, np.ndarray] = {}
-    quat: dict[str, np.ndarray] = {}
+    root = np.zeros(3)
+    pos = quat = None
     states: dict[float, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
     for n, (t, m) in enumerate(msgs):
         name = m.get("name", "")
-        if m["type"] == "SetPositionMessage":
-            pos[name] = np.asarray(m["position"], float)
-        elif m["type"] == "SetOrientationMessage":
-            quat[name] = np.asarray(m["wxyz"], float)
-        if n + 1 == len(msgs) or msgs[n + 1][0] != t:
-            states[t] = {k: (v, quat.get(k + "/body", quat.get(k, np.array([1.0, 0, 0, 0])))) for k, v in pos.items()}
+        if name == "/slots" and m["type"] == "SetPositionMessage":
+            root = np.asarray(m["position"], float)
+        elif name == "/slots/bodies":
+            props = m.get("props", m.get("updates", {}))
+            if "batched_positions" in props:
+                pos = np.asarray(props["batched_positions"], float).reshape(-1, 3)
+            if "batched_wxyzs" in props:
+                quat = np.asarray(props["batched_wxyzs"], float).reshape(-1, 4)
+        if (n + 1 == len(msgs) or msgs[n + 1][0] != t) and pos is not None and quat is not None:
+            M = len(pos) - 1
+            names = [f"/robots/R{i + 1}" for i in range(M)] + ["/leader"]
+            states[t] = {k: (root + pos[i], quat[i]) for i, k in enumerate(names)}
     return duration, states
 
 
@@ -101,7 +109,7 @@ def test_a_hundred_followers_replay_without_names_and_at_their_poses():
     assert max(np.hypot(*(last[f"/robots/R{i + 1}"][0][:2] - res.poses[-1, i, :2])) for i in range(100)) < 1e-6
     _, msgs = replay.decode(page)
     hidden = {m["name"] for _, m in msgs if m["type"] == "SetSceneNodeVisibilityMessage" and not m["visible"]}
-    assert {f"/robots/R{i}/label" for i in range(1, 101)} <= hidden
+    assert {f"/slots/labels/R{i}" for i in range(1, 101)} <= hidden
 
 
 def test_replay_page_names_the_preset_and_key_figures(short_run):
@@ -113,7 +121,7 @@ def test_replay_page_names_the_preset_and_key_figures(short_run):
     _, msgs = replay.decode(rep.html)
     names = {m.get("name") for _, m in msgs}
     assert sum(1 for n in names if n and n.startswith("/trail/")) == 20
-    assert {"/edges", "/leader", "/slots", "/robots/R1", "/slots/R5/ghost"} <= names
+    assert {"/slots/edges", "/slots/bodies", "/slots", "/slots/labels/R1", "/slots/R5/ghost"} <= names
 
 
 def test_replay_page_shows_a_preset_name_as_text(short_run):

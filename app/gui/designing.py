@@ -41,7 +41,7 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
         it.SetPresentation: _presentation, it.SetLogScale: _log_scale, it.ApplyTemplate: _template,
         it.ClickRobot: _click_robot, it.Scrub: _scrub, it.KeepGhost: _keep_ghost, it.ClearGhost: _clear_ghost,
         it.ObstacleDrag: _obstacle_drag, it.SelectObstacle: _select_obstacle, it.AddObstacle: _add_obstacle,
-        it.RemoveObstacle: _remove_obstacle,
+        it.RemoveObstacle: _remove_obstacle, it.ShowAgain: lambda s, i: show_design(s),
         **dict.fromkeys((it.SetParam, it.EditSlot, it.EditStart, it.EditHeading, it.ToggleEdge, it.TogglePin,
                          it.SetTopology, it.EditObstacle, it.SetBodies), edit),
     }

@@ -19,7 +19,7 @@ from core import Result
 
 from .. import animation, figures
 from . import intents as it
-from .panels.plots import PLOT_POINTS, PLOTS, title_of
+from .panels.plots import EXPORT_POINTS, PLOTS, title_of
 from .text import safe_filename
 
 if TYPE_CHECKING:
@@ -128,7 +128,7 @@ def _plot(s: Session, i: it.SavePlot) -> None:
         s.notify("Nothing to save yet", "Press Play or Step first: the plots show the run so far.", color="blue",
                  seconds=5)
         return
-    d = live.plot_data(PLOT_POINTS)
+    d = live.plot_data(EXPORT_POINTS)
     x, ys, note = spec.data(d, live.scenario)
     series = spec.series(live.scenario.M)
     log = s.views.panels.plots.log and spec.log_floor is not None

@@ -311,6 +311,11 @@ class PredictionFailed:
 
 
 @dataclass(frozen=True)
+class ShowAgain:
+    """Show the design again: a watching tab of a lecture changed a shared widget, which is refused."""
+
+
+@dataclass(frozen=True)
 class Sync:
     """Sets the event once every intent posted before it has been handled (tests)."""
     done: threading.Event = field(default_factory=threading.Event, compare=False)
@@ -327,4 +332,4 @@ Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | Se
           | ExportReplay | ExportAnimation | SavePlot | SaveView
           | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | Scrub | KeepGhost | ClearGhost
           | ObstacleDrag | SelectObstacle | AddObstacle | RemoveObstacle | EditObstacle | SetBodies
-          | PredictionReady | PredictionFailed | Sync | Stop)
+          | PredictionReady | PredictionFailed | ShowAgain | Sync | Stop)

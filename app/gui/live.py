@@ -71,6 +71,8 @@ class LiveRun:
         self._gaps = Ring(HISTORY_CAP + 1)     # [pair distance, obstacle clearance] per sample of the record
         self._touching: tuple[set[tuple[int, int]], set[tuple[int, int]]] = (set(), set())  # pairs, hits now
         self.contacts: list[Contact] = []
+        self._settled_at: float | None = None   # the settling time so far, kept sample by sample
+        self._after_bad = True                  # the last sample was at or above the tolerance (or none yet)
         self._note_error()
         self.start_error = self.consensus_now   # what growth is judged against
         self.watching = False                   # the user chose to watch a diverging run go on
@@ -86,8 +88,13 @@ class LiveRun:
         return float(metrics.largest_error(*self.sim.errors))
 
     def _note_error(self) -> None:
-        self._cons_t.append(self.sim.t)
-        self._cons.append(self.consensus_now)
+        e, t = self.consensus_now, self.sim.t
+        self._cons_t.append(t)
+        self._cons.append(e)
+        if not e < metrics.CONVERGED_TOL:       # metrics.settling_time's rule, one sample at a time
+            self._settled_at, self._after_bad = None, True
+        elif self._after_bad:
+            self._settled_at, self._after_bad = t, False
         self._note_contacts()
 
     def _note_contacts(self) -> None:
@@ -146,19 +153,24 @@ class LiveRun:
         """Settling time of the run so far (s), None if not settled (or before the first step)."""
         if self.sim.k == 0:
             return None
+        if tol == metrics.CONVERGED_TOL:
+            return self._settled_at
         return metrics.settling_time(self._cons_t.view(), self._cons.view(), tol)
 
     def shape_now(self) -> float:
         """The shape error now, m."""
         return float(self.sim.history("shape")[-1])
 
-    def trails(self, upto: int | None = None) -> list[np.ndarray]:
-        """The last TRAIL_CAP positions of each follower, then the leader, up to record index upto (None:
-        now): M + 1 arrays (n, 2) m."""
-        end = None if upto is None else upto + 1
-        P = self.sim.history("poses")[:end][-TRAIL_CAP:]
-        L = self.sim.history("leader")[:end][-TRAIL_CAP:]
-        return [P[:, i, :2] for i in range(P.shape[1])] + [L[:, :2]]
+    def trail_window(self, upto: int | None = None) -> tuple[int, np.ndarray]:
+        """The last TRAIL_CAP positions up to record index upto (None: now): (the run's index of the first
+        sample, positions (n, M + 1, 2) m, followers then the leader)."""
+        h = self.sim.history
+        n_rec = len(h("t"))
+        end = n_rec if upto is None else upto + 1
+        P = h("poses")[:end][-TRAIL_CAP:, :, :2]
+        L = h("leader")[:end][-TRAIL_CAP:, :2]
+        k0 = self.sim.k - n_rec + 1 + end - len(P)
+        return k0, np.concatenate([P, L[:, None]], axis=1)
 
     def at(self, t: float) -> tuple[int, float]:
         """The record's sample nearest to time t (s) within the window kept: (index, its time s)."""

@@ -48,6 +48,12 @@ def yaw_wxyz(theta: float) -> tuple[float, float, float, float]:
     return math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2)
 
 
+def yaw_wxyzs(theta: np.ndarray) -> np.ndarray:
+    """Quaternions (n, 4) float32 (w, x, y, z) of rotations by theta (n,) rad about +z."""
+    h = 0.5 * np.asarray(theta, float)
+    return np.c_[np.cos(h), np.zeros((len(h), 2)), np.sin(h)].astype(np.float32)
+
+
 def _arrow_mesh() -> tuple[np.ndarray, np.ndarray]:
     """A flat arrowhead of unit length pointing +x (heading), 0.15 thick."""
     outline = np.array([[0.6, 0.0], [-0.4, 0.42], [-0.18, 0.0], [-0.4, -0.42]])
@@ -88,6 +94,13 @@ def robot_colors(M: int) -> np.ndarray:
     return np.vstack([_PALETTE[np.arange(M) % len(PALETTE)], _LEADER[None]])
 
 
+def linear(colors: np.ndarray | RGB) -> np.ndarray:
+    """sRGB colours (n, 3) or (3,) uint8 as the linear values viser's batched meshes expect for their
+    per-instance colours (given as they are, a batched body is drawn much paler than a single mesh)."""
+    c = np.asarray(colors, float) / 255.0
+    return np.round(255.0 * c ** 2.2).astype(np.uint8)
+
+
 def body_size(p: Preset) -> float:
     """Body length (m) from the pattern's smallest spacing (slots and the leader)."""
     offs = np.array([f.offset for f in p.followers], float).reshape(-1, 2)
@@ -113,6 +126,17 @@ def segments(paths: list[np.ndarray], cols: list[RGB], z: float) -> tuple[np.nda
     if not segs:
         return np.zeros((1, 2, 3), np.float32), np.zeros((1, 2, 3), np.uint8), False
     return np.concatenate(segs).astype(np.float32), np.concatenate(cs), True
+
+
+def polyline_segments(xy: np.ndarray, cols: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:
+    """Paths xy (n, R, 2) m (n >= 2 samples of R robots) to line segments ((n - 1) R, 2, 3) float32, robot by
+    robot, and their colours ((n - 1) R, 2, 3) uint8 from cols (R, 3)."""
+    n, R = xy.shape[:2]
+    seg = np.empty((R, n - 1, 2, 3), np.float32)
+    path = np.swapaxes(xy, 0, 1)
+    seg[:, :, 0, :2], seg[:, :, 1, :2], seg[:, :, :, 2] = path[:, :-1], path[:, 1:], z
+    cs = np.broadcast_to(np.asarray(cols, np.uint8)[:, None, None, :], (R, n - 1, 2, 3))
+    return seg.reshape(-1, 2, 3), np.ascontiguousarray(cs.reshape(-1, 2, 3))
 
 
 def edge_arrows(A: np.ndarray, B: np.ndarray, xy: np.ndarray, leader_xy: np.ndarray,

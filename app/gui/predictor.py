@@ -4,11 +4,24 @@ heading loop's spectral radius against R (the stability curve) for the same desi
 Only the newest request counts: a newer request cancels the one being computed (checked after every
 period), and each finished run is handed to ``deliver`` with its generation number; the session's
 worker draws it (no viser here).
+
+Where the work runs: in the session's own predictor thread, or, when the server gives a
+``PredictionPool``, in worker processes shared by every session of the server process (issue 11), so
+that re-simulating a dragged design does not hold the interpreter lock the server's event loop needs.
+A session has at most one run in flight there; while it runs, newer requests only replace the one
+waiting, and the running one stops at its next period because its generation is no longer the
+session's newest (a number in shared memory that the worker process reads).
 """
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
 import threading
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from functools import partial
+from typing import Any
 
 import numpy as np
 
@@ -18,10 +31,92 @@ from core.analysis import radius_sweep
 
 SWEEP_R = np.logspace(0, 5, 41)      # R values of the stability curve
 SWEEP_MAX_FOLLOWERS = 30            # beyond, one curve costs seconds: not drawn
+POOL_SLOTS = 4096                   # sessions a pool tells apart (a slot per live session, reused)
+
+Prediction = tuple[Result, "np.ndarray | None", "np.ndarray | None"]
 
 
 class _Cancelled(Exception):
     pass
+
+
+def predict(sc: Scenario, stale: Callable[[], bool]) -> Prediction | None:
+    """The whole run of sc and its stability curves (radius at each SWEEP_R and at each N_u in 1..N; None with
+    more than SWEEP_MAX_FOLLOWERS followers); None if stale() turned true on the way."""
+    def progress(k: int, n: int) -> None:
+        if stale():
+            raise _Cancelled()
+    try:
+        res = core.simulate(sc, progress=progress)
+        radii = radii_nu = None
+        if sc.M <= SWEEP_MAX_FOLLOWERS:
+            radii = radius_sweep(sc, SWEEP_R, cancelled=stale)
+            radii_nu = radius_sweep(sc, np.arange(1, sc.N + 1), stale, "Nu")
+    except _Cancelled:
+        return None
+    return None if stale() else (res, radii, radii_nu)
+
+
+# ------------------------------------------------------------------ in a worker process
+
+_LATEST: Any = None        # the pool's shared array of each slot's newest generation, in a worker process
+
+
+def _init_worker(latest: Any) -> None:
+    global _LATEST
+    _LATEST = latest
+
+
+def _predict_in_worker(slot: int, gen: int, sc: Scenario) -> Prediction | None:
+    return predict(sc, lambda: _LATEST[slot] != gen)
+
+
+class PredictionPool:
+    """Worker processes that compute predictions for every session of one server process."""
+
+    def __init__(self, workers: int | None = None):
+        """workers: processes (None: one per core but one, at least 1, at most 4)."""
+        n = workers if workers is not None else max(1, min(4, (os.cpu_count() or 2) - 1))
+        methods = mp.get_all_start_methods()
+        ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
+        if "forkserver" in methods:
+            ctx.set_forkserver_preload(["core", "app.gui.predictor"])
+        self.workers = n
+        self._latest = ctx.RawArray("q", POOL_SLOTS)
+        self._free = list(range(POOL_SLOTS - 1, -1, -1))
+        self._lock = threading.Lock()
+        self._ex = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init_worker, initargs=(self._latest,))
+
+    def slot(self) -> int | None:
+        """A slot for a new session (None: all taken; that session predicts in its own thread)."""
+        with self._lock:
+            return self._free.pop() if self._free else None
+
+    def release(self, slot: int) -> None:
+        """The session closed: its running prediction stops and the slot is free again."""
+        self._latest[slot] = -1
+        with self._lock:
+            self._free.append(slot)
+
+    def mark(self, slot: int, gen: int) -> None:
+        """gen is the slot's newest request: any older one still running stops at its next period."""
+        self._latest[slot] = gen
+
+    def run(self, slot: int, gen: int, sc: Scenario) -> Prediction | None:
+        """Compute gen's prediction in a worker process and wait for it (None: a newer request came)."""
+        return self._ex.submit(_predict_in_worker, slot, gen, sc).result()
+
+    def warm(self, sc: Scenario) -> None:
+        """Start the workers and load the compiled kernels there now (a short run), not at the first edit."""
+        short = sc.with_preset_changes(duration=3 * sc.T)
+        for f in [self._ex.submit(_predict_in_worker, 0, 0, short) for _ in range(self.workers)]:
+            f.result()
+
+    def close(self) -> None:
+        """Stop the workers (running predictions are dropped)."""
+        for i in range(POOL_SLOTS):
+            self._latest[i] = -1
+        self._ex.shutdown(wait=False, cancel_futures=True)
 
 
 class Predictor:
@@ -29,16 +124,19 @@ class Predictor:
 
     def __init__(self, deliver: Callable[[int, Result, np.ndarray | None, np.ndarray | None], None],
                  fail: Callable[[int, BaseException], None],
-                 name: str = "predict"):
+                 name: str = "predict", pool: PredictionPool | None = None):
         """deliver(gen, result, radii, radii_nu) a finished run, the radius at each SWEEP_R and at each N_u in
         1..N (None: too many robots);
-        fail(gen, error) a run that raised (both called from this thread)."""
+        fail(gen, error) a run that raised (both called from this thread);
+        pool: worker processes to compute in (None: this thread)."""
         self._deliver = deliver
         self._fail = fail
         self._cv = threading.Condition()
         self._pending: tuple[int, Scenario] | None = None
         self._gen = 0
         self._closed = False
+        self._pool = pool
+        self._slot = pool.slot() if pool is not None else None
         self.thread = threading.Thread(target=self._run, name=name, daemon=True)
         self.thread.start()
 
@@ -47,6 +145,8 @@ class Predictor:
         with self._cv:
             self._gen += 1
             self._pending = (self._gen, scenario)
+            if self._pool is not None and self._slot is not None:
+                self._pool.mark(self._slot, self._gen)
             self._cv.notify()
             return self._gen
 
@@ -55,6 +155,9 @@ class Predictor:
         with self._cv:
             self._closed = True
             self._gen += 1
+            if self._pool is not None and self._slot is not None:
+                self._pool.release(self._slot)
+                self._slot = None
             self._cv.notify()
 
     def _stale(self, gen: int) -> bool:
@@ -69,20 +172,19 @@ class Predictor:
                     return
                 gen, sc = self._pending
                 self._pending = None
-
-            def progress(k: int, n: int, gen: int = gen) -> None:
-                if self._stale(gen):
-                    raise _Cancelled()
+                slot = self._slot
             try:
-                res = core.simulate(sc, progress=progress)
-                radii = radii_nu = None
-                if sc.M <= SWEEP_MAX_FOLLOWERS:
-                    radii = radius_sweep(sc, SWEEP_R, cancelled=lambda gen=gen: self._stale(gen))
-                    radii_nu = radius_sweep(sc, np.arange(1, sc.N + 1), lambda gen=gen: self._stale(gen), "Nu")
-            except _Cancelled:
-                continue
+                out = None
+                if self._pool is not None and slot is not None:
+                    try:
+                        out = self._pool.run(slot, gen, sc)
+                    except BrokenProcessPool:      # a worker died (killed, out of memory): go on in this thread
+                        self._pool = None
+                if self._pool is None or slot is None:
+                    out = predict(sc, partial(self._stale, gen))
             except Exception as e:   # a failed prediction never ends the session
-                self._fail(gen, e)
+                if not self._stale(gen):
+                    self._fail(gen, e)
                 continue
-            if not self._stale(gen):
-                self._deliver(gen, res, radii, radii_nu)
+            if out is not None and not self._stale(gen):
+                self._deliver(gen, *out)

@@ -148,7 +148,7 @@ def record(result: Result, rate: float = REPLAY_RATE, size_wh: tuple[float, floa
             if n:
                 ser.insert_sleep(float(result.t[k] - result.t[idx[n - 1]]))
             with server.atomic():
-                view.show_state(P[k], L[k], move_slots=True)
+                view.show_state(P[k], L[k], move_slots=True, exact=True)
                 view.show_edges(sc.A, sc.B, P[k], L[k], True)
                 xy = np.vstack([P[k, :, :2], L[k, None, :2]])
                 if prev is not None and np.isfinite(xy).all() and np.isfinite(prev).all():

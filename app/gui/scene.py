@@ -1,9 +1,15 @@
 """The 3D scene of one tab: built once per robot count, then only the handles' properties change.
 
-Top-down: grid in metres, oriented bodies R1..RM and the leader, slot gizmos under /slots (which sits
-at the leader), start-pose gizmos, edge arrows j -> i, trails and the predicted run as line segments;
+Top-down: grid in metres; under /slots (a frame that sits at the leader) the oriented bodies R1..RM and
+the leader as one batched mesh, their labels, the slot gizmos, the edge arrows j -> i and the scale bar;
+start-pose gizmos; trails as frozen pieces plus a short growing head, the predicted run as line segments;
 with a safety section the bodies' true extent as discs (one batched mesh), the obstacles (a disc under
 a gizmo each) and the contacts as red marks.
+
+What a frame sends is kept small (issue 11): the robots are drawn relative to the leader, so a formation
+that holds its shape moves with one message for /slots and one for the headings; positions, labels and
+arrows are sent only when they moved by more than MOVE_TOL body sizes, and a trail piece once frozen is
+never sent again.
 """
 from __future__ import annotations
 
@@ -45,14 +51,15 @@ from .look import (
 DragCallback = Callable[[str, "int | None", str, tuple[float, float], float], None]
 ClickCallback = Callable[["int | None"], None]      # a robot's body clicked (None: the leader)
 LABEL_SCALE = 1.25
+MOVE_TOL = 0.02          # body sizes a robot, label or arrow moves before it is sent again (about a pixel)
+YAW_TOL = 0.005          # rad a heading turns before it is sent again
+TRAIL_PIECE = 25         # samples per frozen trail piece
 
 
 @dataclass
 class RobotNodes:
-    """One follower's handles: its body frame (body, warning ring, label), slot and start gizmos."""
-    frame: viser.FrameHandle
-    body: viser.MeshHandle
-    warn: viser.MeshHandle
+    """One follower's handles (its body is an instance of SceneView.bodies): its label, slot and start
+    gizmos."""
     label: viser.LabelHandle
     slot: viser.TransformControlsHandle
     slot_ghost: viser.MeshHandle
@@ -77,10 +84,13 @@ def _gizmo(sc: viser.SceneApi, name: str, xy, z: float, visible: bool = True) ->
 class SceneView:
     """The scene handles of one client and the drawing the session's worker asks for."""
 
-    def __init__(self, scene: viser.SceneApi, on_drag: DragCallback, on_click: ClickCallback):
+    def __init__(self, scene: viser.SceneApi, on_drag: DragCallback, on_click: ClickCallback,
+                 allowed: Callable[[Any], bool] = lambda client: True):
+        """allowed(client): whether that tab's drags and clicks count (a lecture: only the lecturer's)."""
         self.sc = sc = scene
         self._on_drag = on_drag
         self._on_click = on_click
+        self._allowed = allowed
         self.emphasis = 1.0          # presentation mode: bodies, arrows, lines and labels larger
         sc.set_up_direction("+z")
         sc.configure_environment_map(None)
@@ -92,23 +102,28 @@ class SceneView:
         empty = np.zeros((1, 2, 3), np.float32)
         self.prediction = sc.add_line_segments("/prediction", empty, (0, 0, 0), thickness=2.5,
                                                thickness_units="screen", visible=False)
-        self.trails = sc.add_line_segments("/trails", empty, (0, 0, 0), thickness=3.5, thickness_units="screen",
+        self.trail_root = sc.add_frame("/trails", show_axes=False)
+        self.trails = sc.add_line_segments("/trails/head", empty, (0, 0, 0), thickness=3.5, thickness_units="screen",
                                            visible=False)
         self.ghost = sc.add_line_segments("/ghost", empty, (150, 150, 150), thickness=2.0, thickness_units="screen",
                                           visible=False)
         self.edges: viser.ArrowsHandle | None = None
         self._edge_size = 0.0
         self.slot_root = sc.add_frame("/slots", show_axes=False, position=(0, 0, 0))
-        self.leader_frame = sc.add_frame("/leader", show_axes=False)
-        self.leader_body = sc.add_mesh_simple("/leader/body", ARROW_V, ARROW_F, color=LEADER_COLOR,
-                                              flat_shading=True, side="double", position=(0, 0, Z_BODY))
-        self.leader_label = sc.add_label("/leader/label", "L", anchor="bottom-center",
+        self._root = np.zeros(2)                 # where /slots was last put (m): robots are drawn relative to it
+        self.bodies: viser.BatchedMeshHandle | None = None     # followers then the leader
+        self.warn: viser.BatchedMeshHandle | None = None       # red rings on the followers the leader cannot reach
+        self._sent_xy = np.zeros((0, 2))        # positions relative to /slots last sent (M + 1, 2) m
+        self._sent_yaw = np.zeros(0)
+        self._label_xy = np.zeros((0, 2))
+        self.leader_label = sc.add_label("/slots/labels/L", "L", anchor="bottom-center",
                                          font_screen_scale=LABEL_SCALE, position=(0, 0.3, 0.05))
-        self._clickable(self.leader_body, None)
-        self.scale_bar = sc.add_line_segments("/leader/scale", np.zeros((1, 2, 3), np.float32), (30, 30, 30),
+        self.scale_bar = sc.add_line_segments("/slots/scale", np.zeros((1, 2, 3), np.float32), (30, 30, 30),
                                               thickness=4.0, thickness_units="screen")
-        self.scale_label = sc.add_label("/leader/scale/label", "", anchor="top-center",
+        self.scale_label = sc.add_label("/slots/scale/label", "", anchor="top-center",
                                         font_screen_scale=LABEL_SCALE, position=(0, 0, 0.05))
+        self.trail_pieces: dict[int, viser.LineSegmentsHandle] = {}   # piece c: samples c P .. (c + 1) P
+        self._trail_run: object = None
         self.robots: list[RobotNodes] = []
         self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
         self.obstacles: list[ObstacleNodes] = []
@@ -123,21 +138,24 @@ class SceneView:
 
     def _bind(self, tc: viser.TransformControlsHandle, which: str, robot: int | None) -> None:
         async def on_update(ev: viser.TransformControlsEvent) -> None:
-            if ev.client is not None:
+            if ev.client is not None and self._allowed(ev.client):
                 self._on_drag(which, robot, ev.phase, (float(ev.target.position[0]), float(ev.target.position[1])),
                               time.perf_counter())
         tc.on_update(on_update)
 
-    def _clickable(self, body: viser.MeshHandle, robot: int | None) -> None:
+    def _clickable(self, bodies: viser.BatchedMeshHandle, M: int) -> None:
         async def on_click(ev: Any) -> None:
-            if ev.client is not None:
-                self._on_click(robot)
-        body.on_click(on_click)
+            i = ev.instance_index
+            if ev.client is not None and i is not None and self._allowed(ev.client):
+                self._on_click(None if i >= M else int(i))
+        bodies.on_click(on_click)
 
     def set_emphasis(self, factor: float) -> None:
         """Bodies, arrows and lines factor times thicker, labels larger (applied by the next show_design)."""
         self.emphasis = factor
         self.trails.thickness = 3.5 * factor
+        for piece in self.trail_pieces.values():
+            piece.thickness = 3.5 * factor
         self.prediction.thickness = 2.5 * factor
         for lab in [self.leader_label, self.scale_label, *(r.label for r in self.robots)]:
             lab.font_screen_scale = LABEL_SCALE * (1 + (factor - 1) * 1.5)
@@ -145,25 +163,22 @@ class SceneView:
     def rebuild(self, p: Preset) -> None:
         """(Re)create every per-follower node (after the robot count changed or a preset was loaded)."""
         for r in self.robots:        # removing a parent removes its children
-            for h in (r.frame, r.slot, r.start):
+            for h in (r.label, r.slot, r.start):
                 h.remove()
-        if self.leader_start is not None:
-            self.leader_start.remove()
+        for old in (self.leader_start, self.bodies, self.warn, self.discs):
+            if old is not None:
+                old.remove()
+        self.clear_trails()
         sc = self.sc
         s = self.size = look.body_size(p) * self.emphasis
         label_scale = LABEL_SCALE * (1 + (self.emphasis - 1) * 1.5)
+        M = len(p.followers)
         self.robots = []
         for i, f in enumerate(p.followers):
             c = look.color(i)
             name = f"R{i + 1}"
-            frame = sc.add_frame(f"/robots/{name}", show_axes=False, position=(f.pose[0], f.pose[1], 0.0))
-            body = sc.add_mesh_simple(f"/robots/{name}/body", ARROW_V, ARROW_F, color=c, flat_shading=True,
-                                      side="double", scale=s, position=(0, 0, Z_BODY), wxyz=yaw_wxyz(f.pose[2]))
-            warn = sc.add_mesh_simple(f"/robots/{name}/warn", RING_V, RING_F, color=WARN_COLOR, side="double",
-                                      scale=1.7 * s, position=(0, 0, Z_SLOT + 0.001), visible=False)
-            label = sc.add_label(f"/robots/{name}/label", name, anchor="bottom-center", font_screen_scale=label_scale,
+            label = sc.add_label(f"/slots/labels/{name}", name, anchor="bottom-center", font_screen_scale=label_scale,
                                  position=(0, 0.55 * s, 0.05))
-            self._clickable(body, i)
             slot = _gizmo(sc, f"/slots/{name}", f.offset, Z_SLOT_GIZMO)
             ghost = sc.add_mesh_simple(f"/slots/{name}/ghost", RING_V, RING_F, color=c, side="double", opacity=0.75,
                                        scale=1.3 * s, position=(0, 0, Z_SLOT - Z_SLOT_GIZMO))
@@ -173,25 +188,51 @@ class SceneView:
                                         position=(0, 0, Z_BODY - Z_START_GIZMO))
             self._bind(slot, "slot", i)
             self._bind(start, "start", i)
-            self.robots.append(RobotNodes(frame, body, warn, label, slot, ghost, start, sghost))
+            self.robots.append(RobotNodes(label, slot, ghost, start, sghost))
         Lp = p.leader.pose
         self.leader_start = _gizmo(sc, "/start/L", Lp, Z_START_GIZMO, visible=False)
         self.leader_start_ghost = sc.add_mesh_simple("/start/L/ghost", ARROW_V, ARROW_F, color=LEADER_COLOR,
                                                      side="double", opacity=0.35, scale=s, wxyz=yaw_wxyz(Lp[2]),
                                                      position=(0, 0, Z_BODY - Z_START_GIZMO))
         self._bind(self.leader_start, "start", None)
-        self.leader_body.scale = 1.15 * s
         self.leader_label.position = (0, 0.6 * s, 0.05)
-        if self.discs is not None:
-            self.discs.remove()
-        M1 = len(p.followers) + 1
-        xy = np.array([f.pose[:2] for f in p.followers] + [Lp[:2]], np.float32)
+        xy = np.array([f.pose[:2] for f in p.followers] + [Lp[:2]], float)
+        yaw = np.array([f.pose[2] for f in p.followers] + [Lp[2]], float)
+        rel = xy - self._root
+        one = np.tile(np.array([1.0, 0, 0, 0], np.float32), (M + 1, 1))
+        self.bodies = sc.add_batched_meshes_simple(
+            "/slots/bodies", ARROW_V, ARROW_F, batched_wxyzs=look.yaw_wxyzs(yaw),
+            batched_positions=np.c_[rel, np.full(M + 1, Z_BODY)].astype(np.float32),
+            batched_scales=self._body_scales(M, s), batched_colors=look.linear(look.robot_colors(M)), flat_shading=True,
+            side="double")
+        self._clickable(self.bodies, M)
+        self.warn = sc.add_batched_meshes_simple(
+            "/slots/warn", RING_V, RING_F, batched_wxyzs=one[:M],
+            batched_positions=np.c_[rel[:M], np.full(M, Z_SLOT + 0.001)].astype(np.float32),
+            batched_scales=np.zeros(M, np.float32), batched_colors=look.linear(np.tile(WARN_COLOR, (M, 1))),
+            side="double", cast_shadow=False,
+            receive_shadow=False, visible=False)
         self.discs = sc.add_batched_meshes_simple(
-            "/discs", DISC_V, DISC_F, batched_wxyzs=np.tile(np.array([1.0, 0, 0, 0], np.float32), (M1, 1)),
-            batched_positions=np.c_[xy, np.full(M1, Z_DISC, np.float32)],
-            batched_scales=np.full(M1, p.safety.radius if p.safety else 0.05, np.float32),
-            batched_colors=look.robot_colors(M1 - 1), opacity=0.3, side="double", cast_shadow=False,
+            "/slots/discs", DISC_V, DISC_F, batched_wxyzs=one,
+            batched_positions=np.c_[rel, np.full(M + 1, Z_DISC)].astype(np.float32),
+            batched_scales=np.full(M + 1, p.safety.radius if p.safety else 0.05, np.float32),
+            batched_colors=look.robot_colors(M), opacity=0.3, side="double", cast_shadow=False,
             receive_shadow=False, visible=p.safety is not None)
+        self._sent_xy, self._sent_yaw = rel, yaw
+        self._label_xy = rel.copy()
+        self._place_labels(rel, np.ones(M + 1, bool))
+
+    @staticmethod
+    def _body_scales(M: int, s: float) -> np.ndarray:
+        return np.r_[np.full(M, s), 1.15 * s].astype(np.float32)
+
+    def _place_labels(self, rel: np.ndarray, which: np.ndarray) -> None:
+        """Labels above the bodies at rel (M + 1, 2) m relative to /slots, for the robots in which."""
+        s = self.size
+        labels = [r.label for r in self.robots] + [self.leader_label]
+        for i in np.flatnonzero(which).tolist():
+            up = 0.6 * s if i == len(self.robots) else 0.55 * s
+            labels[i].position = (float(rel[i, 0]), float(rel[i, 1] + up), 0.05)
 
     # ------------------------------------------------------------------ the design
 
@@ -209,9 +250,6 @@ class SceneView:
             r.slot.visible = drag_mode == "Slots"
             r.start.visible = show_starts
             if resized:
-                r.body.scale = s
-                r.warn.scale = 1.7 * s
-                r.label.position = (0, 0.55 * s, 0.05)
                 r.slot_ghost.scale = 1.3 * s
                 r.start_ghost.scale = s
         Lp = p.leader.pose
@@ -220,11 +258,14 @@ class SceneView:
             self.leader_start.position = (Lp[0], Lp[1], Z_START_GIZMO)
         self.leader_start_ghost.wxyz = yaw_wxyz(Lp[2])
         self.leader_start.visible = show_starts
-        if resized:
+        if resized and self.bodies is not None and self.warn is not None:
+            M = len(self.robots)
             self.leader_start_ghost.scale = s
-            self.leader_body.scale = 1.15 * s
-            self.leader_label.position = (0, 0.6 * s, 0.05)
             self.size = s
+            self.bodies.batched_scales = self._body_scales(M, s)
+            warned = self.warn.batched_scales is not None and np.asarray(self.warn.batched_scales) > 0
+            self.warn.batched_scales = np.where(warned, 1.7 * s, 0.0).astype(np.float32)
+            self._place_labels(self._label_xy, np.ones(M + 1, bool))
         self.show_safety(p, drag_mode == "Obstacles", held)
 
     def show_safety(self, p: Preset, dragging: bool, held: set[tuple[str, int | None]]) -> None:
@@ -238,7 +279,9 @@ class SceneView:
                 r = np.full(len(p.followers) + 1, spec.radius, np.float32)
                 if self.discs.batched_scales is None or not np.array_equal(self.discs.batched_scales, r):
                     self.discs.batched_scales = r
-                self.discs.visible = True
+                if not self.discs.visible and len(self._sent_xy) == len(r):
+                    self.discs.batched_positions = np.c_[self._sent_xy, np.full(len(r), Z_DISC)].astype(np.float32)
+                    self.discs.visible = True
         obs = [] if spec is None else spec.obstacles
         if len(obs) != len(self.obstacles):
             for o in self.obstacles:
@@ -271,60 +314,126 @@ class SceneView:
 
     def mark_unreachable(self, unreachable: set[int]) -> None:
         """Red rings and '(!)' on the followers (1-based numbers) the leader cannot reach."""
+        bad = np.array([(i + 1) in unreachable for i in range(len(self.robots))], bool)
+        if self.warn is not None:
+            scales = np.where(bad, 1.7 * self.size, 0.0).astype(np.float32)
+            if self.warn.batched_scales is None or not np.array_equal(self.warn.batched_scales, scales):
+                self.warn.batched_scales = scales
+            if self.warn.visible != bool(bad.any()):
+                self.warn.visible = bool(bad.any())
         for i, r in enumerate(self.robots):
-            bad = (i + 1) in unreachable
-            if r.warn.visible != bad:
-                r.warn.visible = bad
-            text = f"R{i + 1} (!)" if bad else f"R{i + 1}"
+            text = f"R{i + 1} (!)" if bad[i] else f"R{i + 1}"
             if r.label.text != text:
                 r.label.text = text
 
     # ------------------------------------------------------------------ the run
 
-    def show_state(self, poses: np.ndarray, leader: np.ndarray, move_slots: bool) -> None:
-        """Bodies at poses (M, 3) and the leader (3,); /slots follows the leader unless move_slots is off."""
-        self.leader_frame.position = (float(leader[0]), float(leader[1]), 0.0)
-        self.leader_body.wxyz = yaw_wxyz(float(leader[2]))
+    def show_state(self, poses: np.ndarray, leader: np.ndarray, move_slots: bool, exact: bool = False) -> None:
+        """Bodies at poses (M, 3) and the leader (3,); /slots follows the leader unless move_slots is off.
+        Only what moved more than MOVE_TOL body sizes (or YAW_TOL) is sent, everything with exact=True."""
+        if self.bodies is None or self.warn is None or self.discs is None:
+            return
         if move_slots:
+            self._root = np.asarray(leader[:2], float).copy()
             self.slot_root.position = (float(leader[0]), float(leader[1]), 0.0)
-        for r, (x, y, th) in zip(self.robots, poses.tolist(), strict=True):
-            r.frame.position = (x, y, 0.0)
-            r.body.wxyz = yaw_wxyz(th)
-        if self.discs is not None and self.discs.visible:
-            xy = np.vstack([poses[:, :2], np.asarray(leader[:2])[None]]).astype(np.float32)
-            self.discs.batched_positions = np.c_[xy, np.full(len(xy), Z_DISC, np.float32)]
+        xy = np.vstack([poses[:, :2], np.asarray(leader[:2])[None]]) - self._root
+        yaw = np.r_[poses[:, 2], leader[2]]
+        tol = 0.0 if exact else MOVE_TOL * self.size
+        if len(xy) != len(self._sent_xy) or exact or float(np.abs(xy - self._sent_xy).max(initial=0.0)) > tol:
+            z = np.c_[xy, np.full(len(xy), Z_BODY)].astype(np.float32)
+            self.bodies.batched_positions = z
+            if self.warn.visible:
+                self.warn.batched_positions = np.c_[xy[:-1], np.full(len(xy) - 1, Z_SLOT + 0.001)].astype(np.float32)
+            if self.discs.visible:
+                z[:, 2] = Z_DISC
+                self.discs.batched_positions = z
+            self._sent_xy = xy
+        turned = np.abs(np.remainder(yaw - self._sent_yaw + np.pi, 2 * np.pi) - np.pi) if len(yaw) == len(
+            self._sent_yaw) else None
+        if turned is None or exact or float(np.nanmax(turned, initial=0.0)) > YAW_TOL or np.isnan(turned).any():
+            self.bodies.batched_wxyzs = look.yaw_wxyzs(yaw)
+            self._sent_yaw = yaw
+        moved = np.abs(xy - self._label_xy).max(axis=1) > max(tol, 1e-12) if len(xy) == len(self._label_xy) \
+            else np.ones(len(xy), bool)
+        if exact or moved.any():
+            which = np.ones(len(xy), bool) if exact else moved
+            self._place_labels(xy, which)
+            self._label_xy = np.where(which[:, None], xy, self._label_xy) if len(xy) == len(self._label_xy) else xy
+
+    def drawn_xy(self) -> np.ndarray:
+        """Where the bodies are drawn now, followers then the leader: (M + 1, 2) m in the world."""
+        if self.bodies is None or self.bodies.batched_positions is None:
+            return np.zeros((0, 2))
+        rel = np.asarray(self.bodies.batched_positions, float).reshape(-1, 3)[:, :2]
+        return rel + np.asarray(self.slot_root.position, float)[:2]
 
     def show_edges(self, A: np.ndarray, B: np.ndarray, poses: np.ndarray, leader: np.ndarray, visible: bool) -> None:
-        """Arrows j -> i for A and L -> i for B at the robots' positions now."""
+        """Arrows j -> i for A and L -> i for B at the robots' positions now (relative to /slots)."""
         s = self.size
         if not visible or not (A > 0).any() and not (B > 0).any():
-            if self.edges is not None:
+            if self.edges is not None and self.edges.visible:
                 self.edges.visible = False
             return
-        pts, cols = look.edge_arrows(A, B, poses[:, :2], np.asarray(leader[:2], float), s)
+        pts, cols = look.edge_arrows(A, B, poses[:, :2] - self._root, np.asarray(leader[:2], float) - self._root, s)
         if self.edges is None:
-            self.edges = self.sc.add_arrows("/edges", pts, cols, shaft_radius=0.045 * s, head_radius=0.13 * s,
+            self.edges = self.sc.add_arrows("/slots/edges", pts, cols, shaft_radius=0.045 * s, head_radius=0.13 * s,
                                             head_length=0.3 * s)
         else:
             if self._edge_size != s:
                 self.edges.shaft_radius = 0.045 * s
                 self.edges.head_radius = 0.13 * s
                 self.edges.head_length = 0.3 * s
-            self.edges.points = pts
-            self.edges.colors = cols
+            old = np.asarray(self.edges.points)
+            if old.shape != pts.shape or float(np.abs(old - pts).max(initial=0.0)) > MOVE_TOL * s:
+                self.edges.points = pts
+            if not np.array_equal(np.asarray(self.edges.colors), cols):
+                self.edges.colors = cols
         self._edge_size = s
-        self.edges.visible = True
+        if not self.edges.visible:
+            self.edges.visible = True
 
-    def show_trails(self, paths: list[np.ndarray] | None) -> None:
-        """Trails (M + 1 arrays (n, 2) m, the leader last), or hide them (None)."""
-        if paths is None:
-            self.trails.visible = False
+    def clear_trails(self) -> None:
+        """Remove every frozen trail piece (a new run, a new team)."""
+        for piece in self.trail_pieces.values():
+            piece.remove()
+        self.trail_pieces = {}
+        self._trail_run = None
+
+    def show_trails(self, window: tuple[int, np.ndarray] | None, run: object = None) -> None:
+        """Trails from window = (index of its first sample, positions (n, M + 1, 2) m, the leader last) of the
+        run ``run``, or hide them (None). Whole pieces of TRAIL_PIECE samples are frozen: each is sent once;
+        only the head (the samples since the last whole piece, always TRAIL_PIECE segments) is resent."""
+        if window is None:
+            if self.trail_root.visible:
+                self.trail_root.visible = False
             return
-        cols = [look.color(i) for i in range(len(paths) - 1)] + [LEADER_COLOR]
-        seg, cs, ok = look.segments(paths, cols, look.Z_TRAIL)
+        k0, xy = window
+        if run is not self._trail_run or (self.trail_pieces and len(next(iter(self.trail_pieces.values())).colors)
+                                          != xy.shape[1] * TRAIL_PIECE):
+            self.clear_trails()
+            self._trail_run = run
+        P = TRAIL_PIECE
+        k1 = k0 + len(xy) - 1
+        first, end = -(-k0 // P), k1 // P          # pieces first .. end - 1 lie wholly inside the window
+        cols = look.robot_colors(xy.shape[1] - 1)
+        for c in [c for c in self.trail_pieces if not first <= c < end]:
+            self.trail_pieces.pop(c).remove()
+        for c in range(first, end):
+            if c not in self.trail_pieces:
+                seg, cs = look.polyline_segments(xy[c * P - k0:(c + 1) * P - k0 + 1], cols, look.Z_TRAIL)
+                self.trail_pieces[c] = self.sc.add_line_segments(
+                    f"/trails/piece{c}", seg, cs, thickness=3.5 * self.emphasis, thickness_units="screen")
+        head = xy[max(end * P, k0) - k0:]
+        if len(head) < P + 1:                      # a fixed size: the colours never change, only the points
+            head = np.concatenate([head, np.repeat(head[-1:], P + 1 - len(head), axis=0)])
+        seg, cs = look.polyline_segments(head, cols, look.Z_TRAIL)
         self.trails.points = seg
-        self.trails.colors = cs
-        self.trails.visible = ok
+        if len(self.trails.colors) != len(cs):
+            self.trails.colors = cs
+        if not self.trails.visible:
+            self.trails.visible = True
+        if not self.trail_root.visible:
+            self.trail_root.visible = True
 
     def show_prediction(self, paths: list[np.ndarray] | None, visible: bool) -> None:
         """The predicted run (M + 1 paths (n, 2) m, the leader last) as thin light lines."""

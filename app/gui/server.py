@@ -6,6 +6,7 @@ import threading
 import time
 import traceback
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import viser
@@ -14,6 +15,8 @@ import core
 from core import Preset, PresetError, Scenario
 
 from . import design_edits as de
+from .lecture import Lecture
+from .predictor import PredictionPool
 from .session import Session
 
 # A tab closed while its worker was drawing a frame: viser warns about each message still queued for the
@@ -24,8 +27,18 @@ warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection"
 class Designer:
     """The viser server and the sessions of the tabs connected to it (``sessions``, by client id)."""
 
-    def __init__(self, preset: Preset, host: str = "127.0.0.1", port: int = 8080):
+    def __init__(self, preset: Preset, host: str = "127.0.0.1", port: int = 8080,
+                 prediction_workers: int | None = None, lecture: bool = False,
+                 start_from: Callable[[], Preset] | None = None, pool: PredictionPool | None = None):
+        """prediction_workers: processes the sessions' predicted runs are computed in (None: what the cores
+        allow, PredictionPool; 0: each session's own thread), or pool: a pool to share; lecture: one shared
+        session for every tab, its forks on the next port (app.gui.lecture); start_from: the design a new
+        tab starts from (default: preset)."""
         self.preset = preset
+        self._start_from = start_from
+        self.predictions = pool if pool is not None else (
+            None if prediction_workers == 0 else PredictionPool(prediction_workers))
+        self._own_pool = pool is None
         self.server = viser.ViserServer(host=host, port=port, label="Formation Designer")
         self.port = int(self.server.get_port())
         self.host = host
@@ -33,11 +46,15 @@ class Designer:
         self._lock = threading.Lock()
         self.server.scene.configure_environment_map(None)
         self.server.gui.configure_theme(show_share_button=False, control_width="large")
+        self.lecture: Lecture | None = None
+        if lecture:
+            self.lecture = Lecture(self, preset, fork_port=0 if port == 0 else self.port + 1)
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
         # The compiled kernels load (or, on a fresh machine, compile: ~10 s) on first use; do it now,
         # not when the first student presses Play.
-        threading.Thread(target=_warm_up, args=(preset,), daemon=True, name="kernel-warm-up").start()
+        threading.Thread(target=_warm_up, args=(preset, self.predictions), daemon=True,
+                         name="kernel-warm-up").start()
 
     @property
     def url(self) -> str:
@@ -49,9 +66,16 @@ class Designer:
             h = f"[{h}]"
         return f"http://{h}:{self.port}/"
 
+    def tabs(self) -> int:
+        """The tabs this process draws for (sessions, and a lecture's watchers)."""
+        return len(self.sessions) + (len(self.lecture.tabs()) if self.lecture is not None else 0)
+
     def _on_connect(self, client: viser.ClientHandle) -> None:
+        if self.lecture is not None:
+            self.lecture.connect(client)
+            return
         try:
-            s = Session(self, client, self.preset)
+            s = Session(self, client, self._start_from() if self._start_from is not None else self.preset)
         except Exception:
             traceback.print_exc()
             return
@@ -61,6 +85,9 @@ class Designer:
             self._on_disconnect(client)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        if self.lecture is not None:
+            self.lecture.disconnect(client)
+            return
         with self._lock:
             s = self.sessions.pop(client.client_id, None)
         if s is not None:
@@ -73,13 +100,19 @@ class Designer:
             self.sessions.clear()
         for s in ss:
             s.close()
+        if self.lecture is not None:
+            self.lecture.close()
+        if self.predictions is not None and self._own_pool:
+            self.predictions.close()
         self.server.stop()
 
 
-def _warm_up(preset: Preset) -> None:
+def _warm_up(preset: Preset, pool: PredictionPool | None) -> None:
     try:
         sc = Scenario.from_preset(preset)
         core.simulate(sc, duration=3 * sc.T)
+        if pool is not None:
+            pool.warm(sc)
     except Exception:
         traceback.print_exc()
 
@@ -90,25 +123,34 @@ def is_local(host: str) -> bool:
 
 
 def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8080,
-          open_browser: bool = False, block: bool = True) -> Designer:
+          open_browser: bool = False, block: bool = True, lecture: bool = False) -> Designer:
     """Start the designer on host:port (127.0.0.1 unless asked) with the preset at preset_path (default:
-    the paper's Section VI case); block until Ctrl-C unless block is False."""
+    the paper's Section VI case); lecture: one shared run (app.gui.lecture); block until Ctrl-C unless block
+    is False."""
     path = Path(preset_path) if preset_path is not None else de.DEFAULT_PRESET
     p = core.read_preset(path)
     errs = de.gui_limit_errors(p)
     if errs:
         raise PresetError(errs)
-    d = Designer(p, host=host, port=port)
+    d = Designer(p, host=host, port=port, lecture=lecture)
     if port not in (0, d.port):
         print(f"Port {port} is busy; the designer uses port {d.port} instead.")
     if not is_local(host):
         print(f"WARNING: the designer listens on {host}: it is open to the network. Anyone who can reach "
               f"this machine can use it. Use --host 127.0.0.1 to keep it local.")
-    print(f"Formation Designer: open {d.url} in a browser (preset: {p.name})")
+    first = d.url
+    if d.lecture is not None:
+        first = d.lecture.lecturer_url(d.url)
+        print(f"Formation Designer lecture (preset: {p.name})\n"
+              f"  students open:  {d.url}\n"
+              f"  you, the lecturer, open (keep it to yourself; it controls the run):\n    {first}\n"
+              f"  a student's Fork opens their own designer on port {d.lecture.forks.port}")
+    else:
+        print(f"Formation Designer: open {d.url} in a browser (preset: {p.name})")
     sys.stdout.flush()
     if open_browser:
         import webbrowser
-        threading.Thread(target=webbrowser.open, args=(d.url,), daemon=True).start()
+        threading.Thread(target=webbrowser.open, args=(first,), daemon=True).start()
     if block:
         try:
             while True:

@@ -34,16 +34,22 @@ from .predictor import Predictor
 from .state import TypingBuffer, UndoHistory, ViewState
 from .views import Views
 
-SCENE_HZ, TRAIL_HZ, PLOT_HZ, STATUS_HZ = 25.0, 10.0, 4.0, 5.0
+# Drawing rates while a run plays (Hz). What a playing tab sends is what these allow (issue 11): the scene
+# at SCENE_HZ while the process serves few tabs, falling to CROWD_SCENE_HZ as more share it; the trails'
+# head, the plots (a rate a person reads) and the status line slower. A change the user made is drawn at once.
+SCENE_HZ, CROWD_SCENE_HZ, TRAIL_HZ, PLOT_HZ, STATUS_HZ = 25.0, 10.0, 5.0, 1.0, 2.0
 # intents that leave typed values waiting (any other applies them first)
 _NO_FLUSH = (it.SlotDrag, it.StartDrag, it.SetSpeed, it.PredictionReady, it.PredictionFailed)
 NotifyColor = Literal["red", "orange", "blue", "green"]
+_ROUTINE = (it.PredictionReady, it.PredictionFailed, it.Sync)   # intents that need no status drawn at once
 
 
 class Session:
     """A tab's design and run. Only the worker thread changes them; other threads read and post."""
 
-    def __init__(self, designer: Any, client: viser.ClientHandle, preset: Preset):
+    def __init__(self, designer: Any, client: viser.ClientHandle, preset: Preset,
+                 allowed: Callable[[Any], bool] | None = None):
+        """allowed(client): whether a tab may change this session (None: any; a lecture: its lecturer's)."""
         self.designer = designer
         self.client = client
         self.client_id = client.client_id
@@ -70,7 +76,8 @@ class Session:
         self._dirty = {"scene", "plots", "status"}
         self._q: queue.Queue[it.Intent] = queue.Queue()
         self._handlers = self._handler_table()
-        wiring = Wiring(post=self.post, report=self.report)
+        wiring = Wiring(post=self.post, report=self.report) if allowed is None else \
+            Wiring(post=self.post, report=self.report, allowed=allowed)
         self.views = Views(client, wiring, partial(designing.on_drag, self), lambda r: self.post(it.ClickRobot(r)),
                            preset, self.player.speed)
         self.views.rebuild(preset, self.scenario, self.view)
@@ -78,7 +85,7 @@ class Session:
         designing.set_view(self, it.SetView("follow"))              # then the formation, large, followed
         self.predictor = Predictor(lambda gen, res, r, r_nu: self.post(it.PredictionReady(gen, res, r, r_nu)),
                                    lambda gen, e: self.post(it.PredictionFailed(gen, e)),
-                                   name=f"predict-{self.client_id}")
+                                   name=f"predict-{self.client_id}", pool=getattr(designer, "predictions", None))
         designing.show_design(self)
         designing.show_analysis(self)
         self.worker = threading.Thread(target=self._work, name=f"session-{self.client_id}", daemon=True)
@@ -230,11 +237,19 @@ class Session:
         for intent in self.typing.take(force):
             designing.edit(self, intent)
 
+    def frame_hz(self) -> float:
+        """The scene's drawing rate while playing: SCENE_HZ with up to 2 tabs in this process, then less, down
+        to CROWD_SCENE_HZ (the messages of many tabs share one event loop)."""
+        tabs = getattr(self.designer, "tabs", None)
+        n = tabs() if callable(tabs) else 0
+        return SCENE_HZ if n <= 2 else max(CROWD_SCENE_HZ, SCENE_HZ * 2 / n)
+
     def _work(self) -> None:
-        last = dict.fromkeys(("scene", "trail", "plots", "status"), 0.0)
+        last = dict.fromkeys(("scene", "trail", "plots", "status", "details"), 0.0)
         while not self.closed:
             try:
-                for intent in self._take():
+                intents = self._take()
+                for intent in intents:
                     if isinstance(intent, it.Stop):
                         return
                     self._handle(intent)
@@ -246,18 +261,19 @@ class Session:
                         running.run_ended(self, why)
                 if self.closed:          # the tab went away while this step ran: draw nothing more
                     return
-                self._draw(last)
+                self._draw(last, urgent=any(not isinstance(i, _ROUTINE) for i in intents))
                 if self.player.playing:  # leave the GIL to the server thread (viser-notes G5)
-                    time.sleep(0.004 if self.player.speed != "max" else 0.002)
+                    time.sleep(self.player.rest())
             except Exception as e:
                 self.player.stop()
                 self.report("running the session", e)
                 time.sleep(0.1)
 
-    def _draw(self, last: dict[str, float]) -> None:
+    def _draw(self, last: dict[str, float], urgent: bool = False) -> None:
+        """Draw what is due; urgent: the user just did something, so the status answers now."""
         now = time.perf_counter()
         playing = self.player.playing
-        if "scene" in self._dirty or (playing and now - last["scene"] >= 1 / SCENE_HZ):
+        if "scene" in self._dirty or (playing and now - last["scene"] >= 1 / self.frame_hz()):
             trails = now - last["trail"] >= 1 / TRAIL_HZ or not playing
             self.views.show_frame(self.live, self.view, trails)
             last["scene"] = now
@@ -268,10 +284,13 @@ class Session:
             self.views.show_plots(self.live, self.ghost)
             last["plots"] = now
             self._dirty.discard("plots")
-        if "status" in self._dirty and (not playing or now - last["status"] >= 1 / STATUS_HZ):
+        if "status" in self._dirty and (urgent or not playing or now - last["status"] >= 1 / STATUS_HZ):
+            details = urgent or not playing or now - last["details"] >= 1 / PLOT_HZ
             self.views.show_status(self.live, self.status, self.player.speed if playing else None, self.message,
-                                   self.view.scrub_t)
+                                   self.view.scrub_t, details)
             last["status"] = now
+            if details:
+                last["details"] = now
             self._dirty.discard("status")
 
     # ------------------------------------------------------------------ the run

@@ -100,7 +100,7 @@ class Views:
     def __init__(self, client: viser.ClientHandle, wiring: Wiring, on_drag: DragCallback, on_click: ClickCallback,
                  p: Preset, speed: str):
         self.client = client
-        self.scene = SceneView(client.scene, on_drag, on_click)
+        self.scene = SceneView(client.scene, on_drag, on_click, wiring.allowed)
         self.network = NetworkOverlay(client.scene)       # faded links down, range circle (imperfect network)
         self.presentation_css = client.gui.add_html(PRESENTATION_CSS, visible=False)
         self.panels = build_panels(client.gui, wiring, p, speed)
@@ -168,7 +168,7 @@ class Views:
                 look = np.r_[np.asarray(sim.leader[:2], float), 0.0] + look_off
                 self._camera(look + cam_off, look)
             if trails:
-                self.scene.show_trails(live.trails(upto) if view.show["trails"] else None)
+                self.scene.show_trails(live.trail_window(upto) if view.show["trails"] else None, live)
             marks = live.contacts_until(None if upto is None else float(sim.history("t")[upto]))
             if (len(marks), id(live.contacts)) != self._marks:
                 self._marks = (len(marks), id(live.contacts))
@@ -185,9 +185,9 @@ class Views:
         self.scene.show_ghost(None if ghost is None else prediction_paths(ghost))
 
     def show_status(self, live: LiveRun, state: str, speed: str | None, message: str,
-                    scrub_t: float | None = None) -> None:
+                    scrub_t: float | None = None, details: bool = True) -> None:
         """The status line (with a warning when a QP was not solved this step, and what the time slider
-        shows), 'this run so far' and the time slider."""
+        shows), the time slider and (details) 'this run so far'."""
         sim, sc = live.sim, live.scenario
         self.panels.run.show_time(sim.t, sc.duration, sc.T, scrub_t)
         if scrub_t is not None:
@@ -206,8 +206,9 @@ class Views:
             message = (message + " " if message else "") + "QPs NOT SOLVED this step: inputs from unconverged iterates"
         self.panels.run.show_status(sim.t, sc.duration, state, speed,
                                     spanning_text(sc.A, sc.B) + network_status(sim.network), message)
-        self.panels.analysis.show_run(sim.t, sim.k, sc.steps, live.shape_now(), live.consensus_now,
-                                      live.settling_time(), dev, last, [(c.t, c.words) for c in live.contacts])
+        if details:
+            self.panels.analysis.show_run(sim.t, sim.k, sc.steps, live.shape_now(), live.consensus_now,
+                                          live.settling_time(), dev, last, [(c.t, c.words) for c in live.contacts])
 
     def show_prediction(self, res: Result | None, visible: bool) -> None:
         """Draw a new predicted run (res), or only show / hide the one drawn (res None)."""

@@ -20,7 +20,8 @@ from ..live import PlotData
 from ..look import color, css
 from .wiring import Wiring
 
-PLOT_POINTS = 600        # samples sent per plot update (decimated)
+PLOT_POINTS = 300        # samples sent per plot update (decimated; a plot is a few hundred pixels wide)
+EXPORT_POINTS = 1200     # samples per series in a saved plot (PNG / SVG)
 Columns = tuple[np.ndarray, list[np.ndarray], str]      # x, one array per series, a note for the title
 _PAIR = ("rgb(31,119,180)", "rgb(255,127,14)")
 OFF_SCALE = 3.0          # a limit beyond this many times the signal's largest value is not drawn (it would

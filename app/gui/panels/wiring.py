@@ -5,19 +5,29 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ..intents import Intent
+from ..intents import Intent, ShowAgain
+
+
+def _anyone(client: Any) -> bool:
+    return True
 
 
 @dataclass(frozen=True)
 class Wiring:
-    """post: hand an intent to the session's worker; report: log a failure in a callback."""
+    """post: hand an intent to the session's worker; report: log a failure in a callback; allowed: whether a
+    client (tab) may change the session (in a lecture only the lecturer's tabs may: another tab's change of a
+    shared widget is refused and the design shown again)."""
     post: Callable[[Intent], None]
     report: Callable[[str, BaseException], None]
+    allowed: Callable[[Any], bool] = _anyone
 
     def callback(self, make: Callable[[Any], Intent | None]) -> Callable[[Any], Any]:
         """A viser callback that posts make(event) for the user's events (None: nothing to post)."""
         async def cb(ev: Any) -> None:
             if ev.client is None:        # a change the server made itself
+                return
+            if not self.allowed(ev.client):
+                self.post(ShowAgain())
                 return
             try:
                 intent = make(ev)
