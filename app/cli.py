@@ -3,7 +3,7 @@
     formation-designer run PRESET [--out DIR] [--solver gpnn|exact] [--duration S] [--force]
                            [--html] [--gif] [--mp4] [--fps F] [--size WxH] [--format png|svg|pdf] [--paper-figures]
     formation-designer check PRESET
-    formation-designer serve [PRESET] [--host H] [--port P]      (also: formation-designer, no arguments)
+    formation-designer serve [PRESET] [--host H] [--port P] [--lecture]   (also: formation-designer, no arguments)
     formation-designer bench [--json FILE] [--quick]
     formation-designer sweep SPEC.json --out DIR [--scheduler ADDRESS] [--workers N] [--force] [--keep-runs]
 
@@ -98,6 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("preset", metavar="PRESET", nargs="?", help="preset JSON file to open")
     s.add_argument("--host", default=DEFAULT_HOST, help=f"address to listen on (default {DEFAULT_HOST})")
     s.add_argument("--port", type=_port, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT})")
+    s.add_argument("--lecture", action="store_true",
+                   help="lecture mode: one shared design and run drawn for every tab; the printed lecturer URL "
+                        "controls it, students watch and can fork their own copy (served on the next port)")
 
     b = sub.add_parser("bench", help="benchmark the solvers", add_help=False,
                        description="Benchmark (arguments are passed to app.bench).")
@@ -387,8 +390,8 @@ def cmd_run(args) -> int:
 
 # ---------------------------------------------------------------- serve, bench
 
-def cmd_serve(preset: str | None, host: str, port: int) -> int:
-    """`serve [PRESET]`: the browser interface on host:port until stopped; returns the exit code."""
+def cmd_serve(preset: str | None, host: str, port: int, lecture: bool = False) -> int:
+    """`serve [PRESET] [--lecture]`: the browser interface on host:port until stopped; returns the exit code."""
     if preset is not None:
         _load(preset)                  # bad input is reported before the server starts
     try:
@@ -397,7 +400,7 @@ def cmd_serve(preset: str | None, host: str, port: int) -> int:
         print(f"{PROG}: the browser interface is not available ({e})", file=sys.stderr)
         return EXIT_INTERNAL
     try:
-        rc = gui.serve(preset, host=host, port=port)
+        rc = gui.serve(preset, host=host, port=port, lecture=lecture)
     except PresetError as e:           # e.g. more robots than the browser interface takes
         raise BadInput(f"{preset or 'the default preset'}: cannot be opened in the browser interface",
                        *(f"  {ln}" for ln in e.errors)) from None
@@ -433,7 +436,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "check":
             return cmd_check(args)
         if args.command == "serve":
-            return cmd_serve(args.preset, args.host, args.port)
+            return cmd_serve(args.preset, args.host, args.port, args.lecture)
         if args.command == "sweep":
             from .sweep_cli import cmd_sweep
             return cmd_sweep(args, BadInput)
