@@ -23,6 +23,11 @@ class Ring:
     def __len__(self) -> int:
         return self._n
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes the ring holds (its preallocated array; 0 before the first sample)."""
+        return 0 if self._a is None else int(self._a.nbytes)
+
     def append(self, x) -> None:
         """Add one sample (same shape as the first); the oldest is dropped when full (unless growable)."""
         a = self._a

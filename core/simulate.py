@@ -160,6 +160,10 @@ class Simulation:
         c = self.controller
         return c.v_prev, c.omega_prev
 
+    def record_nbytes(self) -> int:
+        """Bytes the record holds (bounded by its window: ``history`` periods)."""
+        return sum(r.nbytes for r in self._rec.values())
+
     def history(self, name: str) -> np.ndarray:
         """The record kept so far, oldest first, as a read-only view valid until the next step:
         't' (n,) s; 'poses' (n, M, 3); 'leader' (n, 3); 'z' (n, M, 3); 'zL' (n, 3); 'e1' (n, M);

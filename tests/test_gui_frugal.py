@@ -206,3 +206,15 @@ def test_prediction_pool_runs_only_the_newest_request(paper):
         pred.close()
     finally:
         pool.close()
+
+
+def test_a_runs_memory_is_bounded_by_its_window(paper):
+    sc = paper.with_preset_changes(duration=400.0)
+    live = live_mod.LiveRun(sc)
+    for _ in range(20):
+        live.step()
+    early = live.nbytes()
+    for _ in range(live_mod.HISTORY_CAP + 30):
+        live.step()
+    assert len(live.sim.history("t")) == live_mod.HISTORY_CAP          # the window is full and has moved on
+    assert live.nbytes() == early and early < 8e6                        # and the run holds no more than before

@@ -311,6 +311,18 @@ class PredictionFailed:
 
 
 @dataclass(frozen=True)
+class TabVisibility:
+    """The page went off screen (another tab, a minimised window, a locked screen) or came back."""
+    visible: bool
+
+
+@dataclass(frozen=True)
+class SetPauseHidden:
+    """Pause the run while the page is off screen (on), or let it run undrawn (off)."""
+    on: bool
+
+
+@dataclass(frozen=True)
 class ShowAgain:
     """Show the design again: a watching tab of a lecture changed a shared widget, which is refused."""
 
@@ -332,4 +344,4 @@ Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | Se
           | ExportReplay | ExportAnimation | SavePlot | SaveView
           | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | Scrub | KeepGhost | ClearGhost
           | ObstacleDrag | SelectObstacle | AddObstacle | RemoveObstacle | EditObstacle | SetBodies
-          | PredictionReady | PredictionFailed | ShowAgain | Sync | Stop)
+          | TabVisibility | SetPauseHidden | PredictionReady | PredictionFailed | ShowAgain | Sync | Stop)

@@ -98,6 +98,7 @@ class BroadcastClient:
     """Enough of a viser ClientHandle for a Session drawn for every tab: the server's scene and panel, the
     broadcast camera; notifications and downloads go to the lecturer's tabs."""
     client_id = -1
+    shared = True             # drawn for many tabs: one tab going off screen does not stop the drawing
 
     def __init__(self, lecture: Lecture):
         self._lecture = lecture

@@ -209,6 +209,11 @@ class LiveRun:
                                                                       "failed")]
         return metrics.deviations(rec), last
 
+    def nbytes(self) -> int:
+        """Bytes this run holds: the engine's record and the series kept here (bounded: HISTORY_CAP periods,
+        GUI_MAX_STEPS for the error series)."""
+        return self.sim.record_nbytes() + sum(r.nbytes for r in (self._cons_t, self._cons, self._gaps))
+
     def lengths(self) -> dict[str, int]:
         """Samples held per buffer (memory checks): the engine's record, the error series, a trail."""
         return {"record": len(self.sim.history("t")), "inputs": len(self.sim.history("v")),

@@ -17,7 +17,8 @@ if TYPE_CHECKING:
 def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
     """The handler of each run-control intent, bound to the session."""
     table: dict[type, Callable[..., Any]] = {it.Play: play, it.Pause: pause, it.Step: step, it.Reset: reset,
-                                             it.SetSpeed: speed}
+                                             it.SetSpeed: speed, it.TabVisibility: visibility,
+                                             it.SetPauseHidden: pause_hidden}
     return {k: partial(fn, s) for k, fn in table.items()}
 
 
@@ -106,3 +107,24 @@ def reset(s: Session, _: it.Reset) -> None:
 def speed(s: Session, i: it.SetSpeed) -> None:
     if s.player.set_speed(i.speed):
         s.views.panels.run.show_speed(i.speed)
+
+
+def visibility(s: Session, i: it.TabVisibility) -> None:
+    """The page went off screen: draw nothing (and pause, if chosen); back: resume and draw everything."""
+    v = s.view
+    if v.hidden == (not i.visible) or getattr(s.client, "shared", False):
+        return
+    v.hidden = not i.visible
+    if v.hidden:
+        if v.pause_hidden and s.player.playing:
+            s.player.stop()
+            v.paused_by_hiding = True
+        return
+    if v.paused_by_hiding and not s.live.sim.done:
+        s.player.play()
+    v.paused_by_hiding = False
+    s._dirty |= {"scene", "plots", "status"}
+
+
+def pause_hidden(s: Session, i: it.SetPauseHidden) -> None:
+    s.view.pause_hidden = i.on

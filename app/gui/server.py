@@ -83,6 +83,8 @@ class Designer:
             self.sessions[client.client_id] = s
         if client.client_id not in self.server.get_clients():   # the tab closed while we were building
             self._on_disconnect(client)
+        else:
+            self.log_memory(f"tab {client.client_id} opened")
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         if self.lecture is not None:
@@ -92,6 +94,19 @@ class Designer:
             s = self.sessions.pop(client.client_id, None)
         if s is not None:
             s.close()
+            self.log_memory(f"tab {client.client_id} closed")
+
+    def memory(self) -> tuple[int, int]:
+        """(bytes all sessions' runs hold, the largest one's)."""
+        with self._lock:
+            sizes = [s.live.nbytes() for s in self.sessions.values()]
+        return sum(sizes), max(sizes, default=0)
+
+    def log_memory(self, why: str) -> None:
+        """One line in the server's log: the tabs and what their runs hold."""
+        total, largest = self.memory()
+        print(f"[formation-designer] {why}: {len(self.sessions)} tab(s), runs hold {total / 1e6:.1f} MB "
+              f"(largest {largest / 1e6:.1f} MB)", file=sys.stderr, flush=True)
 
     def stop(self) -> None:
         """Close every session and stop the server."""

@@ -270,7 +270,10 @@ class Session:
                 time.sleep(0.1)
 
     def _draw(self, last: dict[str, float], urgent: bool = False) -> None:
-        """Draw what is due; urgent: the user just did something, so the status answers now."""
+        """Draw what is due; urgent: the user just did something, so the status answers now. Nothing while
+        the page is off screen (it is drawn anew when it comes back)."""
+        if self.view.hidden:
+            return
         now = time.perf_counter()
         playing = self.player.playing
         if "scene" in self._dirty or (playing and now - last["scene"] >= 1 / self.frame_hz()):

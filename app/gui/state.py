@@ -33,6 +33,9 @@ class ViewState:
     edge_from: int | None | Literal["none"] = "none"    # a first robot clicked for an edge ('none': none yet)
     scrub_t: float | None = None                          # showing the run at this time (s); None: live
     obstacle: int = 0                                     # the obstacle the Design tab edits (0-based)
+    hidden: bool = False                                  # the page is off screen: nothing is drawn
+    pause_hidden: bool = False                            # ... and the run pauses until it is back
+    paused_by_hiding: bool = False                        # the run was playing when the page went away
 
     def clamp(self, M: int, obstacles: int = 0) -> None:
         """Keep the selection and the edited row inside a formation of M followers (and the obstacle chosen

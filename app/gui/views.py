@@ -27,6 +27,7 @@ from .panels.plots import PLOT_POINTS, PlotsPanel
 from .panels.presets import PresetsPanel
 from .panels.run_bar import RunBar
 from .panels.share import SharePanel
+from .panels.visibility import VisibilityProbe
 from .panels.wiring import Wiring
 from .scene import ClickCallback, DragCallback, SceneView
 from .state import ViewState
@@ -64,6 +65,7 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
     gui.configure_theme(control_width="large", show_share_button=False, dark_mode=False, brand_color=(30, 100, 190))
     gui.set_panel_label("Formation Designer")
     run = RunBar(gui, wiring, speed)
+    VisibilityProbe(gui, wiring)
     tabs = gui.add_tab_group()
     M = len(p.followers)
     with tabs.add_tab("Design", viser.Icon.PENCIL):

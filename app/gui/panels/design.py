@@ -75,6 +75,9 @@ class DesignPanel:
         self.presentation = gui.add_checkbox("Presentation mode", False, hint="For a projector: larger text and "
                                              "labels, thicker bodies, arrows and lines")
         wiring.on_update(self.presentation, lambda ev: it.SetPresentation(bool(ev.target.value)))
+        self.pause_hidden = gui.add_checkbox("Pause while hidden", False, hint="Pause the run while this page is "
+                                             "off screen (another tab, a minimised window); off: it runs on, undrawn")
+        wiring.on_update(self.pause_hidden, lambda ev: it.SetPauseHidden(bool(ev.target.value)))
         with gui.add_folder("Bodies and obstacles", expand_by_default=False):
             self.bodies = gui.add_checkbox("Bodies", False, hint="Give every robot a body (a disc; radius and "
                                            "avoidance under Parameters, Bodies): contacts are reported and, with "
