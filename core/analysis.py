@@ -371,12 +371,32 @@ _LOOP_CACHE_SIZE = 256
 _LOOP_LOCK = threading.Lock()
 
 
+def _loop_key(sc) -> tuple:
+    """What the heading loop's figures depend on: the graph, the MPC's weights and horizons, the period, the
+    scheme and the run's length."""
+    return (sc.A.tobytes(), sc.B.tobytes(), sc.A.shape, sc.N, sc.Nu, float(sc.T), np.asarray(sc.Q).tobytes(),
+            np.asarray(sc.R).tobytes(), sc.scheme, int(sc.steps))
+
+
+def loop_known(sc) -> bool:
+    """Whether analyze(sc) would reuse cached heading-loop figures (it is then a matter of milliseconds)."""
+    with _LOOP_LOCK:
+        return _loop_key(sc) in _LOOP_CACHE
+
+
+def remember(sc, an: Analysis) -> None:
+    """Cache the heading-loop figures of an analysis of sc made elsewhere (another process)."""
+    with _LOOP_LOCK:
+        _LOOP_CACHE[_loop_key(sc)] = (an.heading_loop_spectral_radius, an.exchange_iteration_radius,
+                                      an.transient_gain)
+        while len(_LOOP_CACHE) > _LOOP_CACHE_SIZE:
+            _LOOP_CACHE.popitem(last=False)
+
+
 def _heading_figures(sc) -> tuple[float | None, float | None, float]:
-    """(spectral radius, exchange radius, transient gain) of the heading loop, computed once per loop: they
-    depend only on the graph, the MPC's weights and horizons, the period and the scheme, so dragging a slot
-    or a start pose reuses them (issue 11)."""
-    key = (sc.A.tobytes(), sc.B.tobytes(), sc.A.shape, sc.N, sc.Nu, float(sc.T), np.asarray(sc.Q).tobytes(),
-           np.asarray(sc.R).tobytes(), sc.scheme, int(sc.steps))
+    """(spectral radius, exchange radius, transient gain) of the heading loop, computed once per loop (see
+    _loop_key), so dragging a slot or a start pose reuses them (issue 11)."""
+    key = _loop_key(sc)
     with _LOOP_LOCK:
         hit = _LOOP_CACHE.get(key)
         if hit is not None:

@@ -17,19 +17,13 @@ _SET = """(state) => {
 
 def _count_sent(seconds: float) -> collections.Counter:
     """The messages the server queues in the next seconds, by type."""
-    from viser.infra import _infra
-    count: collections.Counter = collections.Counter()
-    orig = _infra.WebsockMessageHandler.queue_message
-
-    def q(self, m):
-        count[type(m).__name__] += 1
-        return orig(self, m)
-    _infra.WebsockMessageHandler.queue_message = q
-    try:
+    from test_gui_frugal import sent
+    with sent() as count:
         time.sleep(seconds)
-    finally:
-        _infra.WebsockMessageHandler.queue_message = orig
-    return count
+    by_type: collections.Counter = collections.Counter()
+    for (kind, _), n in count.items():
+        by_type[kind] += n
+    return by_type
 
 
 def test_a_hidden_page_is_not_drawn_and_is_drawn_again_when_back(tab):

@@ -33,8 +33,8 @@ def server():
 
 
 @contextlib.contextmanager
-def sent(server):
-    """Count the messages the server queues: {(type, node name): n}."""
+def sent():
+    """Count the messages the server queues (to any tab) meanwhile: {(type, node name): n}."""
     from viser.infra import _infra
     count: collections.Counter = collections.Counter()
     orig = _infra.WebsockMessageHandler.queue_message
@@ -59,7 +59,7 @@ def test_trail_pieces_are_sent_once_and_draw_the_record(server, paper):
     live = live_mod.LiveRun(paper)
     view = _view(server, paper)
     P = scene_mod.TRAIL_PIECE
-    with sent(server) as count:
+    with sent() as count:
         for _ in range(4 * P + 7):
             live.step()
             view.show_trails(live.trail_window(), live)
@@ -105,7 +105,7 @@ def test_a_formation_holding_its_shape_moves_with_about_two_messages(server, pap
     for k in range(260):
         before = live.sim.poses.copy()
         live.step()
-        with sent(server) as count:
+        with sent() as count:
             view.show_state(live.sim.poses, live.sim.leader, move_slots=True)
             view.show_edges(paper.A, paper.B, live.sim.poses, live.sim.leader, True)
         n = sum(count.values())
@@ -131,7 +131,7 @@ def test_exact_frames_send_every_pose(server, paper):
     view = _view(server, paper)
     for _ in range(250):
         live.step()
-    with sent(server) as count:
+    with sent() as count:
         view.show_state(live.sim.poses, live.sim.leader, move_slots=True, exact=True)
     assert count[("SceneNodeUpdateMessage", "/slots/bodies")] == 2          # positions and headings
     assert np.allclose(view.drawn_xy()[:-1], live.sim.poses[:, :2], atol=1e-6)
@@ -218,3 +218,42 @@ def test_a_runs_memory_is_bounded_by_its_window(paper):
         live.step()
     assert len(live.sim.history("t")) == live_mod.HISTORY_CAP          # the window is full and has moved on
     assert live.nbytes() == early and early < 8e6                        # and the run holds no more than before
+
+
+def test_a_new_heading_loop_is_analysed_in_the_pool_and_shown(paper, server):
+    import threading
+    import types
+
+    from test_gui_session import FakeClient, _wait
+
+    from app.gui import Session
+    from app.gui import intents as it
+    from app.gui.predictor import PredictionPool
+    from core import analysis
+    pool = PredictionPool(1)
+    try:
+        analysis._LOOP_CACHE.clear()
+        got: list = []
+        ev = threading.Event()
+        pool.analyze(paper, lambda an, err: (got.append((an, err)), ev.set()))
+        assert ev.wait(60)
+        an, err = got[0]
+        assert err is None and an == analysis.analyze(paper)               # the same analysis as here
+        analysis._LOOP_CACHE.clear()
+        assert not analysis.loop_known(paper)
+        analysis.remember(paper, an)
+        assert analysis.loop_known(paper)
+
+        s = Session(types.SimpleNamespace(server=server, predictions=pool), FakeClient(server), paper.preset)
+        try:
+            s.post(it.TogglePin(0))                                          # R1 unpinned: a new loop
+            assert s.wait_idle()
+            text = lambda: s.views.panels.analysis.analysis.content         # noqa: E731
+            _wait(lambda: "Spanning tree: NO" in text(), 60)
+            assert analysis.loop_known(s.scenario)                           # remembered in this process
+            s.post(it.EditSlot((0.1, 0.3)))                                  # same loop: analysed here, at once
+            assert s.wait_idle() and "computing" not in text() and "Spanning tree: NO" in text()
+        finally:
+            s.close()
+    finally:
+        pool.close()

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from core import Preset, PresetError, Scenario
-from core.analysis import analyze
+from core.analysis import analyze, loop_known, remember
 from core.limits import GUI_MAX_FOLLOWERS
 from core.simulate import reset_reason
 
@@ -42,6 +42,7 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
         it.ClickRobot: _click_robot, it.Scrub: _scrub, it.KeepGhost: _keep_ghost, it.ClearGhost: _clear_ghost,
         it.ObstacleDrag: _obstacle_drag, it.SelectObstacle: _select_obstacle, it.AddObstacle: _add_obstacle,
         it.RemoveObstacle: _remove_obstacle, it.ShowAgain: lambda s, i: show_design(s),
+        it.AnalysisReady: _analysis_ready,
         **dict.fromkeys((it.SetParam, it.EditSlot, it.EditStart, it.EditHeading, it.ToggleEdge, it.TogglePin,
                          it.SetTopology, it.EditObstacle, it.SetBodies), edit),
     }
@@ -59,12 +60,30 @@ def show_design(s: Session) -> None:
 
 
 def show_analysis(s: Session) -> None:
-    """The design analysis in words and the unreachable followers marked in the scene."""
+    """The design analysis in words and the unreachable followers marked in the scene. A design whose heading
+    loop is new is analysed in the prediction pool (if there is one) and shown when ready (AnalysisReady)."""
+    s.analysis_gen += 1
+    pool = s.predictor.pool
+    if pool is not None and not loop_known(s.scenario):
+        gen, sc = s.analysis_gen, s.scenario
+        s.views.panels.analysis.show_analysis_computing()
+        pool.analyze(sc, lambda an, err: s.post(it.AnalysisReady(gen, sc, an, err)))
+        return
     try:
         an = analyze(s.scenario)
         s.views.show_analysis(an, an.sentences(s.scenario.scheme))
     except Exception as e:   # the analysis must never break editing
         s.views.show_analysis(None, [f"Analysis failed: {e}"])
+
+
+def _analysis_ready(s: Session, i: it.AnalysisReady) -> None:
+    if i.gen != s.analysis_gen:          # the design changed again since
+        return
+    if i.analysis is None:
+        s.views.show_analysis(None, [f"Analysis failed: {i.error}"])
+        return
+    remember(i.scenario, i.analysis)
+    s.views.show_analysis(i.analysis, i.analysis.sentences(i.scenario.scheme))
 
 
 # ------------------------------------------------------------------ edits

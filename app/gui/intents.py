@@ -12,7 +12,8 @@ from typing import Literal
 
 import numpy as np
 
-from core import Result
+from core import Result, Scenario
+from core.analysis import Analysis
 
 DragPhase = Literal["start", "update", "end"]
 DragMode = Literal["Slots", "Start poses", "Obstacles", "Off"]
@@ -323,6 +324,15 @@ class SetPauseHidden:
 
 
 @dataclass(frozen=True)
+class AnalysisReady:
+    """The design analysis of request gen, made in a worker process (analysis None: it failed, error)."""
+    gen: int
+    scenario: Scenario
+    analysis: Analysis | None
+    error: BaseException | None = None
+
+
+@dataclass(frozen=True)
 class ShowAgain:
     """Show the design again: a watching tab of a lecture changed a shared widget, which is refused."""
 
@@ -344,4 +354,5 @@ Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | Se
           | ExportReplay | ExportAnimation | SavePlot | SaveView
           | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | Scrub | KeepGhost | ClearGhost
           | ObstacleDrag | SelectObstacle | AddObstacle | RemoveObstacle | EditObstacle | SetBodies
-          | TabVisibility | SetPauseHidden | PredictionReady | PredictionFailed | ShowAgain | Sync | Stop)
+          | TabVisibility | SetPauseHidden | AnalysisReady | PredictionReady | PredictionFailed | ShowAgain | Sync
+          | Stop)

@@ -18,7 +18,7 @@ import multiprocessing as mp
 import os
 import threading
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from functools import partial
 from typing import Any
@@ -27,7 +27,7 @@ import numpy as np
 
 import core
 from core import Result, Scenario
-from core.analysis import radius_sweep
+from core.analysis import Analysis, analyze, radius_sweep
 
 SWEEP_R = np.logspace(0, 5, 41)      # R values of the stability curve
 SWEEP_MAX_FOLLOWERS = 30            # beyond, one curve costs seconds: not drawn
@@ -106,6 +106,16 @@ class PredictionPool:
         """Compute gen's prediction in a worker process and wait for it (None: a newer request came)."""
         return self._ex.submit(_predict_in_worker, slot, gen, sc).result()
 
+    def analyze(self, sc: Scenario, done: Callable[[Analysis | None, BaseException | None], None]) -> None:
+        """core.analysis.analyze(sc) in a worker process; done(analysis, None) or done(None, error) is called
+        from the pool's thread when it is ready."""
+        def finished(f: Future) -> None:
+            try:
+                done(f.result(), None)
+            except Exception as e:
+                done(None, e)
+        self._ex.submit(analyze, sc).add_done_callback(finished)
+
     def warm(self, sc: Scenario) -> None:
         """Start the workers and load the compiled kernels there now (a short run), not at the first edit."""
         short = sc.with_preset_changes(duration=3 * sc.T)
@@ -139,6 +149,11 @@ class Predictor:
         self._slot = pool.slot() if pool is not None else None
         self.thread = threading.Thread(target=self._run, name=name, daemon=True)
         self.thread.start()
+
+    @property
+    def pool(self) -> PredictionPool | None:
+        """The worker processes this predictor computes in (None: its own thread)."""
+        return self._pool
 
     def request(self, scenario: Scenario) -> int:
         """Predict this scenario's run; cancels any older request."""

@@ -39,9 +39,9 @@ from .views import Views
 # head, the plots (a rate a person reads) and the status line slower. A change the user made is drawn at once.
 SCENE_HZ, CROWD_SCENE_HZ, TRAIL_HZ, PLOT_HZ, STATUS_HZ = 25.0, 10.0, 5.0, 1.0, 2.0
 # intents that leave typed values waiting (any other applies them first)
-_NO_FLUSH = (it.SlotDrag, it.StartDrag, it.SetSpeed, it.PredictionReady, it.PredictionFailed)
+_NO_FLUSH = (it.SlotDrag, it.StartDrag, it.SetSpeed, it.PredictionReady, it.PredictionFailed, it.AnalysisReady)
 NotifyColor = Literal["red", "orange", "blue", "green"]
-_ROUTINE = (it.PredictionReady, it.PredictionFailed, it.Sync)   # intents that need no status drawn at once
+_ROUTINE = (it.PredictionReady, it.PredictionFailed, it.AnalysisReady, it.Sync)   # need no status drawn at once
 
 
 class Session:
@@ -68,6 +68,7 @@ class Session:
         self.latencies: list[float] = []                   # drag end -> its prediction drawn, s
         self.drag_events: list[tuple[str, int]] = []       # (phase, robot) of slot drags
         self.pred_gen_requested = self.pred_gen_drawn = 0
+        self.analysis_gen = 0                              # the newest design analysis asked for
         self.pred_result: Result | None = None
         self.ghost: Result | None = None                   # a kept predicted run, compared with
         self._drag_end: tuple[int, float] | None = None     # (generation, perf_counter at the drag's end)

@@ -60,6 +60,10 @@ class AnalysisPanel:
                        f"- over the run: {md_escape(metrics.deviation_text(deviations))}"
                        + _contact_lines(contacts or []))
 
+    def show_analysis_computing(self) -> None:
+        """Say that the design analysis is being computed (a new heading loop, in a worker process)."""
+        set_if_changed(self.analysis, "content", "#### Design analysis\n*computing…*")
+
     def show_computing(self) -> None:
         """Say that a new predicted run is being computed."""
         set_if_changed(self.prediction, "content", "*Predicted run: computing…*")
