@@ -21,7 +21,8 @@ from core.simulate import reset_reason
 from .. import outputs
 from . import design_edits as de
 from . import intents as it
-from .editing import edit_for
+from . import timeline_edits as tl
+from .editing import Edit, edit_for
 from .live import HISTORY_CAP
 from .text import robot_name, safe_filename
 
@@ -53,6 +54,7 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
 def show_design(s: Session) -> None:
     """Every panel and the design's part of the scene, from the current design."""
     s.view.clamp(len(s.preset.followers), de.obstacle_count(s.preset))
+    s.view.event = max(0, min(s.view.event, len(tl.entries(s.preset)) - 1))
     s.views.show_design(s.preset, s.scenario, s.view, s.player.playing, s.live.sim.k == 0, s.typing.pending,
                         s.undo.counts)
     s._dirty.add("status")
@@ -74,6 +76,11 @@ def edit(s: Session, intent: it.Intent, drag: bool = False) -> bool:
     e = edit_for(intent, s.view.selected, s.view.obstacle)
     if e is None:
         return False
+    return apply_edit(s, e, drag)
+
+
+def apply_edit(s: Session, e: Edit, drag: bool = False) -> bool:
+    """Make the edit e (undoable); on a problem say so under its title and keep the design."""
     try:
         new = e.apply(s.preset)
     except (PresetError, ValueError, TypeError) as err:

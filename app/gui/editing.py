@@ -14,6 +14,7 @@ from core.fields import field_spec
 
 from . import design_edits as de
 from . import intents as it
+from . import timeline_edits as tl
 from .parameters import parse, short_label
 from .text import robot_name
 
@@ -97,4 +98,47 @@ def edit_for(intent: it.Intent, selected: int, obstacle: int = 0) -> Edit | None
             return Edit("Obstacle", lambda p: de.set_obstacle(p, k, xy))
         case it.RemoveSelected() if selected >= 0:
             return Edit("Remove follower", lambda p: de.remove_follower(p, selected))
+    return None
+
+
+def _entry(p: Preset, index: int) -> tl.Entry:
+    es = tl.entries(p)
+    if not 0 <= index < len(es):
+        raise PresetError([f"timeline: there is no entry {index + 1} (the run has {len(es)} changes)"])
+    return es[index]
+
+
+def _edit_entry(i: it.EditEvent, index: int) -> Callable[[Preset], Preset]:
+    def apply(p: Preset) -> Preset:
+        e = _entry(p, index)
+        if i.slots:
+            return tl.set_formation(p, e.n)
+        return tl.edit_entry(p, e.source, e.n, t=i.t, v=i.v, omega=i.omega, weight=i.weight, robot=i.robot)
+    return apply
+
+
+def timeline_edit(intent: it.Intent, now: float, index: int) -> Edit | None:
+    """The edit a Timeline-tab intent asks for (None: it edits nothing); now: the current time (s) for the
+    changes added 'here'; index: the timeline entry selected (timeline_edits.entries)."""
+    match intent:
+        case it.AddEventHere(kind="formation", pattern=pattern, spacing=spacing):
+            return Edit(f"Pattern at {now:g} s", lambda p: tl.formation_here(p, now, pattern, spacing))
+        case it.AddEventHere(kind="link", sender=j, receiver=i):
+            return Edit(f"Drop {tl.link_label((None if j < 0 else j, i))} at {now:g} s",
+                        lambda p: tl.drop_link_here(p, now, None if j < 0 else j, i))
+        case it.AddEventHere(kind="fail", robot=r):
+            return Edit(f"Fail {robot_name(r)} at {now:g} s", lambda p: tl.fail_here(p, now, r))
+        case it.EditEvent():
+            return Edit("Timeline entry", _edit_entry(intent, index))
+        case it.RemoveEvent():
+            return Edit("Delete entry", lambda p: tl.remove_entry(p, (e := _entry(p, index)).source, e.n))
+        case it.EditScheduleRow(n=n, row=(t, v, w)):
+            return Edit(f"Schedule row {n + 1}", lambda p: tl.set_schedule_row(p, n, t, v, w))
+        case it.AddScheduleRow():
+            return Edit("Add schedule row", lambda p: tl.add_schedule_row(p, tl.next_row_time(p, now)))
+        case it.RemoveScheduleRow(n=n):
+            return Edit("Remove schedule row", lambda p: tl.remove_entry(
+                p, "schedule", len(p.leader.schedule or []) - 1 if n < 0 else n))
+        case it.ApplyLeaderPath(kind=kind, v=v, turn=turn):
+            return Edit(f"{kind} leader path", lambda p: tl.set_leader_path(p, kind, v, turn))
     return None

@@ -24,7 +24,7 @@ import viser
 
 from core import Preset, Result, Scenario
 
-from . import designing, exporting, running
+from . import designing, exporting, running, timelining
 from . import intents as it
 from .live import LiveRun
 from .panels.graph import spanning_text
@@ -201,7 +201,7 @@ class Session:
             **running.handlers(self), it.Sync: lambda i: i.done.set(),
             it.PredictionReady: self._prediction_ready,
             it.PredictionFailed: lambda i: self.report("predicting the run", i.error), **designing.handlers(self),
-            **exporting.handlers(self),
+            **exporting.handlers(self), **timelining.handlers(self),
         }
 
     def _take(self) -> list[it.Intent]:

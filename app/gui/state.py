@@ -33,6 +33,7 @@ class ViewState:
     edge_from: int | None | Literal["none"] = "none"    # a first robot clicked for an edge ('none': none yet)
     scrub_t: float | None = None                          # showing the run at this time (s); None: live
     obstacle: int = 0                                     # the obstacle the Design tab edits (0-based)
+    event: int = 0                                        # the timeline entry the Timeline tab edits (0-based)
 
     def clamp(self, M: int, obstacles: int = 0) -> None:
         """Keep the selection and the edited row inside a formation of M followers (and the obstacle chosen

@@ -27,10 +27,12 @@ from .panels.plots import PLOT_POINTS, PlotsPanel
 from .panels.presets import PresetsPanel
 from .panels.run_bar import RunBar
 from .panels.share import SharePanel
+from .panels.timeline import TimelinePanel
 from .panels.wiring import Wiring
 from .scene import ClickCallback, DragCallback, SceneView
 from .state import ViewState
 from .text import robot_name
+from .timeline_view import TimelineOverlay
 
 PRED_POINTS = 800        # points drawn per predicted path
 EMPHASIS = 1.35          # presentation mode: bodies, arrows and lines this much thicker (1.6 made the paper's
@@ -57,6 +59,7 @@ class Panels:
     presets: PresetsPanel
     help: HelpPanel
     share: SharePanel
+    timeline: TimelinePanel
 
 
 def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Panels:
@@ -70,6 +73,8 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
         design = DesignPanel(gui, wiring, M)
     with tabs.add_tab("Graph", viser.Icon.TOPOLOGY_STAR):
         graph = GraphPanel(gui, wiring, M)
+    with tabs.add_tab("Timeline", viser.Icon.CLOCK_EDIT):
+        timeline = TimelinePanel(gui, wiring, M)
     with tabs.add_tab("Parameters", viser.Icon.ADJUSTMENTS):
         params = ParamsPanel(gui, wiring, p)
     with tabs.add_tab("Analysis", viser.Icon.REPORT_ANALYTICS):
@@ -83,7 +88,7 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
         share = SharePanel(gui, wiring)
     with tabs.add_tab("Help", viser.Icon.HELP):
         help_ = HelpPanel(gui)
-    return Panels(run, design, graph, params, analysis, plots, presets, help_, share)
+    return Panels(run, design, graph, params, analysis, plots, presets, help_, share, timeline)
 
 
 def prediction_paths(res: Result) -> list[np.ndarray]:
@@ -102,6 +107,7 @@ class Views:
         self.client = client
         self.scene = SceneView(client.scene, on_drag, on_click)
         self.network = NetworkOverlay(client.scene)       # faded links down, range circle (imperfect network)
+        self.timeline = TimelineOverlay(client.scene)     # the leader's planned path and the changes on it
         self.presentation_css = client.gui.add_html(PRESENTATION_CSS, visible=False)
         self.panels = build_panels(client.gui, wiring, p, speed)
         self.fit: camera.CameraFit | None = None
@@ -134,6 +140,8 @@ class Views:
             pn.design.show_legend(None if self.grid is None else self.grid.cell, undo,
                                   None if view.edge_from == "none" else robot_name(view.edge_from))
             pn.graph.show(sc.A, sc.B, view.adj_row)
+            pn.timeline.show(p, sc, view.event)
+            self.timeline.show(p, sc)
             pn.params.show(p, pending)
             pn.presets.show(p, pending)
             self.scene.show_design(p, view.drag_mode, playing, view.held)
@@ -190,6 +198,8 @@ class Views:
         shows), 'this run so far' and the time slider."""
         sim, sc = live.sim, live.scenario
         self.panels.run.show_time(sim.t, sc.duration, sc.T, scrub_t)
+        if not state.startswith("running"):
+            self.panels.timeline.show_now(sim.t if scrub_t is None else scrub_t)
         if scrub_t is not None:
             k, t = live.at(scrub_t)
             err = float(metrics.largest_error(sim.history("e1")[k], sim.history("e2")[k]))

@@ -14,10 +14,13 @@ import viser
 import viser.uplot as uplot
 
 from core import Scenario
+from core.timeline import event_times
 
 from .. import intents as it
 from ..live import PlotData
 from ..look import color, css
+from ..timeline_edits import vertical_lines
+from .timeline import EVENT_SERIES
 from .wiring import Wiring
 
 PLOT_POINTS = 600        # samples sent per plot update (decimated)
@@ -175,7 +178,7 @@ class PlotsPanel:
         scales = {"x": uplot.Scale(time=False, auto=True)}
         if log:
             scales["y"] = uplot.Scale(distr=3, log=10, auto=True)
-        series = spec.series(self.M)
+        series = [*spec.series(self.M), EVENT_SERIES]      # the last: the change times (vertical_lines)
         if data is None:
             data = (np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in series))
         with self.container:
@@ -186,8 +189,9 @@ class PlotsPanel:
 
     def show(self, d: PlotData, sc: Scenario) -> None:
         """Every plot from the run's data (nothing while the plots are for another robot count)."""
-        if not len(d.t) or d.e1.shape[1] != sc.M or len(self.plots["e1"].data) != sc.M + 1:
+        if not len(d.t) or d.e1.shape[1] != sc.M or len(self.plots["e1"].data) != sc.M + 2:
             return
+        changes = event_times(sc)
         for spec in PLOTS:
             x, ys, note = spec.data(d, sc)
             log = self.log and spec.log_floor is not None
@@ -200,7 +204,8 @@ class PlotsPanel:
                 ys = [y * f for y in ys]
             title = title_of(spec, pre, log, note)
             h = self.plots[spec.key]
-            data = (np.asarray(x, np.float64), *ys)
+            x, ys = vertical_lines(x, ys, changes)
+            data = (x, *ys)
             if h.title != title:
                 # a new title (units now in mrad, say) re-creates the page's chart, and the re-created chart
                 # kept the old chart's time range (an 8.8 s run drawn on 0..100 s): make the plot anew instead
