@@ -248,7 +248,7 @@ def test_session_followers_graph_resize(session):
     s.wait_idle()
     assert len(s.preset.followers) == 6
     assert len(s.views.scene.robots) == 6 and len(s.views.panels.graph.rows) == 6
-    assert len(s.views.panels.plots.plots["e1"].data) == 8        # t, R1..R6 and the change times
+    assert len(s.views.panels.plots.plots["e1"].data) == 7
     assert s.view.selected == 5
     s.post(it.RemoveSelected())
     s.wait_idle()

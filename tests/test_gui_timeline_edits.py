@@ -183,15 +183,17 @@ def test_other_templates(wedge):
 def test_vertical_lines():
     x = np.linspace(0.0, 10.0, 11)
     y1, y2 = 2 * x + 1, np.where(x > 5, np.nan, -x)
-    x2, ys = tl.vertical_lines(x, [y1, y2], [2.5, 7.0, 11.0, -1.0])   # two outside the data
+    x2, ys = tl.vertical_lines(x, [y1, y2], [2.5, 7.0, 7.0, 11.0, -1.0])   # a repeat and two outside the data
     assert len(x2) == len(x) + 4 and np.all(np.diff(x2) >= 0)
     assert np.array_equal(ys[0], 2 * x2 + 1)              # the line through the inserted samples, exactly
     line = ys[-1]
-    fin = np.flatnonzero(np.isfinite(line))
-    assert x2[fin].tolist() == [2.5, 2.5, 7.0, 7.0]
-    assert line[fin].tolist() == [-5.0, 21.0, -5.0, 21.0]  # from the smallest to the largest value shown
+    assert np.isfinite(line).all()                        # no NaN: uPlot would take it for a number
+    # on its own scale [0, 1] the series is outside the plot except where it jumps across it: at the times
+    jumps = np.flatnonzero(np.diff(line) != 0)
+    assert x2[jumps].tolist() == [2.5, 7.0] and np.array_equal(x2[jumps + 1], x2[jumps])
+    assert set(line) == {tl.LOW, tl.HIGH} and tl.LOW < 0 and tl.HIGH > 1
     x3, ys3 = tl.vertical_lines(x, [y1], [])
-    assert np.array_equal(x3, x) and np.isnan(ys3[-1]).all()
+    assert np.array_equal(x3, x) and (ys3[-1] == tl.LOW).all()
 
 
 # ------------------------------------------------------------------------------------------ in a session
@@ -235,7 +237,7 @@ def test_timeline_edits_in_a_session_undo_and_refusals():
         s.views.show_plots(s.live, None)
         data = s.views.panels.plots.plots["e1"].data
         assert len(data) == 1 + 4 + 1
-        assert np.isnan(data[-1]).all()                    # no change has happened yet at t = 0.6 s
+        assert (data[-1] == tl.LOW).all()                  # no change has happened yet at t = 0.6 s: no line
         assert not s.errors, s.errors
     finally:
         s.close()
@@ -251,9 +253,10 @@ def test_plots_draw_a_line_at_a_change_that_happened():
         assert s.wait_idle(60)
         s.views.show_plots(s.live, None)
         t, *cols, line = s.views.panels.plots.plots["e1"].data
-        fin = np.flatnonzero(np.isfinite(line))
-        assert np.allclose(t[fin], [0.2, 0.2])
-        assert line[fin[0]] <= np.nanmin(np.r_[cols]) and line[fin[1]] >= np.nanmax(np.r_[cols])
+        jumps = np.flatnonzero(np.diff(line) != 0)
+        assert np.allclose(t[jumps], [0.2]) and t[jumps + 1][0] == t[jumps][0]   # one vertical line at 0.2 s
+        assert line[0] == tl.LOW and line[-1] == tl.HIGH
+        assert s.views.panels.plots.plots["e1"].scales["changes"]["range"] == (0.0, 1.0)
         # the scene marks the change on the leader's planned path
         ov = s.views.timeline
         assert ov.path.visible and ov.marks.visible and [lab.text for lab in ov.labels] == ["0.2 s", "30 s"]

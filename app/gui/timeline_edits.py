@@ -295,24 +295,26 @@ def set_leader_path(p: Preset, kind: str, v: float, turn: float) -> Preset:
 
 # ---------------------------------------------------------------- plots
 
+LOW, HIGH = -1.0, 2.0    # the change series' two levels, below and above its own scale's fixed range [0, 1]
+
+
 def vertical_lines(x: np.ndarray, ys: list[np.ndarray], times) -> tuple[np.ndarray, list[np.ndarray]]:
     """The plot's columns with one more series that draws a vertical line at each of times (s) inside
-    [x[0], x[-1]]: two samples at each time (the other series interpolated there), the new series at the
-    smallest and the largest value shown and NaN elsewhere (uPlot leaves a gap at NaN, so only the
-    vertical strokes are drawn). x (n,) increasing; ys a list of (n,) arrays; returns (x', ys + [line])."""
+    [x[0], x[-1]]: two samples at each time (the other series interpolated there) where the new series
+    jumps between LOW and HIGH. Drawn on a scale of its own fixed to [0, 1] (panels.timeline.CHANGE_SCALE),
+    the jumps cross the whole plot and the stretches between them lie outside it, clipped. No NaN: uPlot
+    (1.6) takes a NaN for a number (a leading one spoils the axis range, inner ones do not break the line).
+    x (n,) increasing; ys a list of (n,) arrays; returns (x', ys + [the change series])."""
     x = np.asarray(x, np.float64)
-    tt = np.array([t for t in times if len(x) and x[0] <= t <= x[-1]], np.float64)
+    tt = np.unique(np.array([t for t in times if len(x) and x[0] <= t <= x[-1]], np.float64))
     if not len(tt):
-        return x, [*ys, np.full(len(x), np.nan)]
-    fin = np.concatenate([y[np.isfinite(y)] for y in ys]) if ys else np.zeros(0)
-    lo, hi = (float(fin.min()), float(fin.max())) if fin.size else (0.0, 1.0)
-    if hi <= lo:
-        lo, hi = (lo - 1.0, hi + 1.0) if lo <= 0 else (lo / 2, hi * 2)     # stays > 0 for a log scale
-    at = np.searchsorted(x, tt, side="left")
+        return x, [*ys, np.full(len(x), LOW)]
+    at = np.searchsorted(x, tt, side="right")      # after the samples at that time (a step's both ends)
     idx = np.repeat(at, 2)
     x2 = np.insert(x, idx, np.repeat(tt, 2))
     out = [np.insert(np.asarray(y, np.float64), idx, np.repeat(np.interp(tt, x, y), 2)) for y in ys]
-    line = np.full(len(x2), np.nan)
-    pos = idx + np.arange(len(idx))              # where the inserted samples landed
-    line[pos[0::2]], line[pos[1::2]] = lo, hi
+    level = np.searchsorted(tt, x, side="left") % 2           # the changes passed before each sample, odd: HIGH
+    k = np.arange(len(tt))
+    jumps = np.c_[k % 2, (k + 1) % 2].ravel()                  # before and after each change
+    line = np.insert(np.where(level == 1, HIGH, LOW), idx, np.where(jumps == 1, HIGH, LOW))
     return x2, [*out, line]

@@ -20,7 +20,7 @@ from .. import intents as it
 from ..live import PlotData
 from ..look import color, css
 from ..timeline_edits import vertical_lines
-from .timeline import EVENT_SERIES
+from .timeline import CHANGE_SCALE, EVENT_SERIES
 from .wiring import Wiring
 
 PLOT_POINTS = 600        # samples sent per plot update (decimated)
@@ -144,7 +144,8 @@ def title_of(spec: PlotSpec, prefix: str, log: bool = False, note: str = "") -> 
 
 class PlotsPanel:
     """Handles: log (checkbox), plots[key], one uPlot per PlotSpec; log: whether the errors and iterations
-    are drawn on a log scale; aspect: width / height of each plot."""
+    are drawn on a log scale; aspect: width / height of each plot; changes: whether each plot has a last
+    series of vertical lines at the design's change times (only a design with a timeline has one)."""
 
     def __init__(self, gui: viser.GuiApi, wiring: Wiring, container: Any):
         """container: the tab the plots live in (plots re-made later are put back there)."""
@@ -158,6 +159,7 @@ class PlotsPanel:
                                         "both readable")
         wiring.on_update(self.log_box, lambda ev: it.SetLogScale(bool(ev.target.value)))
         self.plots: dict[str, viser.GuiUplotHandle] = {}
+        self.changes = False                   # the plots carry a series of vertical lines at the change times
 
     def set_log(self, on: bool, M: int) -> None:
         """Draw the log-capable plots on a log scale (on) or a linear one; rebuilds the plots."""
@@ -178,7 +180,9 @@ class PlotsPanel:
         scales = {"x": uplot.Scale(time=False, auto=True)}
         if log:
             scales["y"] = uplot.Scale(distr=3, log=10, auto=True)
-        series = [*spec.series(self.M), EVENT_SERIES]      # the last: the change times (vertical_lines)
+        if self.changes:
+            scales.update(CHANGE_SCALE)
+        series = [*spec.series(self.M), *([EVENT_SERIES] if self.changes else [])]   # the change times, last
         if data is None:
             data = (np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in series))
         with self.container:
@@ -189,7 +193,10 @@ class PlotsPanel:
 
     def show(self, d: PlotData, sc: Scenario) -> None:
         """Every plot from the run's data (nothing while the plots are for another robot count)."""
-        if not len(d.t) or d.e1.shape[1] != sc.M or len(self.plots["e1"].data) != sc.M + 2:
+        if (sc.timeline is not None) != self.changes and d.e1.shape[1] == sc.M == self.M:
+            self.changes = sc.timeline is not None      # a series for the change times only with a timeline
+            self.rebuild(sc.M)
+        if not len(d.t) or d.e1.shape[1] != sc.M or len(self.plots["e1"].data) != sc.M + 1 + self.changes:
             return
         changes = event_times(sc)
         for spec in PLOTS:
@@ -204,8 +211,9 @@ class PlotsPanel:
                 ys = [y * f for y in ys]
             title = title_of(spec, pre, log, note)
             h = self.plots[spec.key]
-            x, ys = vertical_lines(x, ys, changes)
-            data = (x, *ys)
+            if self.changes:
+                x, ys = vertical_lines(x, ys, changes)
+            data = (np.asarray(x, np.float64), *ys)
             if h.title != title:
                 # a new title (units now in mrad, say) re-creates the page's chart, and the re-created chart
                 # kept the old chart's time range (an 8.8 s run drawn on 0..100 s): make the plot anew instead

@@ -20,9 +20,11 @@ from .wiring import Wiring, set_if_changed
 
 MAX_ROWS = 12            # schedule rows shown as editable boxes (the rest: edit the preset's JSON)
 NONE = "(no changes yet)"
+# the change times as vertical lines (timeline_edits.vertical_lines), on a scale of their own
+CHANGE_SCALE = {"changes": uplot.Scale(auto=False, range=(0.0, 1.0))}
 EVENT_SERIES = uplot.Series(label="changes", stroke="rgb(110,110,110)", width=1.5, dash=(4.0, 3.0),
-                            points={"show": False})
-NOW_SERIES = uplot.Series(label="now", stroke="rgb(220,20,30)", width=1.5, points={"show": False})
+                            scale="changes", points={"show": False})
+NOW_SERIES = uplot.Series(label="now", stroke="rgb(220,20,30)", width=1.5, scale="changes", points={"show": False})
 
 
 def entry_options(es: list[tl.Entry]) -> tuple[str, ...]:
@@ -79,7 +81,7 @@ class TimelinePanel:
             (uplot.Series(label="t (s)"), uplot.Series(label="v_L (m/s)", stroke="rgb(31,119,180)", width=2),
              uplot.Series(label="ω_L (rad/s)", stroke="rgb(255,127,14)", width=2), EVENT_SERIES, NOW_SERIES),
             title="The leader's twist over the run, the changes and now", aspect=2.4,
-            scales={"x": uplot.Scale(time=False, auto=True)})
+            scales={"x": uplot.Scale(time=False, auto=True), **CHANGE_SCALE})
         with gui.add_folder("The chosen change", expand_by_default=True):
             self.event = gui.add_dropdown("Change", (NONE,), hint="Pick a change to edit or delete it")
             wiring.on_update(self.event, lambda ev: None if ev.target.value == NONE
