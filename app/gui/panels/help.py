@@ -12,6 +12,12 @@ TOUR = """#### A tour
    *Bodies and obstacles*, give the robots a body and put obstacles in the way (drag them in the
    *Obstacles* mode); contacts show as red marks and in the status.
 3. **Graph**: who listens to whom (matrix *A*, row = receiver) and whom the leader talks to (*B*).
+   **Timeline**: the run's changes in time order (the leader's new twist, a new pattern, a link
+   dropped, a robot failed), also marked with their times on the leader's dashed planned path in the
+   scene and as dashed vertical lines in the plots. Pick one under *Change* to move it in time, edit its
+   values or delete it. Step or play to a moment, then *Switch to this pattern here*, *Drop this link
+   here* or *Fail this robot here*. *Leader path* gives the leader a circle, a figure-8, an S-curve or a
+   straight stretch then a turn, and its schedule as rows (t, v, ω).
 4. **Parameters**: horizons, weights, limits, the leader's motion, the scheme and the solver.
 5. **Analysis**: the design in words, and the stability curve against *R*.
 6. **Plots**: the errors, the inputs with their limits, the shape error and the solver's work.
@@ -36,6 +42,10 @@ GLOSSARY = """#### Symbols (Xiao & Chen, IEEE Access 2019)
   until they agree; their last inputs held (Remark 2); ignored (19).
 - **GPNN**: the projection neural network (38)–(40) that solves each robot's quadratic program.
 - **spectral radius**: how much the linearised heading errors grow (> 1) or shrink (< 1) per step.
+- **schedule, events**: from each row's *t* on the leader drives (*v*, *ω*); at an event's *t* the
+  pattern, a weight *a_ij* or *b_i* (0: the link is lost) changes or a follower fails (stops, sends
+  nothing). Times fall on the sampling grid *k T*. When *ω_L* changes sign, *s = sign(ω_L)* of the
+  transform flips and the z2 errors jump (docs/SCENARIO.md).
 - **body radius r**: two robots touch when their centres are closer than 2 r; with *avoid* each follower
   slows down or stops when a contact is due at the next sample (its turn rate stays the MPC's).
 """
