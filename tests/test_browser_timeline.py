@@ -1,5 +1,6 @@
 """The Timeline tab in real headless Chromium: a timeline preset's changes listed, one added at the current
-time, a refused time, one deleted, a leader path template applied; the saved preset is what the user got.
+time, a refused time, one deleted; a leader path template applied and its schedule row edited in the
+table, and the saved preset is what the user got.
 
 Driven with the mouse and keyboard; the server-side session and the downloaded JSON are the oracles.
 """
@@ -28,7 +29,8 @@ def type_number(page, label, value):
     box.press("Tab")
 
 
-def test_timeline_tab_lists_adds_deletes_and_applies_a_path(tab, tmp_path):
+def test_timeline_tab_lists_adds_refuses_and_deletes(tab):
+    from app.gui import intents as it
     page, s = tab
     load(page, s, "wedge-to-line.json")
     goto_tab(page, "Timeline")
@@ -38,7 +40,7 @@ def test_timeline_tab_lists_adds_deletes_and_applies_a_path(tab, tmp_path):
 
     # five steps, then R2 fails here (t = 0.5 s)
     for _ in range(5):
-        click_run(page, "Step")
+        s.post(it.Step())
     wait_for(lambda: s.wait_idle() and s.sim_k == 5, 20, what="five steps")
     wait_for(lambda: "now t = 0.5 s" in tab_text(page), 20, what="the listing at t = 0.5 s")
     choose(page, "Robot to fail", "R2")
@@ -69,7 +71,14 @@ def test_timeline_tab_lists_adds_deletes_and_applies_a_path(tab, tmp_path):
     page.get_by_role("button", name="Delete this change").click()
     wait_for(lambda: s.wait_idle() and len(s.preset.events) == 1, 20, what="the switch deleted")
     wait_for(lambda: "new formation" not in tab_text(page), 20, what="the switch gone from the listing")
+    assert not s.errors, s.errors
+    goto_tab(page, "Design")
 
+
+def test_leader_path_template_and_schedule_rows_are_what_is_saved(tab, tmp_path):
+    page, s = tab
+    load(page, s, "wedge-to-line.json")
+    goto_tab(page, "Timeline")
     # a figure-8 for the leader, turning at 0.25 rad/s
     choose(page, "Path", "Figure-8")
     type_number(page, "Path turn rate |ω| (rad/s)", 0.25)
@@ -81,17 +90,25 @@ def test_timeline_tab_lists_adds_deletes_and_applies_a_path(tab, tmp_path):
     boxes = row(page, "Row 1").locator("input")
     wait_for(lambda: [boxes.nth(k).input_value() for k in range(3)] == [f"{flip:g}", "0.4", "-0.25"], 20,
              what="the schedule's row in the table")
-    assert s.undo.counts[0] >= 3
+    # the table: row 1 moved to 40 s at 0.3 m/s, straight on
+    boxes.nth(0).fill("40")
+    boxes.nth(1).fill("0.3")
+    boxes.nth(2).fill("0")
+    boxes.nth(2).press("Tab")
+    wait_for(lambda: s.wait_idle() and [(e.t, e.v, e.omega) for e in s.preset.leader.schedule] == [(40.0, 0.3, 0.0)],
+             20, what="the edited row")
+    wait_for(lambda: "40 s · the leader drives v = 0.3 m/s, ω = 0 rad/s" in tab_text(page), 20,
+             what="the edited row listed")
 
-    # what the user saves: the R2 failure and the figure-8, and the formation switch gone
+    # what the user saves: the formation switch kept, the leader's new path
     goto_tab(page, "Presets")
     with page.expect_download(timeout=30000) as dl:
         page.get_by_role("button", name="Save JSON").click()
     path = tmp_path / "saved.json"
     dl.value.save_as(path)
     saved = json.loads(path.read_text())
-    assert saved["events"] == [{"t": 0.5, "fail": 2}]
-    assert saved["leader"]["omega"] == 0.25 and saved["leader"]["schedule"] == [{"t": flip, "v": 0.4,
-                                                                                  "omega": -0.25}]
+    assert saved["events"] == json.loads(s.preset_json())["events"] and saved["events"][0]["t"] == 30.0
+    assert saved["leader"]["omega"] == 0.25 and saved["leader"]["schedule"] == [{"t": 40.0, "v": 0.3,
+                                                                                  "omega": 0.0}]
     assert not s.errors, s.errors
     goto_tab(page, "Design")

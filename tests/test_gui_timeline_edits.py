@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 from test_gui_safety import _session
+from test_gui_session import _wait
 
 import core
 from app.gui import intents as it
@@ -260,6 +261,42 @@ def test_plots_draw_a_line_at_a_change_that_happened():
         # the scene marks the change on the leader's planned path
         ov = s.views.timeline
         assert ov.path.visible and ov.marks.visible and [lab.text for lab in ov.labels] == ["0.2 s", "30 s"]
+        assert not s.errors, s.errors
+    finally:
+        s.close()
+        server.stop()
+
+
+def test_here_buttons_and_schedule_rows_in_a_session():
+    s, server = _session(_p("figure8-paper.json"))
+    try:
+        panel = s.views.panels.timeline
+        assert s.wait_idle(60)
+        assert panel.link.options[0] == "L → R1" and panel.links[0] == (None, 0)
+        s.post(it.AddScheduleRow())                      # at t = 0: halfway from the last row to the end
+        assert s.wait_idle(60)
+        assert [e.t for e in s.preset.leader.schedule] == [31.4, pytest.approx(47.1)]
+        assert len(panel.rows) == 2
+        s.post(it.RemoveScheduleRow())
+        for _ in range(4):
+            s.post(it.Step())
+        assert s.wait_idle(60)
+        s.post(panel.link_intent())                      # drop L → R1 at t = 0.4 s
+        s.post(it.AddEventHere("formation", pattern="Line", spacing=0.2))
+        assert s.wait_idle(60)
+        assert [e.t for e in s.preset.leader.schedule] == [31.4]
+        evs = s.preset.events
+        assert (evs[0].t, evs[0].pin, evs[0].weight) == (pytest.approx(0.4), 1, 0.0)
+        assert np.allclose(evs[1].formation, [(0.0, -0.2 * k) for k in range(1, 6)], atol=1e-12)
+        # the run now has no spanning tree (R1 was the only one pinned), and the link list says so
+        status = s.views.panels.run.status
+        _wait(lambda: "No spanning tree: the leader cannot reach R1, R2, R3, R4, R5" in status.content, 20)
+        panel.show_now(0.4, force=True)
+        assert "L → R1" not in panel.link.options and "R3 → R1" in panel.link.options
+        s.post(it.AddEventHere("fail", robot=7))         # there is no R8: refused, design unchanged
+        assert s.wait_idle(60)
+        assert len(s.preset.events) == 2 and s.notifications[-1][0] == "Refused: Fail R8 at 0.4 s"
+        assert "events.fail: there is no R8 (followers are R1..R5)" in s.notifications[-1][1]
         assert not s.errors, s.errors
     finally:
         s.close()
