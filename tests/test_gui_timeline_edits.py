@@ -199,6 +199,13 @@ def test_vertical_lines():
 
 # ------------------------------------------------------------------------------------------ in a session
 
+def _e1_drawn(s, columns, t):
+    """Whether the e1 plot (re-made when the design gains a timeline: look it up anew) shows columns columns
+    up to time t (s)."""
+    d = s.views.panels.plots.plots["e1"].data
+    return len(d) == columns and abs(d[0][-1] - t) < 1e-9
+
+
 def test_timeline_edits_in_a_session_undo_and_refusals():
     s, server = _session(_p("wedge-to-line.json"))
     try:
@@ -235,7 +242,7 @@ def test_timeline_edits_in_a_session_undo_and_refusals():
         for _ in range(3):
             s.post(it.Step())
         assert s.wait_idle(60)
-        s.views.show_plots(s.live, None)
+        _wait(lambda: _e1_drawn(s, 6, 0.6), 20)        # drawn by the worker (at most 4 times a second)
         data = s.views.panels.plots.plots["e1"].data
         assert len(data) == 1 + 4 + 1
         assert (data[-1] == tl.LOW).all()                  # no change has happened yet at t = 0.6 s: no line
@@ -252,7 +259,7 @@ def test_plots_draw_a_line_at_a_change_that_happened():
         for _ in range(5):
             s.post(it.Step())
         assert s.wait_idle(60)
-        s.views.show_plots(s.live, None)
+        _wait(lambda: _e1_drawn(s, 6, 0.5), 20)
         t, *cols, line = s.views.panels.plots.plots["e1"].data
         jumps = np.flatnonzero(np.diff(line) != 0)
         assert np.allclose(t[jumps], [0.2]) and t[jumps + 1][0] == t[jumps][0]   # one vertical line at 0.2 s
@@ -291,7 +298,7 @@ def test_here_buttons_and_schedule_rows_in_a_session():
         # the run now has no spanning tree (R1 was the only one pinned), and the link list says so
         status = s.views.panels.run.status
         _wait(lambda: "No spanning tree: the leader cannot reach R1, R2, R3, R4, R5" in status.content, 20)
-        panel.show_now(0.4, force=True)
+        panel.show_now(0.4)
         assert "L → R1" not in panel.link.options and "R3 → R1" in panel.link.options
         s.post(it.AddEventHere("fail", robot=7))         # there is no R8: refused, design unchanged
         assert s.wait_idle(60)

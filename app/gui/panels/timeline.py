@@ -19,6 +19,7 @@ from .design import robot_options
 from .wiring import Wiring, set_if_changed
 
 MAX_ROWS = 12            # schedule rows shown as editable boxes (the rest: edit the preset's JSON)
+MAX_LINKS = 400          # links the 'Link' chooser lists (a complete graph of 60 has 3540; the Graph tab has all)
 NONE = "(no changes yet)"
 # the change times as vertical lines (timeline_edits.vertical_lines), on a scale of their own
 CHANGE_SCALE = {"changes": uplot.Scale(auto=False, range=(0.0, 1.0))}
@@ -138,7 +139,8 @@ class TimelinePanel:
         self._p: Preset | None = None
         self._sc: Scenario | None = None
         self._now = 0.0
-        self._k = -1
+        self._shown: tuple | None = None          # what the listing and the strip show
+        self._links_key: tuple | None = None      # what the link chooser was made from
         self._twist: tuple[float, float] | None = None
 
     def link_intent(self) -> it.Intent | None:
@@ -165,7 +167,7 @@ class TimelinePanel:
     def show(self, p: Preset, sc: Scenario, selected: int) -> None:
         """The listing, the strip, the chooser and editor (selected: the entry chosen), the robots, the
         schedule rows and the path template's defaults, from the design p (sc its Scenario)."""
-        self._p, self._sc, self._k = p, sc, -1
+        self._p, self._sc = p, sc
         es = tl.entries(p)
         opts = entry_options(es)
         set_if_changed(self.event, "options", opts)
@@ -212,21 +214,28 @@ class TimelinePanel:
             set_if_changed(self.path_v, "value", round(twist[0], 6))
             if twist[1] > 0:
                 set_if_changed(self.path_turn, "value", round(twist[1], 6))
-        self.show_now(self._now, force=True)
+        self.show_now(self._now)
 
-    def show_now(self, now: float, force: bool = False) -> None:
-        """Where the run is (s): the listing's marker, the strip's line and the links in force now."""
+    def show_now(self, now: float) -> None:
+        """Where the run is (s): the listing's marker, the strip's line and the links in force now (each
+        redrawn only when what it shows changed: show runs on every drag update)."""
         p, sc = self._p, self._sc
-        if p is None or sc is None or (not force and abs(now - self._now) < 1e-9):
+        if p is None or sc is None:
             return
         self._now = now
-        set_if_changed(self.listing, "content", listing(tl.entries(p), float(p.duration), now))
-        self.strip.data = twist_strip(p, now)
+        es = tl.entries(p)
+        labels = tuple(tl.label(e) for e in es)
+        key = (now, labels, p.leader.v, p.leader.omega, p.duration)
+        if key != self._shown:
+            self._shown = key
+            set_if_changed(self.listing, "content", listing(es, float(p.duration), now))
+            self.strip.data = twist_strip(p, now)
         k = int(round(now / sc.T))
-        if k != self._k:
-            self._k = k
+        lkey = (k, sc.A.tobytes(), sc.B.tobytes(), labels)
+        if lkey != self._links_key:
+            self._links_key = lkey
             phase = at_step(sc, min(k, max(sc.steps - 1, 0)))
-            self.links = tl.links_at(phase.A, phase.B)
+            self.links = tl.links_at(phase.A, phase.B)[:MAX_LINKS]
             opts = tuple(tl.link_label(x) for x in self.links) or ("(no links)",)
             set_if_changed(self.link, "options", opts)
             if self.link.value not in opts:
