@@ -308,3 +308,15 @@ def test_here_buttons_and_schedule_rows_in_a_session():
     finally:
         s.close()
         server.stop()
+
+
+def test_adding_and_removing_followers_keeps_the_events_consistent(wedge):
+    from app.gui import design_edits as de
+    p = tl.drop_link_here(tl.fail_here(tl.fail_here(wedge, 10.0, 1), 12.0, 3), 14.0, 1, 3)   # R2, R4, R2 → R4
+    p = tl.drop_link_here(p, 16.0, 2, 3)                                                     # R3 → R4
+    q = de.add_follower(p)                              # refused before: the pattern had 4 slots for 5
+    assert len(q.events[0].formation) == 5 and tuple(q.events[0].formation[4]) == tuple(q.followers[4].offset)
+    r = de.remove_follower(p, 1)                        # R2 goes: its failure and its link with it
+    assert [e.kind for e in r.events] == ["formation", "fail", "edge"]
+    assert r.events[0].formation == [wedge.events[0].formation[k] for k in (0, 2, 3)]
+    assert r.events[1].fail == 3 and r.events[2].edge == [2, 3]      # R4 is R3 now, R3 is R2

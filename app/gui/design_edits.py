@@ -275,7 +275,8 @@ def new_slot(offsets: np.ndarray) -> np.ndarray:
 
 def add_follower(p: Preset) -> Preset:
     """One more follower: a new slot (new_slot), a start pose near the leader at that slot,
-    heading like the leader, an edge from the previous follower (or pinned if it is the first)."""
+    heading like the leader, an edge from the previous follower (or pinned if it is the first); every later
+    pattern (formation event) keeps it at that slot."""
     M = len(p.followers)
     offs = np.array([f.offset for f in p.followers], float).reshape(-1, 2)
     slot = new_slot(offs)
@@ -294,11 +295,40 @@ def add_follower(p: Preset) -> Preset:
         d["followers"].append({"pose": [float(start[0]), float(start[1]), float(L[2])],
                                "offset": [float(slot[0]), float(slot[1])]})
         _with_graph(d, A, B)
+        for ev in d.get("events", []):           # a later pattern keeps the new follower at its slot
+            if "formation" in ev:
+                ev["formation"].append([float(slot[0]), float(slot[1])])
     return edit(p, fn)
 
 
+def _events_without(d: dict, i: int) -> None:
+    """The events of preset dict d once follower i (0-based) is removed: its slot out of every pattern, the
+    events naming it gone, the followers after it renumbered (1-based in the preset)."""
+    n = i + 1
+    kept = []
+    for ev in d.get("events", []):
+        if "formation" in ev:
+            del ev["formation"][i]
+        elif "edge" in ev:
+            if n in ev["edge"]:
+                continue
+            ev["edge"] = [k - (k > n) for k in ev["edge"]]
+        else:
+            key = "pin" if "pin" in ev else "fail"
+            if ev[key] == n:
+                continue
+            ev[key] -= ev[key] > n
+        kept.append(ev)
+    if "events" in d:
+        if kept:
+            d["events"] = kept
+        else:
+            del d["events"]
+
+
 def remove_follower(p: Preset, i: int) -> Preset:
-    """Follower i (0-based) removed with its rows and columns of A and its entry of B."""
+    """Follower i (0-based) removed with its rows and columns of A, its entry of B and its events (the
+    followers after it renumbered in the others)."""
     M = len(p.followers)
     if M <= 1:
         raise PresetError(["followers: a formation needs at least one follower"])
@@ -311,6 +341,7 @@ def remove_follower(p: Preset, i: int) -> Preset:
     def fn(d):
         del d["followers"][i]
         _with_graph(d, A, B)
+        _events_without(d, i)
     return edit(p, fn)
 
 
