@@ -61,3 +61,4 @@ def _edit(s: Session, i: it.Intent) -> None:
     idx = next((k for k, x in enumerate(after) if (x.source, x.n) == key), None)
     s.view.event = idx if idx is not None else max(0, min(s.view.event, len(after) - 1))
     designing.show_design(s)
+    s._dirty.add("plots")                      # a change at or before now: its line in the plots at once
