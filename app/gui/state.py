@@ -36,6 +36,7 @@ class ViewState:
     hidden: bool = False                                  # the page is off screen: nothing is drawn
     pause_hidden: bool = False                            # ... and the run pauses until it is back
     paused_by_hiding: bool = False                        # the run was playing when the page went away
+    event: int = 0                                        # the timeline entry the Timeline tab edits (0-based)
 
     def clamp(self, M: int, obstacles: int = 0) -> None:
         """Keep the selection and the edited row inside a formation of M followers (and the obstacle chosen
