@@ -41,3 +41,28 @@ def test_camera_fits_the_scheduled_leader_path():
     # every point drawn lies on the engine's path (a constant-twist circle would leave it after the flip)
     d = np.min(np.linalg.norm(path[:, None] - ref[None], axis=-1), axis=1)
     assert d.max() < 1e-9
+
+
+def test_a_saved_plot_draws_the_changes_up_to_now():
+    """Save plot (SVG) of a design with a change at 0.5 s: the change line is in the file once the run has
+    passed it, and not before."""
+    p = core.read_preset(presets_dir() / "paper-section-vi.json")
+    raw = p.model_dump(mode="json")
+    raw["events"] = [{"t": 0.5, "pin": 1, "weight": 0.5}]
+    s, server = _session(core.parse_preset(raw))
+    try:
+        for _ in range(3):
+            s.post(it.Step())
+        s.post(it.SavePlot("e1", "svg"))
+        assert s.wait_idle()
+        _wait(lambda: len(s.client.downloads) == 1, 30)
+        assert b"scenario change" not in s.client.downloads[0][1]
+        for _ in range(5):
+            s.post(it.Step())
+        s.post(it.SavePlot("e1", "svg"))
+        assert s.wait_idle()
+        _wait(lambda: len(s.client.downloads) == 2, 30)
+        assert b"scenario change" in s.client.downloads[1][1]
+    finally:
+        s.close()
+        server.stop()

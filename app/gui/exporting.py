@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from core import Result
+from core.timeline import event_times
 
 from .. import animation, figures
 from . import intents as it
@@ -99,11 +100,14 @@ def _animation(s: Session, i: it.ExportAnimation) -> None:
 
 
 def plot_file(x: np.ndarray, ys: list[np.ndarray], series: list[Any], title: str, fmt: str,
-              log: bool = False) -> bytes:
+              log: bool = False, changes: list[float] | None = None) -> bytes:
     """One plot drawn by matplotlib: series ys (each like x (n,)) over t (s), labelled, coloured and dashed
-    as the page's uPlot series say (dicts with 'label', 'stroke' as CSS 'rgb(r,g,b)', 'dash'); PNG or SVG."""
+    as the page's uPlot series say (dicts with 'label', 'stroke' as CSS 'rgb(r,g,b)', 'dash'), with grey
+    vertical lines at the times the scenario changes (s); PNG or SVG."""
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(7.0, 4.2), layout="constrained")
+    for k, tc in enumerate(changes or []):
+        ax.axvline(tc, color="0.5", ls="-", lw=0.8, alpha=0.7, label="scenario change" if k == 0 else None)
     for y, se in zip(ys, series, strict=True):
         css = str(se.get("stroke", "rgb(0,0,0)"))
         rgb = tuple(int(c) / 255 for c in css[css.index("(") + 1:-1].split(","))
@@ -135,7 +139,8 @@ def _plot(s: Session, i: it.SavePlot) -> None:
     if log:
         ys = [np.maximum(np.abs(y), spec.log_floor or 0.0) for y in ys]
     title = title_of(spec, "", log, note)
-    data = plot_file(np.asarray(x, float), [np.asarray(y, float) for y in ys], list(series), title, i.fmt, log)
+    data = plot_file(np.asarray(x, float), [np.asarray(y, float) for y in ys], list(series), title, i.fmt, log,
+                     [tc for tc in event_times(s.scenario) if tc <= live.sim.t + 1e-9])
     s.client.send_file_download(safe_filename(f"{s.preset.name}-{spec.key}", f".{i.fmt}"), data,
                                 save_immediately=True)
 
