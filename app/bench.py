@@ -10,6 +10,10 @@ Each figure is the median of several repeats. Sections:
     after another in this process versus on a local Dask cluster of one worker process per core.
  5. what avoiding contacts costs (core.safety): the paper's run with bodies and an obstacle, and the
     binary tree of M followers (slots 0.3 m apart, radius 0.1 m), per step, against the same run without.
+
+`bench --classroom N[,N...] [--processes K] [--seconds S]` instead measures a classroom (app.classroom):
+a server with K processes and N browserless protocol clients, each its own session, playing, clicking,
+editing and some dragging, histories filled first; one table, the issue's targets beside the figures.
 """
 from __future__ import annotations
 
@@ -340,13 +344,117 @@ def table(rows, cols, title):
     return "\n".join(lines)
 
 
+def _sizes(text: str) -> list[int]:
+    try:
+        ns = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a list of session counts such as 1,5,10") from None
+    if not ns or not all(1 <= n <= 200 for n in ns):
+        raise argparse.ArgumentTypeError(f"'{text}': give session counts from 1 to 200")
+    return ns
+
+
+def _positive(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 < x < 1e5:
+        raise argparse.ArgumentTypeError(f"'{text}' must be > 0")
+    return x
+
+
+# (key, measure, column heading); the issue's target, where it sets one, is app.classroom.TARGETS[key]
+CLASSROOM_COLUMNS = (
+    ("click_status_p50_s", "click -> status p50 [s]", "click p50"),
+    ("click_status_p95_s", "click -> status p95 [s]", "click p95"),
+    ("edit_title_p50_s", "edit -> title p50 [s]", "title p50"),
+    ("edit_title_p95_s", "edit -> title p95 [s]", "title p95"),
+    ("edit_prediction_p50_s", "edit -> new prediction p50 [s]", "pred. p50"),
+    ("edit_prediction_p95_s", "edit -> new prediction p95 [s]", "pred. p95"),
+    ("drag_prediction_p95_s", "drag end -> new prediction p95 [s]", "drag pred. p95"),
+    ("kB_s_per_client", "received per client [kB/s]", "kB/s"),
+    ("messages_s_per_client", "messages per client [1/s]", "msg/s"),
+    ("server_cores", "server CPU [cores]", "cores"),
+    ("cores_per_session", "server CPU per session [cores]", "cores/session"),
+    ("run_speed_min", "slowest run [x real time]", "slowest run"),
+    ("run_speed_p50", "median run [x real time]", "median run"),
+)
+
+
+def _target(key: str) -> str | None:
+    from app.classroom import TARGETS
+    t = TARGETS.get(key)
+    return None if t is None else (f">= {t:g}" if key == "run_speed_min" else f"<= {t:g}")
+
+
+def _met(key: str, v: float | None) -> str:
+    from app.classroom import TARGETS
+    t = TARGETS.get(key)
+    if t is None or v is None:
+        return "-"
+    return "yes" if (v >= t if key == "run_speed_min" else v <= t) else "NO"
+
+
+def classroom_tables(rows: list[dict[str, Any]]) -> str:
+    """The classroom figures: one row per measure (one classroom) or one row per size (several), with
+    the issue's targets beside them."""
+    r0 = rows[0]
+    title = (f"Classroom: paper preset at 1x, histories filled to t = {r0['warm_t']:g} s, "
+             f"{r0['processes']} server process(es), about {r0['seconds']:g} s measured; "
+             f"{os.cpu_count()} cores, 1-min load average {os.getloadavg()[0]:.2f} at the end")
+    if len(rows) == 1:
+        body = [{"measure": m, "value": r0[k], "target": _target(k), "met": _met(k, r0[k])}
+                for k, m, _ in CLASSROOM_COLUMNS]
+        out = table(body, [("measure", "measure"), ("value", "measured"), ("target", "target"), ("met", "met")],
+                    title + f", {r0['sessions']} sessions")
+    else:
+        cols = [("sessions", "sessions"), *((k, h) for k, _, h in CLASSROOM_COLUMNS)]
+        trow = {"sessions": "target", **{k: _target(k) for k, _, _ in CLASSROOM_COLUMNS}}
+        out = table([*rows, trow], cols, title)
+    extra = [f"  {r['sessions']} sessions: samples {r['samples']}, {r['drags']} drags"
+             + (f", waits that ran out: {r['timeouts']}" if r["timeouts"] else "") for r in rows]
+    return out + "\n" + "\n".join(extra)
+
+
+def classroom_main(a) -> int:
+    """`bench --classroom N[,N...]`: the classroom table (app.classroom.bench); returns 0."""
+    from app import classroom
+    def log(msg: str) -> None:
+        print(f"[classroom] {msg}", file=sys.stderr, flush=True)
+    rows = classroom.bench(a.classroom, processes=a.processes, seconds=a.seconds, warm_t=a.warm_up,
+                           drag_every=a.drag_every, log=log)
+    print(classroom_tables(rows), flush=True)
+    if a.json:
+        from core.preset import atomic_write
+        atomic_write(a.json, json.dumps({"classroom": rows}, indent=2, default=float))
+        print(f"\nwrote {a.json}")
+    return 0
+
+
 def main(argv=None) -> int:
-    """`formation-designer bench [--json FILE] [--quick] [--repeats N]`: print the sections; returns 0."""
+    """`formation-designer bench [--json FILE] [--quick] [--repeats N]`: print the sections; returns 0.
+    With --classroom: the classroom measures instead."""
     ap = argparse.ArgumentParser(prog="formation-designer bench", description=__doc__.split("\n")[0])
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")
     ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--classroom", type=_sizes, metavar="N[,N...]",
+                    help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
+    ap.add_argument("--processes", type=int, default=1, metavar="K",
+                    help="--classroom: server processes on the one port (default 1)")
+    ap.add_argument("--seconds", type=_positive, default=60.0, metavar="S",
+                    help="--classroom: measured wall seconds per classroom (default 60)")
+    ap.add_argument("--warm-up", type=float, default=150.0, metavar="T",
+                    help="--classroom: play each run at the fastest speed to T simulated s first, so that trails "
+                         "and plots are full (default 150 s: full trails)")
+    ap.add_argument("--drag-every", type=int, default=4, metavar="J",
+                    help="--classroom: every J-th student also drags a slot (default 4; 0: nobody drags)")
     a = ap.parse_args(argv)
+    if a.classroom:
+        if not 1 <= a.processes <= 64 or a.warm_up < 0 or a.drag_every < 0:
+            ap.error("--processes must be 1 to 64, --warm-up and --drag-every >= 0")
+        return classroom_main(a)
     repeats = a.repeats or (2 if a.quick else 5)
     sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
     out: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}

@@ -3,8 +3,9 @@
     formation-designer run PRESET [--out DIR] [--solver gpnn|exact] [--duration S] [--force]
                            [--html] [--gif] [--mp4] [--fps F] [--size WxH] [--format png|svg|pdf] [--paper-figures]
     formation-designer check PRESET
-    formation-designer serve [PRESET] [--host H] [--port P]      (also: formation-designer, no arguments)
+    formation-designer serve [PRESET] [--host H] [--port P] [--processes K]   (also: formation-designer, no arguments)
     formation-designer bench [--json FILE] [--quick]
+    formation-designer bench --classroom N[,N...] [--processes K] [--seconds S]
     formation-designer sweep SPEC.json --out DIR [--scheduler ADDRESS] [--workers N] [--force] [--keep-runs]
 
 Exit codes: 0 success, 2 bad input (a message on stderr names the problem; nothing is written),
@@ -73,6 +74,24 @@ def _port(text: str) -> int:
     return p
 
 
+def _processes(text: str) -> int:
+    try:
+        k = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of processes") from None
+    if not 1 <= k <= 64:
+        raise argparse.ArgumentTypeError(f"{k} processes: give 1 to 64")
+    return k
+
+
+def default_processes() -> int:
+    """serve's default number of processes: the cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:      # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of the run, check and serve commands (bench's arguments are app.bench's)."""
     p = _Parser(prog=PROG, description="Design and simulate leader-follower formations of unicycle robots "
@@ -98,6 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("preset", metavar="PRESET", nargs="?", help="preset JSON file to open")
     s.add_argument("--host", default=DEFAULT_HOST, help=f"address to listen on (default {DEFAULT_HOST})")
     s.add_argument("--port", type=_port, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT})")
+    s.add_argument("--processes", type=_processes, default=None, metavar="K",
+                   help="designer processes sharing the port, each with its own sessions and core (default: the "
+                        f"cores, {default_processes()} here; 1: one process)")
 
     b = sub.add_parser("bench", help="benchmark the solvers", add_help=False,
                        description="Benchmark (arguments are passed to app.bench).")
@@ -387,8 +409,9 @@ def cmd_run(args) -> int:
 
 # ---------------------------------------------------------------- serve, bench
 
-def cmd_serve(preset: str | None, host: str, port: int) -> int:
-    """`serve [PRESET]`: the browser interface on host:port until stopped; returns the exit code."""
+def cmd_serve(preset: str | None, host: str, port: int, processes: int | None = None) -> int:
+    """`serve [PRESET]`: the browser interface on host:port (in processes processes, default: the cores)
+    until stopped; returns the exit code."""
     if preset is not None:
         _load(preset)                  # bad input is reported before the server starts
     try:
@@ -397,7 +420,8 @@ def cmd_serve(preset: str | None, host: str, port: int) -> int:
         print(f"{PROG}: the browser interface is not available ({e})", file=sys.stderr)
         return EXIT_INTERNAL
     try:
-        rc = gui.serve(preset, host=host, port=port)
+        rc = gui.serve(preset, host=host, port=port,
+                       processes=default_processes() if processes is None else processes)
     except PresetError as e:           # e.g. more robots than the browser interface takes
         raise BadInput(f"{preset or 'the default preset'}: cannot be opened in the browser interface",
                        *(f"  {ln}" for ln in e.errors)) from None
@@ -427,13 +451,13 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_bench(argv[1:])
         args = build_parser().parse_args(argv)
         if args.command is None:
-            return cmd_serve(None, DEFAULT_HOST, DEFAULT_PORT)
+            return cmd_serve(None, DEFAULT_HOST, DEFAULT_PORT, None)
         if args.command == "run":
             return cmd_run(args)
         if args.command == "check":
             return cmd_check(args)
         if args.command == "serve":
-            return cmd_serve(args.preset, args.host, args.port)
+            return cmd_serve(args.preset, args.host, args.port, args.processes)
         if args.command == "sweep":
             from .sweep_cli import cmd_sweep
             return cmd_sweep(args, BadInput)

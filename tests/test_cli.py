@@ -473,8 +473,9 @@ def fake_modules(monkeypatch):
     import app
     calls = {}
 
-    def serve(preset_path, host="127.0.0.1", port=8080):
+    def serve(preset_path, host="127.0.0.1", port=8080, processes=1):
         calls["serve"] = (preset_path, host, port)
+        calls["processes"] = processes
         return 0
 
     def bench_main(argv):
@@ -495,6 +496,19 @@ def test_bare_command_serves(fake_modules):
     from app.cli import main
     assert main([]) == 0
     assert fake_modules["serve"] == (None, "127.0.0.1", 8080)
+    from app.cli import default_processes
+    assert fake_modules["processes"] == default_processes() >= 1
+
+
+def test_serve_processes_option(fake_modules, capsys):
+    # guards: --processes K reaches gui.serve (default: the cores); K outside 1..64 is bad input, no server
+    from app.cli import main
+    assert main(["serve", "--processes", "1"]) == 0 and fake_modules["processes"] == 1
+    assert main(["serve", "--processes", "3"]) == 0 and fake_modules["processes"] == 3
+    fake_modules.clear()
+    for bad in ("0", "two", "65"):
+        assert main(["serve", "--processes", bad]) == 2
+        assert "--processes" in capsys.readouterr().err and "serve" not in fake_modules
 
 
 def test_serve_with_preset(fake_modules):

@@ -7,6 +7,7 @@ import time
 import traceback
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import viser
 
@@ -15,6 +16,9 @@ from core import Preset, PresetError, Scenario
 
 from . import design_edits as de
 from .session import Session
+
+if TYPE_CHECKING:
+    from .processes import Processes
 
 # A tab closed while its worker was drawing a frame: viser warns about each message still queued for the
 # gone client. Expected and harmless (the session stops right after, Designer._on_disconnect).
@@ -89,15 +93,26 @@ def is_local(host: str) -> bool:
     return host in ("127.0.0.1", "localhost", "::1")
 
 
-def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8080,
-          open_browser: bool = False, block: bool = True) -> Designer:
-    """Start the designer on host:port (127.0.0.1 unless asked) with the preset at preset_path (default:
-    the paper's Section VI case); block until Ctrl-C unless block is False."""
+def load_preset(preset_path: str | None) -> Preset:
+    """The preset at preset_path (default: the paper's Section VI case), within the browser's limits
+    (PresetError otherwise)."""
     path = Path(preset_path) if preset_path is not None else de.DEFAULT_PRESET
     p = core.read_preset(path)
     errs = de.gui_limit_errors(p)
     if errs:
         raise PresetError(errs)
+    return p
+
+
+def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8080,
+          open_browser: bool = False, block: bool = True, processes: int = 1) -> Designer | Processes:
+    """Start the designer on host:port (127.0.0.1 unless asked) with the preset at preset_path (default:
+    the paper's Section VI case); block until Ctrl-C unless block is False. processes > 1: that many
+    designer processes on the one port (app.gui.processes); 1: this process alone."""
+    p = load_preset(preset_path)
+    if processes > 1:
+        from .processes import serve_processes
+        return serve_processes(preset_path, host, port, processes, p.name, open_browser, block)
     d = Designer(p, host=host, port=port)
     if port not in (0, d.port):
         print(f"Port {port} is busy; the designer uses port {d.port} instead.")

@@ -1,0 +1,488 @@
+"""A classroom without browsers: protocol clients that each drive their own designer session.
+
+Each ``Student`` speaks viser's websocket protocol (docs/viser-notes "Serving many tabs", S1): it connects
+with the subprotocol ``viser-v<viser version>``, sends the camera message a page sends on load (the
+session is built once the server knows the camera), decodes every server frame (8 bytes inner length,
+8 bytes compressed length, zstd-compressed msgpack ``{"messages": [...]}``, raw binary buffers after)
+and keeps what a student sees: the GUI handles by label, the title and status markdown, the slot gizmos
+and how often the predicted run was drawn. It clicks and edits with ``GuiUpdateMessage`` and drags a
+slot with ``TransformControls*Message``, like the page does.
+
+``measure`` runs a classroom against a server that is already listening: every student plays (histories
+are filled first by playing at the fastest speed up to ``warm_t`` simulated seconds, then the speed goes
+back to 1x), then for ``seconds`` s each pauses and resumes, switches the coordination scheme (which
+shows in the title and asks for a new predicted run) and some drag a slot gizmo. It reports, in s, the
+click -> status, edit -> title, edit -> new prediction and drag end -> new prediction latencies, the
+bytes and messages per second each client receives, the server's CPU (psutil, the server process and
+its children) and each run's speed over the window (simulated over wall seconds while running, read
+from the status line). ``bench`` starts the server in a subprocess for each classroom size.
+
+No viser import here (app.gui alone knows viser): the wire format is read with msgspec and zstandard.
+"""
+from __future__ import annotations
+
+import asyncio
+import math
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from importlib.metadata import version
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import zstandard
+from websockets.asyncio.client import ClientConnection, connect
+
+PROTOCOL = f"viser-v{version('viser')}"
+PREDICTION_NODE = "/prediction"          # app.gui.scene: the predicted run's line segments
+EMPTY_LINE_BYTES = 24                    # one (1, 2, 3) float32 segment: no line drawn
+SLOT_PREFIX = "/slots/"                  # app.gui.scene: one slot gizmo per follower
+RUN_LABEL, SCHEME_LABEL, SPEED_LABEL = "Run", "Scheme", "Speed"
+# The edit a student makes: the coordination scheme, live and shown in the title. The paper's case runs
+# on under both (with 'hold' it diverges and the designer stops the run).
+EDIT_SCHEMES = ("exchange", "drop")
+STATUS_RE = re.compile(r"\*\*t = (-?[0-9.]+) s\*\* / [^·\n]* · ([^·\n]+)")
+TRAILS_FULL_S = 150.0                    # app.gui.live.TRAIL_CAP periods of T = 0.1 s: trails are full
+CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [0.0, -5.0, 7.5], "fov": 0.9,
+          "near": 0.01, "far": 1000.0, "image_height": 800, "image_width": 1280, "look_at": [0.0, 0.0, 0.0],
+          "up_direction": [0.0, 0.0, 1.0]}
+
+# The issue's targets (issue 11, this 2-core machine, paper preset at 1x, histories full)
+TARGETS = {"click_status_p95_s": 0.2, "edit_title_p95_s": 0.3, "edit_prediction_p95_s": 1.0,
+           "kB_s_per_client": 150.0, "messages_s_per_client": 60.0, "cores_per_session": 0.03,
+           "run_speed_min": 0.98}
+
+_zstd = zstandard.ZstdDecompressor()
+
+
+def decode_frame(data: bytes) -> tuple[list[dict[str, Any]], list[int]]:
+    """The messages of one server frame (each a dict with its "type") and the byte lengths of its binary
+    buffers; an array in a message is a placeholder {"__binary_index": i, "dtype": ...} into them."""
+    n_inner = int.from_bytes(data[:8], "little")
+    n_comp = int.from_bytes(data[8:16], "little")
+    inner = msgspec.msgpack.decode(_zstd.decompress(data[16:16 + n_comp], max_output_size=n_inner))
+    return list(inner["messages"]), list(inner.get("binaryBufferLengths", ()))
+
+
+def encode(kind: str, **fields: Any) -> bytes:
+    """A client -> server message of type kind (e.g. "GuiUpdateMessage"), as the page sends it."""
+    return msgspec.msgpack.encode({"type": kind, **fields})
+
+
+@dataclass
+class Status:
+    """The status line as last read: run time t (s), state in words ("running", "paused", ...)."""
+    t: float
+    state: str
+    at: float                            # perf_counter s when the frame arrived
+
+
+@dataclass
+class Student:
+    """One protocol client = one session. Everything it saw is kept for the measures."""
+    url: str
+    index: int = 0
+    ws: ClientConnection | None = None
+    handles: dict[tuple[str, str], dict[str, Any]] = field(default_factory=dict)   # (type, label) -> message
+    markdown: dict[str, str] = field(default_factory=dict)                          # uuid -> content
+    title: str = ""
+    status: Status | None = None
+    statuses: list[Status] = field(default_factory=list)
+    gizmos: dict[str, tuple[str, list[float]]] = field(default_factory=dict)       # name -> (owner, position)
+    predictions: int = 0                 # predicted runs drawn (updates of the prediction's points)
+    bytes_in: int = 0
+    messages_in: int = 0
+    frames_in: int = 0
+    closed: str | None = None
+    _changed: asyncio.Event = field(default_factory=asyncio.Event)
+    _reader: asyncio.Task | None = None
+
+    async def connect(self, timeout: float = 120.0) -> None:
+        """Open the websocket, say where the camera is, and wait until the session drew its panel."""
+        self.ws = await connect(self.url, subprotocols=[PROTOCOL], max_size=None, compression=None,  # type: ignore[list-item]
+                                open_timeout=timeout, ping_interval=None)
+        await self.ws.send(msgspec.msgpack.encode(CAMERA))
+        self._reader = asyncio.create_task(self._read())
+        await self.wait_for(lambda: self.status is not None and (("GuiButtonGroupMessage", RUN_LABEL) in self.handles)
+                            and bool(self.title), timeout, "the session's panel")
+
+    async def close(self) -> None:
+        """Close the websocket (the server ends the session)."""
+        if self.ws is not None:
+            await self.ws.close()
+        if self._reader is not None:
+            self._reader.cancel()
+            try:
+                await self._reader
+            except (asyncio.CancelledError, Exception):
+                pass
+
+    async def _read(self) -> None:
+        assert self.ws is not None
+        try:
+            async for data in self.ws:
+                now = time.perf_counter()
+                assert isinstance(data, bytes)
+                msgs, lengths = decode_frame(data)
+                self.bytes_in += len(data)
+                self.messages_in += len(msgs)
+                self.frames_in += 1
+                for m in msgs:
+                    self._apply(m, now, lengths)
+                self._changed.set()
+                self._changed = asyncio.Event()
+        except Exception as e:       # the connection closed (the server stopped): the waits fail with why
+            self.closed = f"{type(e).__name__}: {e}"
+        else:
+            self.closed = "closed"
+        self._changed.set()
+
+    def _apply(self, m: dict[str, Any], now: float, lengths: list[int]) -> None:
+        kind = m.get("type", "")
+        props = m.get("props")
+        if isinstance(props, dict):
+            if "label" in props and "uuid" in m:
+                self.handles.setdefault((kind, props["label"]), m)
+            if kind == "GuiMarkdownMessage":
+                self._markdown(m["uuid"], props.get("_markdown", ""), now)
+        if kind == "GuiUpdateMessage":
+            up = m.get("updates", {})
+            if "_markdown" in up and isinstance(up["_markdown"], str):
+                self._markdown(m["uuid"], up["_markdown"], now)
+            if "value" in up:
+                for h in self.handles.values():
+                    if h.get("uuid") == m["uuid"]:
+                        h["value"] = up["value"]
+        elif kind == "TransformControlsMessage" and str(m.get("name", "")).startswith(SLOT_PREFIX):
+            self.gizmos[m["name"]] = (str(m.get("owner", "")), [0.0, 0.0, 0.0])
+        elif kind == "SetPositionMessage" and m.get("name") in self.gizmos:
+            self.gizmos[m["name"]] = (self.gizmos[m["name"]][0], [float(x) for x in m["position"]])
+        elif kind == "SceneNodeUpdateMessage" and m.get("name") == PREDICTION_NODE:
+            pts = m.get("updates", {}).get("points")
+            if isinstance(pts, dict) and "__binary_index" in pts and lengths[pts["__binary_index"]] > EMPTY_LINE_BYTES:
+                self.predictions += 1
+
+    def _markdown(self, uuid: str, text: str, now: float) -> None:
+        self.markdown[uuid] = text
+        st = STATUS_RE.search(text)
+        if st:
+            self.status = Status(float(st.group(1)), st.group(2).strip(), now)
+            self.statuses.append(self.status)
+        elif text.startswith("### "):
+            self.title = text
+
+    async def wait_for(self, pred, timeout: float, what: str) -> float:
+        """Wait until pred() holds (checked after each frame); the perf_counter s of the frame that made it."""
+        end = time.perf_counter() + timeout
+        while True:
+            if pred():
+                return time.perf_counter()
+            if self.closed is not None:
+                raise ConnectionError(f"student {self.index}: the connection closed ({self.closed}) waiting for {what}")
+            left = end - time.perf_counter()
+            if left <= 0:
+                raise TimeoutError(f"student {self.index}: no {what} within {timeout:g} s")
+            try:
+                await asyncio.wait_for(self._changed.wait(), left)
+            except asyncio.TimeoutError:
+                pass
+
+    def handle(self, kind: str, label: str) -> dict[str, Any]:
+        """The creation message of the GUI handle of that type and label (KeyError: not on the page)."""
+        return self.handles[(kind, label)]
+
+    async def set_value(self, kind: str, label: str, value: Any) -> None:
+        """What the page sends when the user clicks a button of a group or picks a value."""
+        assert self.ws is not None
+        await self.ws.send(encode("GuiUpdateMessage", uuid=self.handle(kind, label)["uuid"], updates={"value": value}))
+
+    async def click(self, button: str) -> None:
+        """Click a button of the Run group (Play, Pause, Step, Reset)."""
+        await self.set_value("GuiButtonGroupMessage", RUN_LABEL, button)
+
+    async def drag(self, name: str, path: list[tuple[float, float]], every: float = 0.05) -> None:
+        """Drag the gizmo name along path (x, y, m) at the page's rate (an update every 50 ms)."""
+        assert self.ws is not None
+        owner, pos = self.gizmos[name]
+        await self.ws.send(encode("TransformControlsDragStartMessage", name=name, owner=owner))
+        for x, y in path:
+            await self.ws.send(encode("TransformControlsUpdateMessage", name=name, owner=owner,
+                                      wxyz=[1.0, 0.0, 0.0, 0.0], position=[x, y, pos[2]]))
+            await asyncio.sleep(every)
+        await self.ws.send(encode("TransformControlsDragEndMessage", name=name, owner=owner))
+
+    @property
+    def status_text(self) -> str:
+        """The status markdown as last drawn."""
+        return next((v for v in self.markdown.values() if STATUS_RE.search(v)), "")
+
+    def playing(self) -> bool:
+        """Whether the status line says the run is running."""
+        return self.status is not None and self.status.state.startswith("running")
+
+
+# ------------------------------------------------------------------------------------------- the lesson
+
+@dataclass
+class Record:
+    """What one classroom measured: latencies in s, per-client rates, the runs' speeds."""
+    click: list[float] = field(default_factory=list)
+    title: list[float] = field(default_factory=list)
+    prediction: list[float] = field(default_factory=list)
+    drag: list[float] = field(default_factory=list)
+    timeouts: dict[str, int] = field(default_factory=dict)
+    drags: int = 0
+
+    def timeout(self, what: str) -> None:
+        """Count a wait that ran out."""
+        self.timeouts[what] = self.timeouts.get(what, 0) + 1
+
+
+async def _timed(rec: Record, what: str, out: list[float], s: Student, act, pred, timeout: float) -> bool:
+    t0 = time.perf_counter()
+    await act()
+    try:
+        out.append(await s.wait_for(pred, timeout, what) - t0)
+        return True
+    except TimeoutError:
+        rec.timeout(what)
+        return False
+
+
+async def warm_up(s: Student, warm_t: float, timeout: float) -> None:
+    """Play at the fastest speed until the run's time reaches warm_t s (trails and plots full), then 1x."""
+    fastest = s.handle("GuiDropdownMessage", SPEED_LABEL)["props"]["options"][-1]
+    if warm_t > 0:
+        await s.set_value("GuiDropdownMessage", SPEED_LABEL, fastest)
+    await s.click("Play")
+    await s.wait_for(s.playing, timeout, "the run to start")
+    await s.wait_for(lambda: s.status is not None and s.status.t >= warm_t, timeout, f"the run at t = {warm_t:g} s")
+    await s.set_value("GuiDropdownMessage", SPEED_LABEL, "1x")
+    await s.wait_for(lambda: "speed 1x" in s.status_text, timeout, "speed 1x")
+
+
+async def lesson(s: Student, rec: Record, until: float, drags: bool, period: float, timeout: float,
+                 rng: random.Random) -> None:
+    """Until perf_counter() reaches until: pause and play, switch the scheme, (drags) drag a slot; a round
+    every period s or so. Ends playing."""
+    schemes = EDIT_SCHEMES
+    slot = sorted(s.gizmos)[0] if s.gizmos else None
+    await asyncio.sleep(rng.uniform(0, period))
+    k = 0
+    while time.perf_counter() < until:
+        t_round = time.perf_counter()
+        if await _timed(rec, "click -> paused", rec.click, s, lambda: s.click("Pause"),
+                        lambda: s.status is not None and s.status.state == "paused", timeout):
+            await asyncio.sleep(0.2)
+        await _timed(rec, "click -> running", rec.click, s, lambda: s.click("Play"), s.playing, timeout)
+        new = schemes[(k + 1) % 2]
+        n0 = s.predictions
+        t0 = time.perf_counter()
+        await s.set_value("GuiDropdownMessage", SCHEME_LABEL, new)
+        try:
+            rec.title.append(await s.wait_for(lambda new=new: f"scheme *{new}*" in s.title, timeout, "edit -> title")
+                             - t0)
+            rec.prediction.append(await s.wait_for(lambda n0=n0: s.predictions > n0, timeout, "edit -> prediction")
+                                  - t0)
+        except TimeoutError as e:
+            rec.timeout(str(e).split("no ")[-1].split(" within")[0])
+        if drags and slot is not None:
+            x, y = s.gizmos[slot][1][:2]
+            sign = 1 if k % 2 == 0 else -1
+            path = [(x + sign * 0.3 * j / 15, y + sign * 0.15 * math.sin(math.pi * j / 15)) for j in range(1, 16)]
+            n0 = s.predictions
+            await s.drag(slot, path)
+            t0 = time.perf_counter()
+            rec.drags += 1
+            try:
+                rec.drag.append(await s.wait_for(lambda n0=n0: s.predictions > n0, timeout, "drag -> prediction") - t0)
+            except TimeoutError:
+                rec.timeout("drag -> prediction")
+        k += 1
+        await asyncio.sleep(max(0.0, period - (time.perf_counter() - t_round)) * rng.uniform(0.7, 1.3))
+
+
+def run_speed(statuses: list[Status], t0: float, t1: float) -> float | None:
+    """Simulated s per wall s while running, over status lines that arrived in [t0, t1] (pairs of
+    consecutive 'running' lines; a pause and the line after it are left out). None: too few lines."""
+    sim = wall = 0.0
+    prev = None
+    for st in statuses:
+        if not t0 <= st.at <= t1:
+            continue
+        if prev is not None and prev.state.startswith("running") and st.state.startswith("running") \
+                and st.t >= prev.t:
+            sim += st.t - prev.t
+            wall += st.at - prev.at
+        prev = st
+    return sim / wall if wall > 1.0 else None
+
+
+def percentile(xs: list[float], q: float) -> float | None:
+    """The q-th percentile (linear interpolation) of xs, None when empty."""
+    if not xs:
+        return None
+    ys = sorted(xs)
+    pos = (len(ys) - 1) * q / 100
+    lo = math.floor(pos)
+    hi = min(lo + 1, len(ys) - 1)
+    return ys[lo] + (ys[hi] - ys[lo]) * (pos - lo)
+
+
+def _cpu_seconds(pids: list[int]) -> float:
+    """User + system CPU s of the processes pids and all their children."""
+    import psutil  # type: ignore[import-untyped]
+    total = 0.0
+    seen: set[int] = set()
+    for pid in pids:
+        try:
+            procs = [psutil.Process(pid)]
+            procs += procs[0].children(recursive=True)
+        except psutil.NoSuchProcess:
+            continue
+        for p in procs:
+            if p.pid in seen:
+                continue
+            seen.add(p.pid)
+            try:
+                c = p.cpu_times()
+                total += c.user + c.system
+            except psutil.NoSuchProcess:
+                pass
+    return total
+
+
+async def measure(url: str, n: int, seconds: float, server_pids: list[int] | None = None,
+                  warm_t: float = TRAILS_FULL_S, drag_every: int = 4, period: float = 3.0,
+                  timeout: float = 120.0, seed: int = 0, log=None) -> dict[str, Any]:
+    """A classroom of n students on the server at url (ws://host:port): connect, warm up, then measure
+    for seconds s. Every drag_every-th student also drags. Returns the figures (s, kB/s, messages/s,
+    cores; see the module docstring)."""
+    log = log or (lambda msg: None)
+    students = [Student(url, i) for i in range(n)]
+    t_open = time.perf_counter()
+    for s in students:            # one after another, as students come into the room
+        await s.connect(timeout)
+    log(f"{n} sessions open in {time.perf_counter() - t_open:.1f} s; warming up to t = {warm_t:g} s")
+    t_warm = time.perf_counter()
+    await asyncio.gather(*(warm_up(s, warm_t, max(timeout, 30 * warm_t)) for s in students))
+    log(f"histories filled in {time.perf_counter() - t_warm:.1f} s; measuring {seconds:g} s")
+    rec = Record()
+    rngs = [random.Random(seed * 1000 + i) for i in range(n)]
+    b0 = [(s.bytes_in, s.messages_in) for s in students]
+    cpu0, w0 = _cpu_seconds(server_pids or []), time.perf_counter()
+    until = w0 + seconds
+    await asyncio.gather(*(lesson(s, rec, until, drag_every > 0 and i % drag_every == drag_every - 1, period,
+                                  timeout, rngs[i]) for i, s in enumerate(students)))
+    w1 = time.perf_counter()
+    cpu1 = _cpu_seconds(server_pids or [])
+    wall = w1 - w0
+    speeds = [run_speed(s.statuses, w0, w1) for s in students]
+    kbs = [(s.bytes_in - b[0]) / wall / 1e3 for s, b in zip(students, b0, strict=True)]
+    mps = [(s.messages_in - b[1]) / wall for s, b in zip(students, b0, strict=True)]
+    for s in students:
+        await s.close()
+    cores = (cpu1 - cpu0) / wall if server_pids else None
+    ok_speeds = [x for x in speeds if x is not None]
+    return {
+        "sessions": n, "seconds": round(wall, 1), "warm_t": warm_t, "drags": rec.drags,
+        "click_status_p50_s": percentile(rec.click, 50), "click_status_p95_s": percentile(rec.click, 95),
+        "edit_title_p50_s": percentile(rec.title, 50), "edit_title_p95_s": percentile(rec.title, 95),
+        "edit_prediction_p50_s": percentile(rec.prediction, 50),
+        "edit_prediction_p95_s": percentile(rec.prediction, 95),
+        "drag_prediction_p50_s": percentile(rec.drag, 50), "drag_prediction_p95_s": percentile(rec.drag, 95),
+        "kB_s_per_client": sum(kbs) / n, "kB_s_per_client_max": max(kbs),
+        "messages_s_per_client": sum(mps) / n, "messages_s_per_client_max": max(mps),
+        "server_cores": cores, "cores_per_session": None if cores is None else cores / n,
+        "run_speed_min": min(ok_speeds) if ok_speeds else None,
+        "run_speed_p50": percentile(ok_speeds, 50),
+        "samples": {"click": len(rec.click), "title": len(rec.title), "prediction": len(rec.prediction),
+                    "drag": len(rec.drag)},
+        "timeouts": dict(rec.timeouts),
+    }
+
+
+# ------------------------------------------------------------------------------------------- the server
+
+class Server:
+    """`formation-designer serve PRESET --port 0 --processes K` in a subprocess; url once it listens."""
+
+    def __init__(self, preset: str, processes: int = 1, timeout: float = 180.0):
+        cmd = [sys.executable, "-m", "app.cli", "serve", preset, "--port", "0", "--processes", str(processes)]
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                                     cwd=Path(__file__).resolve().parents[1])
+        self.lines: list[str] = []
+        got = threading.Event()
+        self.url: str | None = None
+
+        def drain() -> None:
+            assert self.proc.stdout is not None
+            for ln in self.proc.stdout:
+                self.lines.append(ln.rstrip())
+                m = re.search(r"open (http://\S+?)/? in a browser", ln)
+                if m and self.url is None:
+                    self.url = m.group(1)
+                    got.set()
+            got.set()
+        threading.Thread(target=drain, daemon=True).start()
+        if not got.wait(timeout) or self.url is None:
+            self.stop()
+            raise RuntimeError("the server did not start:\n" + "\n".join(self.lines[-30:]))
+
+    @property
+    def ws_url(self) -> str:
+        """ws://host:port of the server."""
+        assert self.url is not None
+        return "ws://" + self.url.split("://", 1)[1].rstrip("/")
+
+    def stop(self, timeout: float = 30.0) -> int:
+        """Ctrl-C (SIGINT) to the server, then wait; kill it if it does not stop. Its exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(10)
+        return self.proc.returncode
+
+
+def classroom_preset(duration: float, folder: str) -> str:
+    """The paper's preset with a run of duration s (long enough that no run ends while measured)."""
+    import json
+
+    from app.paths import default_preset
+    p = json.loads(Path(default_preset()).read_text())
+    p["duration"] = float(duration)
+    path = Path(folder) / "classroom.json"
+    path.write_text(json.dumps(p))
+    return str(path)
+
+
+def bench(sizes: list[int], processes: int = 1, seconds: float = 60.0, warm_t: float = TRAILS_FULL_S,
+          drag_every: int = 4, duration: float | None = None, log=None) -> list[dict[str, Any]]:
+    """For each n in sizes: a fresh server with K processes, n students, the figures of ``measure``. The
+    runs last duration s (default: warm_t + seconds + 45 s, so that none ends while measured; every
+    predicted run re-simulates the whole duration)."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        preset = classroom_preset(duration or warm_t + seconds + 45.0, tmp)
+        for n in sizes:
+            srv = Server(preset, processes)
+            try:
+                row = asyncio.run(measure(srv.ws_url, n, seconds, [srv.proc.pid], warm_t, drag_every, log=log))
+            finally:
+                srv.stop()
+            row["processes"] = processes
+            row["duration"] = float(duration or warm_t + seconds + 45.0)
+            rows.append(row)
+    return rows
