@@ -162,7 +162,8 @@ class Student:
                     if h.get("uuid") == m["uuid"]:
                         h["value"] = up["value"]
         elif kind == "TransformControlsMessage" and str(m.get("name", "")).startswith(SLOT_PREFIX):
-            self.gizmos[m["name"]] = (str(m.get("owner", "")), [0.0, 0.0, 0.0])
+            pos = m.get("position") or m["props"].get("position") if isinstance(props, dict) else m.get("position")
+            self.gizmos[m["name"]] = (str(m.get("owner", "")), [float(x) for x in (pos or (0.0, 0.0, 0.0))])
         elif kind == "SetPositionMessage" and m.get("name") in self.gizmos:
             self.gizmos[m["name"]] = (self.gizmos[m["name"]][0], [float(x) for x in m["position"]])
         elif kind == "SceneNodeUpdateMessage" and m.get("name") == PREDICTION_NODE:

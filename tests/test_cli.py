@@ -507,7 +507,9 @@ def test_serve_processes_option(fake_modules, capsys):
     assert main(["serve", "--processes", "3"]) == 0 and fake_modules["processes"] == 3
     fake_modules.clear()
     for bad in ("0", "two", "65"):
-        assert main(["serve", "--processes", bad]) == 2
+        with pytest.raises(SystemExit) as e:      # argparse's error: usage and message, exit 2
+            main(["serve", "--processes", bad])
+        assert e.value.code == 2
         assert "--processes" in capsys.readouterr().err and "serve" not in fake_modules
 
 
