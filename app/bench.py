@@ -400,19 +400,21 @@ def classroom_tables(rows: list[dict[str, Any]]) -> str:
     """The classroom figures: one row per measure (one classroom) or one row per size (several), with
     the issue's targets beside them."""
     r0 = rows[0]
-    title = (f"Classroom: paper preset at 1x, histories filled to t = {r0['warm_t']:g} s, "
-             f"{r0['processes']} server process(es), about {r0['seconds']:g} s measured; "
-             f"{os.cpu_count()} cores, 1-min load average {os.getloadavg()[0]:.2f} at the end")
+    ks = sorted({r["processes"] for r in rows})
+    title = (f"Classroom: paper preset ({r0['duration']:g} s runs) at 1x, histories filled to t = {r0['warm_t']:g} s, "
+             f"{'/'.join(map(str, ks))} server process(es), about {r0['seconds']:g} s measured; "
+             f"{os.cpu_count()} cores")
     if len(rows) == 1:
         body = [{"measure": m, "value": r0[k], "target": _target(k), "met": _met(k, r0[k])}
                 for k, m, _ in CLASSROOM_COLUMNS]
         out = table(body, [("measure", "measure"), ("value", "measured"), ("target", "target"), ("met", "met")],
                     title + f", {r0['sessions']} sessions")
     else:
-        cols = [("sessions", "sessions"), *((k, h) for k, _, h in CLASSROOM_COLUMNS)]
-        trow = {"sessions": "target", **{k: _target(k) for k, _, _ in CLASSROOM_COLUMNS}}
+        cols = [("processes", "processes"), ("sessions", "sessions"), *((k, h) for k, _, h in CLASSROOM_COLUMNS)]
+        trow = {"processes": "target", "sessions": "", **{k: _target(k) for k, _, _ in CLASSROOM_COLUMNS}}
         out = table([*rows, trow], cols, title)
-    extra = [f"  {r['sessions']} sessions: samples {r['samples']}, {r['drags']} drags"
+    extra = [f"  {r['processes']} process(es), {r['sessions']} sessions: samples {r['samples']}, {r['drags']} drags, "
+             f"1-min load average {r['load_1min'][0]:.1f} before, {r['load_1min'][1]:.1f} after"
              + (f", waits that ran out: {r['timeouts']}" if r["timeouts"] else "") for r in rows]
     return out + "\n" + "\n".join(extra)
 
@@ -441,8 +443,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--classroom", type=_sizes, metavar="N[,N...]",
                     help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
-    ap.add_argument("--processes", type=int, default=1, metavar="K",
-                    help="--classroom: server processes on the one port (default 1)")
+    ap.add_argument("--processes", type=_sizes, default=[1], metavar="K[,K...]",
+                    help="--classroom: server processes on the one port (default 1; a list: each, side by side)")
     ap.add_argument("--seconds", type=_positive, default=60.0, metavar="S",
                     help="--classroom: measured wall seconds per classroom (default 60)")
     ap.add_argument("--warm-up", type=float, default=150.0, metavar="T",
@@ -452,7 +454,7 @@ def main(argv=None) -> int:
                     help="--classroom: every J-th student also drags a slot (default 4; 0: nobody drags)")
     a = ap.parse_args(argv)
     if a.classroom:
-        if not 1 <= a.processes <= 64 or a.warm_up < 0 or a.drag_every < 0:
+        if not all(1 <= k <= 64 for k in a.processes) or a.warm_up < 0 or a.drag_every < 0:
             ap.error("--processes must be 1 to 64, --warm-up and --drag-every >= 0")
         return classroom_main(a)
     repeats = a.repeats or (2 if a.quick else 5)

@@ -379,12 +379,14 @@ async def measure(url: str, n: int, seconds: float, server_pids: list[int] | Non
     rec = Record()
     rngs = [random.Random(seed * 1000 + i) for i in range(n)]
     b0 = [(s.bytes_in, s.messages_in) for s in students]
+    load = [os.getloadavg()[0]]        # other programs on the cores change every figure
     cpu0, w0 = _cpu_seconds(server_pids or []), time.perf_counter()
     until = w0 + seconds
     await asyncio.gather(*(lesson(s, rec, until, drag_every > 0 and i % drag_every == drag_every - 1, period,
                                   timeout, rngs[i]) for i, s in enumerate(students)))
     w1 = time.perf_counter()
     cpu1 = _cpu_seconds(server_pids or [])
+    load.append(os.getloadavg()[0])
     wall = w1 - w0
     speeds = [run_speed(s.statuses, w0, w1) for s in students]
     kbs = [(s.bytes_in - b[0]) / wall / 1e3 for s, b in zip(students, b0, strict=True)]
@@ -400,14 +402,14 @@ async def measure(url: str, n: int, seconds: float, server_pids: list[int] | Non
         "edit_prediction_p50_s": percentile(rec.prediction, 50),
         "edit_prediction_p95_s": percentile(rec.prediction, 95),
         "drag_prediction_p50_s": percentile(rec.drag, 50), "drag_prediction_p95_s": percentile(rec.drag, 95),
-        "kB_s_per_client": sum(kbs) / n, "kB_s_per_client_max": max(kbs),
-        "messages_s_per_client": sum(mps) / n, "messages_s_per_client_max": max(mps),
+        "kB_s_per_client": round(sum(kbs) / n), "kB_s_per_client_max": round(max(kbs)),
+        "messages_s_per_client": round(sum(mps) / n), "messages_s_per_client_max": round(max(mps)),
         "server_cores": cores, "cores_per_session": None if cores is None else cores / n,
         "run_speed_min": min(ok_speeds) if ok_speeds else None,
         "run_speed_p50": percentile(ok_speeds, 50),
         "samples": {"click": len(rec.click), "title": len(rec.title), "prediction": len(rec.prediction),
                     "drag": len(rec.drag)},
-        "timeouts": dict(rec.timeouts),
+        "timeouts": dict(rec.timeouts), "load_1min": load,
     }
 
 
@@ -469,21 +471,21 @@ def classroom_preset(duration: float, folder: str) -> str:
     return str(path)
 
 
-def bench(sizes: list[int], processes: int = 1, seconds: float = 60.0, warm_t: float = TRAILS_FULL_S,
+def bench(sizes: list[int], processes: list[int] | int = 1, seconds: float = 60.0, warm_t: float = TRAILS_FULL_S,
           drag_every: int = 4, duration: float | None = None, log=None) -> list[dict[str, Any]]:
-    """For each n in sizes: a fresh server with K processes, n students, the figures of ``measure``. The
-    runs last duration s (default: warm_t + seconds + 45 s, so that none ends while measured; every
-    predicted run re-simulates the whole duration)."""
+    """For each K in processes and n in sizes: a fresh server with K processes, n students, the figures
+    of ``measure``. The runs last duration s (default: warm_t + seconds + 45 s, so that none ends while
+    measured; every predicted run re-simulates the whole duration)."""
     rows = []
+    duration = float(duration or warm_t + seconds + 45.0)
     with tempfile.TemporaryDirectory() as tmp:
-        preset = classroom_preset(duration or warm_t + seconds + 45.0, tmp)
-        for n in sizes:
-            srv = Server(preset, processes)
-            try:
-                row = asyncio.run(measure(srv.ws_url, n, seconds, [srv.proc.pid], warm_t, drag_every, log=log))
-            finally:
-                srv.stop()
-            row["processes"] = processes
-            row["duration"] = float(duration or warm_t + seconds + 45.0)
-            rows.append(row)
+        preset = classroom_preset(duration, tmp)
+        for k in [processes] if isinstance(processes, int) else processes:
+            for n in sizes:
+                srv = Server(preset, k)
+                try:
+                    row = asyncio.run(measure(srv.ws_url, n, seconds, [srv.proc.pid], warm_t, drag_every, log=log))
+                finally:
+                    srv.stop()
+                rows.append({"processes": k, "duration": duration, **row})
     return rows
