@@ -1,6 +1,7 @@
 """A classroom without browsers: protocol clients that each drive their own designer session.
 
-Each ``Student`` speaks viser's websocket protocol (docs/viser-notes "Serving many tabs", S1): it connects
+Each ``Student`` speaks viser 1.1.1's websocket protocol (``viser/infra/_infra.py``: ``_message_producer``
+writes the frames, ``_message_consumer`` reads plain msgpack maps from the page): it connects
 with the subprotocol ``viser-v<viser version>``, sends the camera message a page sends on load (the
 session is built once the server knows the camera), decodes every server frame (8 bytes inner length,
 8 bytes compressed length, zstd-compressed msgpack ``{"messages": [...]}``, raw binary buffers after)
@@ -288,13 +289,12 @@ async def lesson(s: Student, rec: Record, until: float, drags: bool, period: flo
         n0 = s.predictions
         t0 = time.perf_counter()
         await s.set_value("GuiDropdownMessage", SCHEME_LABEL, new)
-        try:
-            rec.title.append(await s.wait_for(lambda new=new: f"scheme *{new}*" in s.title, timeout, "edit -> title")
-                             - t0)
-            rec.prediction.append(await s.wait_for(lambda n0=n0: s.predictions > n0, timeout, "edit -> prediction")
-                                  - t0)
-        except TimeoutError as e:
-            rec.timeout(str(e).split("no ")[-1].split(" within")[0])
+        for what, out, pred in (("edit -> title", rec.title, lambda new=new: f"scheme *{new}*" in s.title),
+                                ("edit -> prediction", rec.prediction, lambda n0=n0: s.predictions > n0)):
+            try:
+                out.append(await s.wait_for(pred, timeout, what) - t0)
+            except TimeoutError:
+                rec.timeout(what)
         if drags and slot is not None:
             x, y = s.gizmos[slot][1][:2]
             sign = 1 if k % 2 == 0 else -1
