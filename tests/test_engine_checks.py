@@ -351,7 +351,8 @@ def test_budget_is_per_step_and_counted(paper):
 
 @pytest.mark.parametrize("case", ["infeasible", "budget"])
 def test_policy_is_the_same_on_both_backends(paper, case):
-    sc = _infeasible(paper) if case == "infeasible" else paper.with_preset_changes(
+    # infeasible: a budget of 5000 (the feasible QPs need < 200) keeps the numpy run short (7.6 s with 200,000)
+    sc = _infeasible(paper, step_budget=5000) if case == "infeasible" else paper.with_preset_changes(
         duration=1.0, solver={"step_budget": 40})
     out = {}
     for backend in ("numpy", "numba"):
@@ -363,6 +364,7 @@ def test_policy_is_the_same_on_both_backends(paper, case):
     for name in ("unsolved", "failed", "dropped_rows", "relaxed", "relaxed_rows", "rounds"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert np.abs(a.iterations - b.iterations).max() <= 0.01 * np.abs(b.iterations).max() + 10
+    assert a.unsolved.sum() > 0 and (case == "budget" or a.dropped_rows.sum() > 0)   # the policy did act
 
 
 def test_exact_solver_follows_the_same_policy(paper):

@@ -3,8 +3,8 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from core.graph import (f_eigenvalues, has_spanning_tree, laplacian, pinned_laplacian, reachable_from_leader,
-                        unreachable_followers)
+from core.graph import (f_eigenvalues, has_spanning_tree, hops_from_leader, laplacian, pinned_laplacian,
+                        reachable_from_leader, unreachable_followers)
 
 
 @st.composite
@@ -59,3 +59,48 @@ def test_named_unreachable():
     B = np.array([1.0, 0, 0, 0])
     assert unreachable_followers(A, B) == [3, 4]
     assert not has_spanning_tree(A, B)
+
+
+def _hops_by_matrix_powers(A, B):
+    """Independent reference: follower i is k hops away when k is the first power at which the leader's
+    information, spread by the listening matrix (A > 0), reaches it."""
+    M = len(B)
+    reach = np.asarray(B) > 0
+    hops = np.where(reach, 1, -1)
+    for k in range(2, M + 1):
+        reach = reach | ((A > 0).astype(int) @ reach.astype(int) > 0)
+        hops = np.where((hops < 0) & reach, k, hops)
+    return hops
+
+
+def test_hops_from_leader_known_chain_and_unreachable():
+    """Leader -> R1 -> R2 -> R3 (weights 0.5, below 1 on purpose), R4 listens to nobody reached."""
+    A = np.zeros((5, 5))
+    A[1, 0] = A[2, 1] = 0.5
+    A[4, 3] = 0.5         # R5 listens to R4, whom nobody reaches
+    B = np.array([0.5, 0, 0, 0, 0])
+    assert hops_from_leader(A, B).tolist() == [1, 2, 3, -1, -1]
+    B2 = np.array([0.5, 0, 0, 0.5, 0])       # pin R4: R5 is then 2 hops away
+    assert hops_from_leader(A, B2).tolist() == [1, 2, 3, 1, 2]
+
+
+@given(graphs())
+@settings(max_examples=200, deadline=None)
+def test_hops_from_leader_matches_matrix_powers(g):
+    A, B = g
+    A = A * 0.5           # weights in (0, 1]: a threshold at 1 instead of 0 would show
+    B = B * 0.5
+    h = hops_from_leader(A, B)
+    assert h.tolist() == _hops_by_matrix_powers(A, B).tolist()
+    assert np.array_equal(h > 0, reachable_from_leader(A, B))
+
+
+def test_f_eigenvalues_sorted_and_size_limit():
+    F = np.diag([3.0, 1.0, 2.0])
+    F[0, 1] = -1.0
+    assert f_eigenvalues(F).tolist() == [1.0, 2.0, 3.0]
+    R = np.array([[0.0, -1.0], [1.0, 0.0]]) + np.eye(2)      # 1 +- i: sorted by imaginary part too
+    assert f_eigenvalues(R).tolist() == [1 - 1j, 1 + 1j]
+    assert f_eigenvalues(np.eye(400)) is not None and len(f_eigenvalues(np.eye(400))) == 400
+    assert f_eigenvalues(np.eye(401)) is None and f_eigenvalues(np.eye(5), max_size=4) is None
+    assert f_eigenvalues(np.eye(4), max_size=4) is not None

@@ -152,6 +152,46 @@ def test_kkt_residual_detects_wrong_points():
     assert (ex.residual[good] < 1e-8).all()
 
 
+def test_kkt_residual_known_terms():
+    """Hand-built 1-row-active QPs (H = I, A = I, bounds [-1, 1]) whose residual is one known term each:
+    an exact KKT point (0), stationarity off by 0.1, a bound missed by 0.25, a lower-bound multiplier 0.4
+    away from a point 0.1 inside (0.1), an upper-bound multiplier 0.5 away from a point 0.2 inside (0.2).
+    Different values per QP: the residual is per QP, not the batch's largest."""
+    M, n = 5, 2
+    H = np.broadcast_to(np.eye(n), (M, n, n)).copy()
+    A = H.copy()
+    l, h = np.full((M, n), -1.0), np.full((M, n), 1.0)
+    h[:, 1] = np.inf                            # an infinite bound on the inactive second row
+    x = np.array([[-1.0, 0], [-1.0, 0], [-1.25, 0], [-0.9, 0], [0.8, 0]])
+    y = np.array([[0.2, 0], [0.3, 0], [0.0, 0], [0.4, 0], [-0.5, 0]])
+    r = np.array([[1.2, 0], [1.2, 0], [1.25, 0], [1.3, 0], [-1.3, 0]])     # H x + r = A'y except QP 1
+    res = kkt_residual(QP(H, r, A, l, h), x, y)
+    np.testing.assert_allclose(res, [0.0, 0.1, 0.25, 0.1, 0.2], rtol=0, atol=1e-15)
+
+
+def test_objective_known_values():
+    """1/2 x'Hx + r'x per QP: H = [[2, 1], [1, 4]], r = (1, -3) at x = (1, 2): 1/2 (2 + 4 + 16) + 1 - 6 = 6;
+    at x = (-1, 0.5) with r = (0, 2): 1/2 (2 - 1 + 1) + 1 = 2."""
+    H = np.array([[[2.0, 1.0], [1.0, 4.0]]] * 2)
+    r = np.array([[1.0, -3.0], [0.0, 2.0]])
+    x = np.array([[1.0, 2.0], [-1.0, 0.5]])
+    qp = QP(H, r, np.zeros((2, 1, 2)), np.zeros((2, 1)), np.zeros((2, 1)))
+    np.testing.assert_allclose(objective(qp, x), [6.0, 2.0], rtol=0, atol=1e-15)
+    assert qp.batch == 2 and qp.take(np.array([False, True])).r.tolist() == [[0.0, 2.0]]
+
+
+def test_relax_chain_touching_edge_is_not_relaxed():
+    """A bound the increments reach exactly (b = lo, a = hi) is reachable: nothing is widened or counted;
+    the mask is boolean (M,) also when nothing needs relaxing."""
+    lo = np.array([[1.0, 1.0], [-9.0, -9.0]])
+    hi = np.array([[3.0, 3.0], [-1.0, -1.0]])
+    lo2, hi2, relaxed = relax_chain(lo, hi, np.array([0.0, 0.0]), -1.0, 1.0)
+    assert relaxed.dtype == bool and relaxed.tolist() == [False, False]
+    assert np.array_equal(lo2, lo) and np.array_equal(hi2, hi)
+    _, _, none = relax_chain(lo * 0 - 1, hi * 0 + 1, np.zeros(2), -1.0, 1.0)
+    assert none.dtype == bool and none.shape == (2,) and not none.any()
+
+
 def test_relax_chain_makes_unreachable_bounds_reachable():
     lo = np.array([[5.0, 5.0], [-1.0, -1.0]])
     hi = np.array([[6.0, 6.0], [1.0, 1.0]])
