@@ -427,6 +427,10 @@ def test_hold_r10_account(paper):
     assert gap[:61].max() < 2e-6 and gap[:71].max() < 1e-5 and gap[100] > 1e-4
     d = metrics.deviations(g)
     assert d["first_step"] == 45 and d["dropped_error_rows"] == [0, 0] and d["failed_qps"] == [0, 0]
+    # a tolerance effect, not a fallback: the GPNN at tolerance 1e-12 is ~100x closer to DAQP at every step
+    fine = core.simulate(hold.with_preset_changes(solver={"tol": 1e-12}))
+    gap12 = np.abs(fine.poses - x.poses).max(axis=(1, 2))
+    assert (gap12[30:100] < 0.05 * gap[30:100]).all() and gap12[60] < 5e-8
 
 
 # ---------------------------------------------------------------- the bundled presets are unchanged

@@ -210,6 +210,39 @@ def test_batched_enumeration_matches_daqp():
     assert en.residual.max() < 1e-8
 
 
+def test_gpnn_warm_start_from_the_exact_multipliers():
+    """y0 in unscaled units: started at DAQP's multipliers the network is (nearly) at rest at once."""
+    qp = random_paper_qps(300, seed=11)
+    ex = solve_exact(qp)
+    cold, warm = solve_gpnn(qp), solve_gpnn(qp, y0=ex.y)
+    assert cold.ok.all() and warm.ok.all()
+    assert np.abs(warm.x - ex.x).max() < 1e-8
+    assert warm.iterations.sum() < 0.05 * cold.iterations.sum(), (warm.iterations.sum(), cold.iterations.sum())
+
+
+def test_enumeration_with_one_sided_and_free_rows():
+    """One-sided and absent bounds, QP by QP in one batch, with known optima: min 1/2 x'x - c'x
+    (x* = c clipped) subject to x_0 <= 1 (no lower bound), x_1 >= -0.5 (no upper bound); the third QP
+    has no finite bound at all. Every solver agrees, and the multipliers have the documented signs."""
+    from core.solvers import solve_enumerate
+    M, n = 3, 2
+    H = np.broadcast_to(np.eye(n), (M, n, n)).copy()
+    c = np.array([[2.0, -1.0], [0.5, 3.0], [4.0, -4.0]])
+    A = H.copy()
+    l = np.array([[-np.inf, -0.5], [-np.inf, -0.5], [-np.inf, -np.inf]])
+    h = np.array([[1.0, np.inf], [1.0, np.inf], [np.inf, np.inf]])
+    qp = QP(H, -c, A, l, h)
+    want = np.array([[1.0, -0.5], [0.5, 3.0], [4.0, -4.0]])
+    for sol in (solve_enumerate(qp), solve_exact(qp), solve_gpnn(qp)):
+        assert sol.ok.all()
+        np.testing.assert_allclose(sol.x, want, rtol=0, atol=1e-8)
+    en = solve_enumerate(qp)
+    np.testing.assert_allclose(en.y, [[-1.0, 0.5], [0.0, 0.0], [0.0, 0.0]], atol=1e-12)   # upper < 0, lower > 0
+    assert en.iterations.dtype == np.int64 and en.iterations.tolist() == [0, 0, 0]      # no iterations: closed form
+    only_free = solve_enumerate(qp.take(slice(2, 3)))          # no finite bound anywhere in the batch
+    assert only_free.ok.all() and np.allclose(only_free.x, [[4.0, -4.0]])
+
+
 @pytest.mark.parametrize("Nu,N", [(1, 1), (2, 3), (3, 5), (4, 4)])
 def test_compiled_factor_matches_numpy_factor(Nu, N):
     """kernels.factor (closed forms for N_u <= 2, symmetric eigenproblem beyond) against
