@@ -375,6 +375,23 @@ def test_exact_solver_follows_the_same_policy(paper):
     assert r.failed.sum() == 0 and np.abs(r.poses - g.poses).max() < 1e-6
 
 
+def test_exact_retry_iterations_add_up(paper, monkeypatch):
+    """A DAQP solve that fails as posed and its retry without error rows: the step counts both."""
+    from core import controller as ctl
+    real = ctl.solve_exact
+    total = {"it": 0, "calls": 0}
+
+    def counted(qp):
+        sol = real(qp)
+        total["it"] += int(sol.iterations.sum())
+        total["calls"] += 1
+        return sol
+    monkeypatch.setattr(ctl, "solve_exact", counted)
+    r = core.simulate(_infeasible(paper, "hold", method="exact").with_preset_changes(duration=0.3))
+    assert r.unsolved.sum() > 0 and total["calls"] > 2 * r.steps          # retries happened
+    assert int(r.iterations.sum()) == total["it"]
+
+
 def test_error_rows_at_e_max_are_dropped_and_counted(paper):
     """Measured errors already beyond e_max: the rows give way before solving (no failed attempt)."""
     sc = paper.with_preset_changes(limits={"e_max": 0.35}, duration=0.3)

@@ -239,6 +239,7 @@ def test_enumeration_with_one_sided_and_free_rows():
     en = solve_enumerate(qp)
     np.testing.assert_allclose(en.y, [[-1.0, 0.5], [0.0, 0.0], [0.0, 0.0]], atol=1e-12)   # upper < 0, lower > 0
     assert en.iterations.dtype == np.int64 and en.iterations.tolist() == [0, 0, 0]      # no iterations: closed form
+    assert solve_exact(qp).iterations[0] > 0                # DAQP reports its active-set iterations
     only_free = solve_enumerate(qp.take(slice(2, 3)))          # no finite bound anywhere in the batch
     assert only_free.ok.all() and np.allclose(only_free.x, [[4.0, -4.0]])
 
