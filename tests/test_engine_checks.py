@@ -392,6 +392,30 @@ def test_exact_retry_iterations_add_up(paper, monkeypatch):
     assert int(r.iterations.sum()) == total["it"]
 
 
+def test_relaxed_rows_count_only_the_widened_rows(paper):
+    """Robot 1 starts at omega = 5 with omega in [-1, 1] and increments of 1: its two upper rows are
+    widened (to 4, 3), nothing else: relaxed_rows 2, relaxed 1."""
+    ctrl = Controller(paper, backend="numpy")
+    M, Nu = paper.M, paper.Nu
+    u_prev = np.zeros(M)
+    u_prev[0] = 5.0
+    info = StepInfo()
+    sub = ctrl._sub(ctrl.S1, ctrl.H1, ctrl.A1, np.full((M, Nu), -1.0), np.full((M, Nu), 1.0), u_prev, 1.0,
+                    np.ones(M, dtype=bool), info, 0)
+    assert info.relaxed == [1, 0] and info.relaxed_rows == [2, 0]
+    assert (sub.h0[0, :Nu] + 5.0).tolist() == [4.0, 3.0] and (sub.h0[1:, :Nu] == 1.0).all()
+
+
+def test_hold_reports_no_plan_change_and_numba_missing_is_named(paper, monkeypatch):
+    from core import kernels
+    sc = paper.with_preset_changes(coordination={"scheme": "hold"}, mpc={"R": 1000.0})
+    _, _, info = Controller(sc, backend="numpy").step(sc.poses, sc.leader_pose)
+    assert info.plan_change == [0.0, 0.0] and info.rounds == [1, 1]
+    monkeypatch.setattr(kernels, "HAVE_NUMBA", False)
+    with pytest.raises(RuntimeError, match="^numba is not installed$"):
+        Controller(sc, backend="numba")
+
+
 def test_error_rows_at_e_max_are_dropped_and_counted(paper):
     """Measured errors already beyond e_max: the rows give way before solving (no failed attempt)."""
     sc = paper.with_preset_changes(limits={"e_max": 0.35}, duration=0.3)
