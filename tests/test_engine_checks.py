@@ -513,3 +513,35 @@ def test_summary_reports_the_last_sample_under_its_names(paper):
     assert set(s["max"]) == {"v", "omega", "dv", "domega"}
     assert s["max"]["omega"] == float(np.abs(r.omega).max())
     assert s["max"]["dv"] == float(np.abs(np.diff(np.vstack([np.zeros((1, r.scenario.M)), r.v]), axis=0)).max())
+
+
+def test_summary_keys_and_values_as_documented(paper):
+    """summary.json's top-level and solver keys (README, 'summary.json'), each with the run's own value."""
+    r = core.simulate(paper.with_preset_changes(duration=1.0))
+    an = analyze(paper)
+    s = metrics.summarize(r, an)
+    assert {"name", "followers", "steps", "duration_s", "scheme", "spanning_tree", "converged", "diverged",
+            "diverged_reason", "final", "settling_time", "max", "violations", "violations_by_limit", "solver",
+            "analysis", "safety", "wall_time_s"} == set(s)
+    assert s["duration_s"] == float(r.t[-1]) == 1.0 and s["spanning_tree"] is an.spanning_tree is True
+    assert s["followers"] == paper.M and s["steps"] == r.steps == 10 and s["scheme"] == "exchange"
+    so = s["solver"]
+    assert {"method", "iterations", "iterations_per_step", "max_iterations_one_qp", "rounds", "rounds_per_step",
+            "relaxed_qps", "unsolved_qps", "max_residual", "deviations"} == set(so)
+    assert so["method"] == "gpnn" and so["iterations"] == int(r.iterations.sum()) > 0
+    assert so["rounds_per_step"] == [float(x) for x in r.rounds.sum(axis=0) / r.steps]
+    assert so["max_residual"] == float(r.residual.max())
+    assert s["analysis"]["heading_loop_spectral_radius"] == an.heading_loop_spectral_radius
+    # the safety line carries what avoidance did when the section has avoidance
+    text = metrics.safety_text({"text": "no contact", "avoidance": {"speed_changes": 3, "steps": 2,
+                                                                    "slack_steps": 1, "max_slack": 0.25}})
+    assert text == ("no contact; avoidance changed 3 speeds in 2 steps, slack used in 1 steps (largest 0.25 m)")
+    assert metrics.safety_text({"text": "no contact", "avoidance": None}) == "no contact"
+
+
+def test_summary_of_a_run_not_yet_started(paper):
+    """A Simulation's record before its first step summarises to zeros, not an error."""
+    s = metrics.summarize(core.Simulation(paper).result())
+    assert s["steps"] == 0 and s["duration_s"] == 0.0
+    assert s["solver"]["max_iterations_one_qp"] == 0 and s["solver"]["max_residual"] == 0.0
+    assert s["max"] == {"v": 0.0, "omega": 0.0, "dv": 0.0, "domega": 0.0} and s["violations"] == 0
