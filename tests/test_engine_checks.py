@@ -230,13 +230,16 @@ def test_limit_violations_known_counts():
                                                 domega_max=1.0))
     assert out["du2"] == 1 and out["domega"] == 0     # u2 = 0.1, -0.4, -0.4, -0.4: the jump at step 1
     empty = metrics.limit_violations(_fake_result(np.zeros((0, M)), np.zeros((0, M)), np.zeros((0, M))))
-    assert empty["total_steps"] == 0
+    assert empty == {"v": 0, "omega": 0, "domega": 0, "du2": 0, "total_steps": 0, "du2_by_avoidance": 0}
 
 
 def test_divergence_rule_known_cases():
     t = np.arange(20) * 0.1
     assert metrics.divergence(t, np.full(20, 0.5), 10.0) is None
     assert "exceeded e_max" in metrics.divergence(t, np.linspace(0.5, 11.0, 20), 10.0)
+    # the first sample beyond e_max is named, with its value and time: 0.5 + 18 * 10.5 / 19 at t = 1.8 s
+    assert metrics.divergence(t, np.linspace(0.5, 11.0, 20), 10.0) == \
+        "a consensus error (10.4) exceeded e_max = 10 at t = 1.80 s"
     assert "grew" in metrics.divergence(t, np.linspace(0.5, 2.0, 20), 10.0)
     assert metrics.divergence(t[:5], np.linspace(0.5, 2.0, 5), 10.0) is None       # within the grace
     assert metrics.divergence(t, np.full(20, 0.5), 10.0, stopped="ran away") == "ran away"
@@ -528,6 +531,8 @@ def test_summary_keys_and_values_as_documented(paper):
     so = s["solver"]
     assert {"method", "iterations", "iterations_per_step", "max_iterations_one_qp", "rounds", "rounds_per_step",
             "relaxed_qps", "unsolved_qps", "max_residual", "deviations"} == set(so)
+    assert {"relaxed_input_rows", "relaxed_qps", "dropped_error_rows", "unsolved_qps", "failed_qps",
+            "steps_affected", "first_step"} == set(so["deviations"])
     assert so["method"] == "gpnn" and so["iterations"] == int(r.iterations.sum()) > 0
     assert so["rounds_per_step"] == [float(x) for x in r.rounds.sum(axis=0) / r.steps]
     assert so["max_residual"] == float(r.residual.max())
