@@ -550,3 +550,16 @@ def test_summary_of_a_run_not_yet_started(paper):
     assert s["steps"] == 0 and s["duration_s"] == 0.0
     assert s["solver"]["max_iterations_one_qp"] == 0 and s["solver"]["max_residual"] == 0.0
     assert s["max"] == {"v": 0.0, "omega": 0.0, "dv": 0.0, "domega": 0.0} and s["violations"] == 0
+
+
+def test_safety_block_with_obstacles_and_slack_counts():
+    """squeeze-two-obstacles (bodies, two obstacles, avoidance): the obstacle clearance is reported, and
+    slack_steps counts the entries where the filter needed slack, not every entry."""
+    sc = core.load_preset(core.preset.Path(__file__).resolve().parents[1] / "presets" / "squeeze-two-obstacles.json")
+    r = core.simulate(sc)
+    s = metrics.summarize(r)["safety"]
+    assert s["min_obstacle_clearance"] is not None and s["min_obstacle_clearance"] > 0
+    a = s["avoidance"]
+    slack = np.asarray(r.slack)
+    assert a["slack_steps"] == int((slack > 0).sum()) < slack.size
+    assert a["max_slack"] == float(slack.max()) and a["speed_changes"] == int(np.asarray(r.avoided).sum()) > 0
