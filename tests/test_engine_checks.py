@@ -230,13 +230,16 @@ def test_limit_violations_known_counts():
                                                 domega_max=1.0))
     assert out["du2"] == 1 and out["domega"] == 0     # u2 = 0.1, -0.4, -0.4, -0.4: the jump at step 1
     empty = metrics.limit_violations(_fake_result(np.zeros((0, M)), np.zeros((0, M)), np.zeros((0, M))))
-    assert empty["total_steps"] == 0
+    assert empty == {"v": 0, "omega": 0, "domega": 0, "du2": 0, "total_steps": 0, "du2_by_avoidance": 0}
 
 
 def test_divergence_rule_known_cases():
     t = np.arange(20) * 0.1
     assert metrics.divergence(t, np.full(20, 0.5), 10.0) is None
     assert "exceeded e_max" in metrics.divergence(t, np.linspace(0.5, 11.0, 20), 10.0)
+    # the first sample beyond e_max is named, with its value and time: 0.5 + 18 * 10.5 / 19 at t = 1.8 s
+    assert metrics.divergence(t, np.linspace(0.5, 11.0, 20), 10.0) == \
+        "a consensus error (10.4) exceeded e_max = 10 at t = 1.80 s"
     assert "grew" in metrics.divergence(t, np.linspace(0.5, 2.0, 20), 10.0)
     assert metrics.divergence(t[:5], np.linspace(0.5, 2.0, 5), 10.0) is None       # within the grace
     assert metrics.divergence(t, np.full(20, 0.5), 10.0, stopped="ran away") == "ran away"
@@ -351,7 +354,8 @@ def test_budget_is_per_step_and_counted(paper):
 
 @pytest.mark.parametrize("case", ["infeasible", "budget"])
 def test_policy_is_the_same_on_both_backends(paper, case):
-    sc = _infeasible(paper) if case == "infeasible" else paper.with_preset_changes(
+    # infeasible: a budget of 5000 (the feasible QPs need < 200) keeps the numpy run short (7.6 s with 200,000)
+    sc = _infeasible(paper, step_budget=5000) if case == "infeasible" else paper.with_preset_changes(
         duration=1.0, solver={"step_budget": 40})
     out = {}
     for backend in ("numpy", "numba"):
@@ -363,6 +367,7 @@ def test_policy_is_the_same_on_both_backends(paper, case):
     for name in ("unsolved", "failed", "dropped_rows", "relaxed", "relaxed_rows", "rounds"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert np.abs(a.iterations - b.iterations).max() <= 0.01 * np.abs(b.iterations).max() + 10
+    assert a.unsolved.sum() > 0 and (case == "budget" or a.dropped_rows.sum() > 0)   # the policy did act
 
 
 def test_exact_solver_follows_the_same_policy(paper):
@@ -371,6 +376,47 @@ def test_exact_solver_follows_the_same_policy(paper):
     g = core.simulate(_infeasible(paper, "hold"))
     assert np.array_equal(r.unsolved, g.unsolved) and np.array_equal(r.dropped_rows, g.dropped_rows)
     assert r.failed.sum() == 0 and np.abs(r.poses - g.poses).max() < 1e-6
+
+
+def test_exact_retry_iterations_add_up(paper, monkeypatch):
+    """A DAQP solve that fails as posed and its retry without error rows: the step counts both."""
+    from core import controller as ctl
+    real = ctl.solve_exact
+    total = {"it": 0, "calls": 0}
+
+    def counted(qp):
+        sol = real(qp)
+        total["it"] += int(sol.iterations.sum())
+        total["calls"] += 1
+        return sol
+    monkeypatch.setattr(ctl, "solve_exact", counted)
+    r = core.simulate(_infeasible(paper, "hold", method="exact").with_preset_changes(duration=0.3))
+    assert r.unsolved.sum() > 0 and total["calls"] > 2 * r.steps          # retries happened
+    assert int(r.iterations.sum()) == total["it"]
+
+
+def test_relaxed_rows_count_only_the_widened_rows(paper):
+    """Robot 1 starts at omega = 5 with omega in [-1, 1] and increments of 1: its two upper rows are
+    widened (to 4, 3), nothing else: relaxed_rows 2, relaxed 1."""
+    ctrl = Controller(paper, backend="numpy")
+    M, Nu = paper.M, paper.Nu
+    u_prev = np.zeros(M)
+    u_prev[0] = 5.0
+    info = StepInfo()
+    sub = ctrl._sub(ctrl.S1, ctrl.H1, ctrl.A1, np.full((M, Nu), -1.0), np.full((M, Nu), 1.0), u_prev, 1.0,
+                    np.ones(M, dtype=bool), info, 0)
+    assert info.relaxed == [1, 0] and info.relaxed_rows == [2, 0]
+    assert (sub.h0[0, :Nu] + 5.0).tolist() == [4.0, 3.0] and (sub.h0[1:, :Nu] == 1.0).all()
+
+
+def test_hold_reports_no_plan_change_and_numba_missing_is_named(paper, monkeypatch):
+    from core import kernels
+    sc = paper.with_preset_changes(coordination={"scheme": "hold"}, mpc={"R": 1000.0})
+    _, _, info = Controller(sc, backend="numpy").step(sc.poses, sc.leader_pose)
+    assert info.plan_change == [0.0, 0.0] and info.rounds == [1, 1]
+    monkeypatch.setattr(kernels, "HAVE_NUMBA", False)
+    with pytest.raises(RuntimeError, match="^numba is not installed$"):
+        Controller(sc, backend="numba")
 
 
 def test_error_rows_at_e_max_are_dropped_and_counted(paper):
@@ -425,6 +471,10 @@ def test_hold_r10_account(paper):
     assert gap[:61].max() < 2e-6 and gap[:71].max() < 1e-5 and gap[100] > 1e-4
     d = metrics.deviations(g)
     assert d["first_step"] == 45 and d["dropped_error_rows"] == [0, 0] and d["failed_qps"] == [0, 0]
+    # a tolerance effect, not a fallback: the GPNN at tolerance 1e-12 is ~100x closer to DAQP at every step
+    fine = core.simulate(hold.with_preset_changes(solver={"tol": 1e-12}))
+    gap12 = np.abs(fine.poses - x.poses).max(axis=(1, 2))
+    assert (gap12[30:100] < 0.05 * gap[30:100]).all() and gap12[60] < 5e-8
 
 
 # ---------------------------------------------------------------- the bundled presets are unchanged
@@ -466,3 +516,50 @@ def test_summary_reports_the_last_sample_under_its_names(paper):
     assert set(s["max"]) == {"v", "omega", "dv", "domega"}
     assert s["max"]["omega"] == float(np.abs(r.omega).max())
     assert s["max"]["dv"] == float(np.abs(np.diff(np.vstack([np.zeros((1, r.scenario.M)), r.v]), axis=0)).max())
+
+
+def test_summary_keys_and_values_as_documented(paper):
+    """summary.json's top-level and solver keys (README, 'summary.json'), each with the run's own value."""
+    r = core.simulate(paper.with_preset_changes(duration=1.0))
+    an = analyze(paper)
+    s = metrics.summarize(r, an)
+    assert {"name", "followers", "steps", "duration_s", "scheme", "spanning_tree", "converged", "diverged",
+            "diverged_reason", "final", "settling_time", "max", "violations", "violations_by_limit", "solver",
+            "analysis", "safety", "wall_time_s"} == set(s)
+    assert s["duration_s"] == float(r.t[-1]) == 1.0 and s["spanning_tree"] is an.spanning_tree is True
+    assert s["followers"] == paper.M and s["steps"] == r.steps == 10 and s["scheme"] == "exchange"
+    so = s["solver"]
+    assert {"method", "iterations", "iterations_per_step", "max_iterations_one_qp", "rounds", "rounds_per_step",
+            "relaxed_qps", "unsolved_qps", "max_residual", "deviations"} == set(so)
+    assert {"relaxed_input_rows", "relaxed_qps", "dropped_error_rows", "unsolved_qps", "failed_qps",
+            "steps_affected", "first_step"} == set(so["deviations"])
+    assert so["method"] == "gpnn" and so["iterations"] == int(r.iterations.sum()) > 0
+    assert so["rounds_per_step"] == [float(x) for x in r.rounds.sum(axis=0) / r.steps]
+    assert so["max_residual"] == float(r.residual.max())
+    assert s["analysis"]["heading_loop_spectral_radius"] == an.heading_loop_spectral_radius
+    # the safety line carries what avoidance did when the section has avoidance
+    text = metrics.safety_text({"text": "no contact", "avoidance": {"speed_changes": 3, "steps": 2,
+                                                                    "slack_steps": 1, "max_slack": 0.25}})
+    assert text == ("no contact; avoidance changed 3 speeds in 2 steps, slack used in 1 steps (largest 0.25 m)")
+    assert metrics.safety_text({"text": "no contact", "avoidance": None}) == "no contact"
+
+
+def test_summary_of_a_run_not_yet_started(paper):
+    """A Simulation's record before its first step summarises to zeros, not an error."""
+    s = metrics.summarize(core.Simulation(paper).result())
+    assert s["steps"] == 0 and s["duration_s"] == 0.0
+    assert s["solver"]["max_iterations_one_qp"] == 0 and s["solver"]["max_residual"] == 0.0
+    assert s["max"] == {"v": 0.0, "omega": 0.0, "dv": 0.0, "domega": 0.0} and s["violations"] == 0
+
+
+def test_safety_block_with_obstacles_and_slack_counts():
+    """squeeze-two-obstacles (bodies, two obstacles, avoidance): the obstacle clearance is reported, and
+    slack_steps counts the entries where the filter needed slack, not every entry."""
+    sc = core.load_preset(core.preset.Path(__file__).resolve().parents[1] / "presets" / "squeeze-two-obstacles.json")
+    r = core.simulate(sc)
+    s = metrics.summarize(r)["safety"]
+    assert s["min_obstacle_clearance"] is not None and s["min_obstacle_clearance"] > 0
+    a = s["avoidance"]
+    slack = np.asarray(r.slack)
+    assert a["slack_steps"] == int((slack > 0).sum()) < slack.size
+    assert a["max_slack"] == float(slack.max()) and a["speed_changes"] == int(np.asarray(r.avoided).sum()) > 0
