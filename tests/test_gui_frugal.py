@@ -257,3 +257,39 @@ def test_a_new_heading_loop_is_analysed_in_the_pool_and_shown(paper, server):
             s.close()
     finally:
         pool.close()
+
+
+def test_prediction_workers_end_with_a_killed_server():
+    """A server killed outright (no Ctrl-C) leaves no prediction worker or forkserver behind: a pool worker
+    holds both ends of its task pipe and would wait forever, so it watches its owner."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    import psutil
+    code = ("import time, core\n"
+            "from app.gui.server import Designer\n"
+            "from app.gui import design_edits as gd\n"
+            "if __name__ == '__main__':\n"
+            "    d = Designer(core.read_preset(gd.DEFAULT_PRESET), port=0)\n"
+            "    d.predictions.warm(core.Scenario.from_preset(d.preset))\n"
+            "    print('warm', flush=True)\n"
+            "    time.sleep(300)\n")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True)
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:                              # viser's banner first
+            if line.strip() == "warm":
+                break
+        helpers = psutil.Process(proc.pid).children(recursive=True)
+        assert len(helpers) >= 2                             # the forkserver and at least one worker
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(30)
+        _, alive = psutil.wait_procs(helpers, timeout=30)
+        assert not alive, [p.pid for p in alive]
+    finally:
+        if proc.poll() is None:
+            proc.kill()

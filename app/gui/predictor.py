@@ -17,6 +17,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -62,9 +63,24 @@ def predict(sc: Scenario, stale: Callable[[], bool]) -> Prediction | None:
 _LATEST: Any = None        # the pool's shared array of each slot's newest generation, in a worker process
 
 
-def _init_worker(latest: Any) -> None:
+def _init_worker(latest: Any, owner: int) -> None:
     global _LATEST
     _LATEST = latest
+    threading.Thread(target=_watch_owner, args=(owner,), daemon=True, name="owner-watch").start()
+
+
+def _watch_owner(owner: int) -> None:
+    """End this worker when the server process that owns the pool is gone (killed without closing the pool):
+    a pool worker holds both ends of its task pipe, so it would otherwise wait forever, and keep the
+    forkserver alive with it."""
+    while True:
+        time.sleep(2.0)
+        try:
+            os.kill(owner, 0)
+        except ProcessLookupError:
+            os._exit(0)
+        except PermissionError:     # a process of someone else's has that number now: ours is gone
+            os._exit(0)
 
 
 def _predict_in_worker(slot: int, gen: int, sc: Scenario) -> Prediction | None:
@@ -85,7 +101,8 @@ class PredictionPool:
         self._latest = ctx.RawArray("q", POOL_SLOTS)
         self._free = list(range(POOL_SLOTS - 1, -1, -1))
         self._lock = threading.Lock()
-        self._ex = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init_worker, initargs=(self._latest,))
+        self._ex = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init_worker,
+                                      initargs=(self._latest, os.getpid()))
 
     def slot(self) -> int | None:
         """A slot for a new session (None: all taken; that session predicts in its own thread)."""
