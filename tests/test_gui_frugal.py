@@ -117,9 +117,12 @@ def test_a_formation_holding_its_shape_moves_with_about_two_messages(server, pap
         drawn = view.drawn_xy()
         truth = np.vstack([live.sim.poses[:, :2], live.sim.leader[None, :2]])
         assert np.abs(drawn - truth).max() <= scene_mod.MOVE_TOL * view.size + 1e-6, k
+        labels = np.array([r.label.position[:2] for r in view.robots]) + np.asarray(view.slot_root.position)[:2]
+        labels[:, 1] -= 0.55 * view.size                          # a label sits that far above its body
+        assert np.abs(labels - truth[:-1]).max() <= scene_mod.LABEL_TOL * view.size + 1e-6, k
         assert np.abs(before).max() > 0
     # at the start the robots move relative to the leader: positions, labels and arrows are sent
-    assert min(steps["start"]) > 6
+    assert min(steps["start"]) >= 4
     # settled (shape error ~1e-3 m): /slots follows the leader and the headings turn; now and then the
     # slow drift of the shape passes the tolerance and the positions go once more
     assert np.median(steps["settled"]) == 2 and np.mean(steps["settled"]) < 2.5, steps["settled"]

@@ -51,7 +51,9 @@ from .look import (
 DragCallback = Callable[[str, "int | None", str, tuple[float, float], float], None]
 ClickCallback = Callable[["int | None"], None]      # a robot's body clicked (None: the leader)
 LABEL_SCALE = 1.25
-MOVE_TOL = 0.02          # body sizes a robot, label or arrow moves before it is sent again (about a pixel)
+MOVE_TOL = 0.02          # body sizes a robot or arrow moves before it is sent again (about a pixel)
+LABEL_TOL = 0.15         # body sizes a label moves before it is sent again (a name may trail its body a little;
+                         # in a transient the labels were most of a frame's messages)
 YAW_TOL = 0.005          # rad a heading turns before it is sent again
 TRAIL_PIECE = 25         # samples per frozen trail piece
 
@@ -353,7 +355,8 @@ class SceneView:
         if turned is None or exact or float(np.nanmax(turned, initial=0.0)) > YAW_TOL or np.isnan(turned).any():
             self.bodies.batched_wxyzs = look.yaw_wxyzs(yaw)
             self._sent_yaw = yaw
-        moved = np.abs(xy - self._label_xy).max(axis=1) > max(tol, 1e-12) if len(xy) == len(self._label_xy) \
+        label_tol = 0.0 if exact else LABEL_TOL * self.size
+        moved = np.abs(xy - self._label_xy).max(axis=1) > max(label_tol, 1e-12) if len(xy) == len(self._label_xy) \
             else np.ones(len(xy), bool)
         if exact or moved.any():
             which = np.ones(len(xy), bool) if exact else moved

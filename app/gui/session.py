@@ -37,7 +37,7 @@ from .views import Views
 # Drawing rates while a run plays (Hz). What a playing tab sends is what these allow (issue 11): the scene
 # at SCENE_HZ while the process serves few tabs, falling to CROWD_SCENE_HZ as more share it; the trails'
 # head, the plots (a rate a person reads) and the status line slower. A change the user made is drawn at once.
-SCENE_HZ, CROWD_SCENE_HZ, TRAIL_HZ, PLOT_HZ, STATUS_HZ = 25.0, 10.0, 5.0, 1.0, 2.0
+SCENE_HZ, CROWD_SCENE_HZ, TRAIL_HZ, PLOT_HZ, STATUS_HZ = 25.0, 10.0, 5.0, 1.0, 1.0
 # intents that leave typed values waiting (any other applies them first)
 _NO_FLUSH = (it.SlotDrag, it.StartDrag, it.SetSpeed, it.PredictionReady, it.PredictionFailed, it.AnalysisReady)
 NotifyColor = Literal["red", "orange", "blue", "green"]

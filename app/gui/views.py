@@ -197,9 +197,10 @@ class Views:
     def show_status(self, live: LiveRun, state: str, speed: str | None, message: str,
                     scrub_t: float | None = None, details: bool = True) -> None:
         """The status line (with a warning when a QP was not solved this step, and what the time slider
-        shows), the time slider and (details) 'this run so far'."""
+        shows) and (details) the time slider and 'this run so far'."""
         sim, sc = live.sim, live.scenario
-        self.panels.run.show_time(sim.t, sc.duration, sc.T, scrub_t)
+        if details:                    # the status line says the time too: the slider follows once a second
+            self.panels.run.show_time(sim.t, sc.duration, sc.T, scrub_t)
         if not state.startswith("running"):
             self.panels.timeline.show_now(sim.t if scrub_t is None else scrub_t)
         if scrub_t is not None:

@@ -23,7 +23,7 @@ from ..timeline_edits import vertical_lines
 from .timeline import CHANGE_SCALE, EVENT_SERIES
 from .wiring import Wiring
 
-PLOT_POINTS = 300        # samples sent per plot update (decimated; a plot is a few hundred pixels wide)
+PLOT_POINTS = 200        # samples sent per plot update (decimated; a plot is a few hundred pixels wide)
 EXPORT_POINTS = 1200     # samples per series in a saved plot (PNG / SVG)
 Columns = tuple[np.ndarray, list[np.ndarray], str]      # x, one array per series, a note for the title
 _PAIR = ("rgb(31,119,180)", "rgb(255,127,14)")
@@ -214,7 +214,7 @@ class PlotsPanel:
             h = self.plots[spec.key]
             if self.changes:
                 x, ys = vertical_lines(x, ys, changes)
-            data = (np.asarray(x, np.float64), *ys)
+            data = tuple(np.asarray(a, np.float32) for a in (x, *ys))    # float32: half the bytes, ample for a plot
             if h.title != title:
                 # a new title (units now in mrad, say) re-creates the page's chart, and the re-created chart
                 # kept the old chart's time range (an 8.8 s run drawn on 0..100 s): make the plot anew instead
