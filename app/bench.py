@@ -419,11 +419,35 @@ def classroom_tables(rows: list[dict[str, Any]]) -> str:
     return out + "\n" + "\n".join(extra)
 
 
+LECTURE_CORES = 0.5        # issue 11: a lecture watched by 50 uses less than half a core
+
+
+def lecture_table(rows: list[dict[str, Any]]) -> str:
+    """The lecture figures, one row per number of viewers."""
+    cols = [("viewers", "viewers"), ("server_cores", "server CPU [cores]"), ("kB_s_per_viewer", "kB/s per viewer"),
+            ("messages_s_per_viewer", "msg/s per viewer"), ("viewer_lag_p95_s", "viewer behind p95 [s]"),
+            ("run_speed", "run [x real time]"), ("met", f"< {LECTURE_CORES:g} core")]
+    body = [{**r, "met": "-" if r["server_cores"] is None else ("yes" if r["server_cores"] < LECTURE_CORES
+                                                                  else "NO")} for r in rows]
+    r0 = rows[0]
+    return table(body, cols, f"Lecture (serve --lecture): the lecturer plays the paper preset ({r0['duration']:g} s "
+                             f"run) at 1x, histories filled to t = {r0['warm_t']:g} s, viewers watch; about "
+                             f"{r0['seconds']:g} s measured; {os.cpu_count()} cores")
+
+
 def classroom_main(a) -> int:
-    """`bench --classroom N[,N...]`: the classroom table (app.classroom.bench); returns 0."""
+    """`bench --classroom N[,N...] [--lecture]`: the classroom (app.classroom.bench) or lecture table; returns 0."""
     from app import classroom
     def log(msg: str) -> None:
         print(f"[classroom] {msg}", file=sys.stderr, flush=True)
+    if a.lecture:
+        lrows = classroom.lecture_bench(a.classroom, seconds=a.seconds, warm_t=a.warm_up, log=log)
+        print(lecture_table(lrows), flush=True)
+        if a.json:
+            from core.preset import atomic_write
+            atomic_write(a.json, json.dumps({"lecture": lrows}, indent=2, default=float))
+            print(f"\nwrote {a.json}")
+        return 0
     rows = classroom.bench(a.classroom, processes=a.processes, seconds=a.seconds, warm_t=a.warm_up,
                            drag_every=a.drag_every, log=log)
     print(classroom_tables(rows), flush=True)
@@ -450,6 +474,8 @@ def main(argv=None) -> int:
     ap.add_argument("--warm-up", type=float, default=150.0, metavar="T",
                     help="--classroom: play each run at the fastest speed to T simulated s first, so that trails "
                          "and plots are full (default 150 s: full trails)")
+    ap.add_argument("--lecture", action="store_true",
+                    help="--classroom N: a lecture (serve --lecture) watched by N viewers instead of N sessions")
     ap.add_argument("--drag-every", type=int, default=4, metavar="J",
                     help="--classroom: every J-th student also drags a slot (default 4; 0: nobody drags)")
     a = ap.parse_args(argv)

@@ -418,8 +418,11 @@ async def measure(url: str, n: int, seconds: float, server_pids: list[int] | Non
 class Server:
     """`formation-designer serve PRESET --port 0 --processes K` in a subprocess; url once it listens."""
 
-    def __init__(self, preset: str, processes: int = 1, timeout: float = 180.0):
-        cmd = [sys.executable, "-m", "app.cli", "serve", preset, "--port", "0", "--processes", str(processes)]
+    def __init__(self, preset: str, processes: int = 1, timeout: float = 180.0, lecture: bool = False):
+        """lecture: `serve --lecture` (one process); then ``lecturer_ws`` is the lecturer's websocket."""
+        cmd = [sys.executable, "-m", "app.cli", "serve", preset, "--port", "0",
+               *(["--lecture"] if lecture else ["--processes", str(processes)])]
+        self.lecturer_ws: str | None = None
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
                                      cwd=Path(__file__).resolve().parents[1])
@@ -431,9 +434,15 @@ class Server:
             assert self.proc.stdout is not None
             for ln in self.proc.stdout:
                 self.lines.append(ln.rstrip())
-                m = re.search(r"open (http://\S+?)/? in a browser", ln)
+                m = re.search(r"open (http://\S+?)/? in a browser", ln) or re.search(
+                    r"students open:\s+(http://\S+?)/?$", ln)
                 if m and self.url is None:
                     self.url = m.group(1)
+                    if not lecture:
+                        got.set()
+                w = re.search(r"\?websocket=(ws://\S+)", ln)
+                if w:
+                    self.lecturer_ws = w.group(1)
                     got.set()
             got.set()
         threading.Thread(target=drain, daemon=True).start()
@@ -457,6 +466,61 @@ class Server:
                 self.proc.kill()
                 self.proc.wait(10)
         return self.proc.returncode
+
+
+async def watch(url: str, lecturer_ws: str, n: int, seconds: float, server_pids: list[int] | None = None,
+                warm_t: float = TRAILS_FULL_S, timeout: float = 120.0, log=None) -> dict[str, Any]:
+    """A lecture (serve --lecture) watched by n viewers: the lecturer's tab plays the run (warmed up to warm_t
+    s first), the viewers only watch; measured for seconds s. Returns the server's CPU, what a viewer
+    receives and how far behind the lecturer's status a viewer's is."""
+    log = log or (lambda msg: None)
+    lecturer = Student(lecturer_ws, 0)
+    await lecturer.connect(timeout)
+    viewers = [Student(url, i + 1) for i in range(n)]
+    for v in viewers:
+        await v.connect(timeout)
+    log(f"the lecturer and {n} viewers open; warming up to t = {warm_t:g} s")
+    await warm_up(lecturer, warm_t, max(timeout, 30 * warm_t))
+    b0 = [(v.bytes_in, v.messages_in) for v in viewers]
+    load = [os.getloadavg()[0]]
+    cpu0, w0 = _cpu_seconds(server_pids or []), time.perf_counter()
+    lags: list[float] = []
+    while time.perf_counter() < w0 + seconds:
+        await asyncio.sleep(1.0)
+        if lecturer.status is not None:
+            lags += [lecturer.status.t - v.status.t for v in viewers if v.status is not None]
+    w1 = time.perf_counter()
+    cpu1 = _cpu_seconds(server_pids or [])
+    load.append(os.getloadavg()[0])
+    wall = w1 - w0
+    kbs = [(v.bytes_in - b[0]) / wall / 1e3 for v, b in zip(viewers, b0, strict=True)]
+    mps = [(v.messages_in - b[1]) / wall for v, b in zip(viewers, b0, strict=True)]
+    for s in [lecturer, *viewers]:
+        await s.close()
+    return {"viewers": n, "seconds": round(wall, 1), "warm_t": warm_t,
+            "server_cores": None if not server_pids else (cpu1 - cpu0) / wall,
+            "kB_s_per_viewer": round(sum(kbs) / n, 1) if n else None,
+            "messages_s_per_viewer": round(sum(mps) / n, 1) if n else None,
+            "viewer_lag_p95_s": percentile(lags, 95), "run_speed": run_speed(lecturer.statuses, w0, w1),
+            "load_1min": load}
+
+
+def lecture_bench(sizes: list[int], seconds: float = 60.0, warm_t: float = TRAILS_FULL_S,
+                  log=None) -> list[dict[str, Any]]:
+    """For each n in sizes: a fresh `serve --lecture`, the lecturer playing and n viewers (``watch``)."""
+    rows = []
+    duration = float(warm_t + seconds + 45.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        preset = classroom_preset(duration, tmp)
+        for n in sizes:
+            srv = Server(preset, lecture=True)
+            try:
+                assert srv.lecturer_ws is not None
+                rows.append({"duration": duration, **asyncio.run(watch(srv.ws_url, srv.lecturer_ws, n, seconds,
+                                                                       [srv.proc.pid], warm_t, log=log))})
+            finally:
+                srv.stop()
+    return rows
 
 
 def classroom_preset(duration: float, folder: str) -> str:

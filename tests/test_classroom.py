@@ -252,6 +252,22 @@ def test_bench_classroom_prints_the_table_with_targets(tmp_path):
     assert row["kB_s_per_client"] > 0 and row["messages_s_per_client"] > 0 and row["server_cores"] > 0
 
 
+def test_bench_lecture_viewers_follow_the_lecturers_run(tmp_path):
+    # guards: `bench --classroom N --lecture` end to end: serve --lecture, the lecturer's token read from its
+    # output, the lecturer's run playing, every viewer receiving it (one shared drawing)
+    out = tmp_path / "l.json"
+    p = subprocess.run([sys.executable, "-m", "app.cli", "bench", "--classroom", "3", "--lecture", "--seconds", "6",
+                        "--warm-up", "3", "--json", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout + p.stderr
+    for words in ("Lecture (serve --lecture)", "server CPU [cores]", "msg/s per viewer", "< 0.5 core"):
+        assert words in p.stdout, p.stdout
+    row = json.loads(out.read_text())["lecture"][0]
+    assert row["viewers"] == 3 and row["server_cores"] > 0
+    assert row["messages_s_per_viewer"] > 5 and row["kB_s_per_viewer"] > 0      # the viewers see the run move
+    assert row["viewer_lag_p95_s"] is not None and abs(row["viewer_lag_p95_s"]) < 2.0
+    assert row["run_speed"] is not None and row["run_speed"] > 0.5
+
+
 def test_bench_classroom_bad_arguments_exit_2():
     for args in (["--classroom", "0"], ["--classroom", "a,b"], ["--classroom", "2", "--seconds", "-1"]):
         p = subprocess.run([sys.executable, "-m", "app.cli", "bench", *args], cwd=ROOT, capture_output=True,

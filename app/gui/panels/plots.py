@@ -222,4 +222,4 @@ class PlotsPanel:
                 h.remove()
                 self.plots[spec.key] = self._make(spec, title, data, order)
             else:
-                h.data = data
+                h.data = data  # type: ignore[assignment]
