@@ -229,7 +229,10 @@ def test_one_process_is_todays_server(tmp_path):
         import psutil
         me = psutil.Process(srv.proc.pid)
         assert any(c.laddr.port == port and c.status == "LISTEN" for c in me.net_connections(kind="tcp"))
-        assert not [p for p in me.children(recursive=True) if "python" in p.name()]
+        # its children are the prediction workers (app.gui.predictor), none of them a designer on the port
+        listeners = [p for p in me.children(recursive=True)
+                     if any(c.laddr.port == port and c.status == "LISTEN" for c in p.net_connections(kind="tcp"))]
+        assert not listeners
     finally:
         assert srv.stop(timeout=60) == 0
 

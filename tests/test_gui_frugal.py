@@ -182,7 +182,7 @@ def test_prediction_pool_runs_only_the_newest_request(paper):
         pool.warm(paper)
         got: list[tuple[int, core.Result]] = []
         fails: list = []
-        pred = Predictor(lambda g, r, a, b: got.append((g, r)), lambda g, e: fails.append(e), pool=pool)
+        pred = Predictor(lambda g, r, a, b, part: got.append((g, r)), lambda g, e: fails.append(e), pool=pool)
         runs_in_flight = []
         real_run = pool.run
 
@@ -296,3 +296,34 @@ def test_prediction_workers_end_with_a_killed_server():
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_a_long_run_is_previewed_first_then_predicted_whole(paper):
+    """A run much longer than PREVIEW_S: its first PREVIEW_S s arrive first (the same bits as simulating them
+    here), then the whole run with its stability curves."""
+    from app.gui.predictor import PREVIEW_S, PredictionPool, Predictor
+    pool = PredictionPool(1)
+    try:
+        got: list = []
+        pred = Predictor(lambda g, r, a, b, part: got.append((g, r, a, part)), lambda g, e: got.append(e),
+                         pool=pool)
+        sc = paper.with_preset_changes(duration=120.0)
+        pred.request(sc)
+        end = time.monotonic() + 120
+        while len(got) < 2 and time.monotonic() < end:
+            time.sleep(0.02)
+        assert [g[3] for g in got] == [True, False] and [g[0] for g in got] == [1, 1]
+        first, whole = got[0][1], got[1][1]
+        assert first.t[-1] == pytest.approx(PREVIEW_S) and got[0][2] is None
+        assert np.array_equal(first.poses, core.simulate(sc.with_preset_changes(duration=PREVIEW_S)).poses)
+        assert whole.t[-1] == pytest.approx(120.0) and got[1][2] is not None
+        assert np.array_equal(whole.poses[:len(first.t)], first.poses)     # the preview is the run's beginning
+        got.clear()
+        pred.request(paper)                                                 # a short run: no preview
+        while not got and time.monotonic() < end:
+            time.sleep(0.02)
+        time.sleep(0.3)
+        assert [g[3] for g in got] == [False]
+        pred.close()
+    finally:
+        pool.close()

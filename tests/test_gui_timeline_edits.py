@@ -203,7 +203,7 @@ def _e1_drawn(s, columns, t):
     """Whether the e1 plot (re-made when the design gains a timeline: look it up anew) shows columns columns
     up to time t (s)."""
     d = s.views.panels.plots.plots["e1"].data
-    return len(d) == columns and abs(d[0][-1] - t) < 1e-9
+    return len(d) == columns and abs(d[0][-1] - t) < 1e-6         # float32 on the wire
 
 
 def test_timeline_edits_in_a_session_undo_and_refusals():

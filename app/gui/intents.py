@@ -302,6 +302,7 @@ class PredictionReady:
     result: Result
     radii: np.ndarray | None = None
     radii_nu: np.ndarray | None = None         # at N_u = 1..N
+    partial: bool = False                      # the first predictor.PREVIEW_S s of a long run; the rest follows
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,8 @@ from core import Result, Scenario
 from core.analysis import Analysis, analyze, radius_sweep
 
 SWEEP_R = np.logspace(0, 5, 41)      # R values of the stability curve
+PREVIEW_S = 30.0                    # s of a long run predicted first (and drawn) while the whole run follows
+WORKER_NICE, PREVIEW_NICE = 10, 5   # the workers give way to the server process that draws the pages
 SWEEP_MAX_FOLLOWERS = 30            # beyond, one curve costs seconds: not drawn
 POOL_SLOTS = 4096                   # sessions a pool tells apart (a slot per live session, reused)
 
@@ -41,16 +43,16 @@ class _Cancelled(Exception):
     pass
 
 
-def predict(sc: Scenario, stale: Callable[[], bool]) -> Prediction | None:
-    """The whole run of sc and its stability curves (radius at each SWEEP_R and at each N_u in 1..N; None with
-    more than SWEEP_MAX_FOLLOWERS followers); None if stale() turned true on the way."""
+def predict(sc: Scenario, stale: Callable[[], bool], sweeps: bool = True) -> Prediction | None:
+    """The whole run of sc and (sweeps) its stability curves (radius at each SWEEP_R and at each N_u in 1..N;
+    None with more than SWEEP_MAX_FOLLOWERS followers); None if stale() turned true on the way."""
     def progress(k: int, n: int) -> None:
         if stale():
             raise _Cancelled()
     try:
         res = core.simulate(sc, progress=progress)
         radii = radii_nu = None
-        if sc.M <= SWEEP_MAX_FOLLOWERS:
+        if sweeps and sc.M <= SWEEP_MAX_FOLLOWERS:
             radii = radius_sweep(sc, SWEEP_R, cancelled=stale)
             radii_nu = radius_sweep(sc, np.arange(1, sc.N + 1), stale, "Nu")
     except _Cancelled:
@@ -63,9 +65,13 @@ def predict(sc: Scenario, stale: Callable[[], bool]) -> Prediction | None:
 _LATEST: Any = None        # the pool's shared array of each slot's newest generation, in a worker process
 
 
-def _init_worker(latest: Any, owner: int) -> None:
+def _init_worker(latest: Any, owner: int, nice: int = 0) -> None:
     global _LATEST
     _LATEST = latest
+    try:
+        os.nice(nice)
+    except OSError:
+        pass
     threading.Thread(target=_watch_owner, args=(owner,), daemon=True, name="owner-watch").start()
 
 
@@ -83,8 +89,14 @@ def _watch_owner(owner: int) -> None:
             os._exit(0)
 
 
-def _predict_in_worker(slot: int, gen: int, sc: Scenario) -> Prediction | None:
-    return predict(sc, lambda: _LATEST[slot] != gen)
+def _predict_in_worker(slot: int, gen: int, sc: Scenario, sweeps: bool = True) -> Prediction | None:
+    return predict(sc, lambda: _LATEST[slot] != gen, sweeps)
+
+
+def preview_of(sc: Scenario) -> Scenario | None:
+    """The first PREVIEW_S s of a run much longer than that (predicted first, so that a long run's thin lines
+    answer an edit at once), else None."""
+    return sc.with_preset_changes(duration=PREVIEW_S) if sc.duration > 1.5 * PREVIEW_S else None
 
 
 class PredictionPool:
@@ -102,7 +114,10 @@ class PredictionPool:
         self._free = list(range(POOL_SLOTS - 1, -1, -1))
         self._lock = threading.Lock()
         self._ex = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init_worker,
-                                      initargs=(self._latest, os.getpid()))
+                                      initargs=(self._latest, os.getpid(), WORKER_NICE))
+        # previews of long runs in a worker of their own, so that they never wait behind whole runs
+        self._quick = ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker,
+                                          initargs=(self._latest, os.getpid(), PREVIEW_NICE))
 
     def slot(self) -> int | None:
         """A slot for a new session (None: all taken; that session predicts in its own thread)."""
@@ -123,6 +138,10 @@ class PredictionPool:
         """Compute gen's prediction in a worker process and wait for it (None: a newer request came)."""
         return self._ex.submit(_predict_in_worker, slot, gen, sc).result()
 
+    def preview(self, slot: int, gen: int, sc: Scenario) -> Prediction | None:
+        """Predict sc (a preview_of: short, no stability curves) in the previews' worker and wait for it."""
+        return self._quick.submit(_predict_in_worker, slot, gen, sc, False).result()
+
     def analyze(self, sc: Scenario, done: Callable[[Analysis | None, BaseException | None], None]) -> None:
         """core.analysis.analyze(sc) in a worker process; done(analysis, None) or done(None, error) is called
         from the pool's thread when it is ready."""
@@ -136,7 +155,8 @@ class PredictionPool:
     def warm(self, sc: Scenario) -> None:
         """Start the workers and load the compiled kernels there now (a short run), not at the first edit."""
         short = sc.with_preset_changes(duration=3 * sc.T)
-        for f in [self._ex.submit(_predict_in_worker, 0, 0, short) for _ in range(self.workers)]:
+        futures = [self._ex.submit(_predict_in_worker, 0, 0, short) for _ in range(self.workers)]
+        for f in [*futures, self._quick.submit(_predict_in_worker, 0, 0, short, False)]:
             f.result()
 
     def close(self) -> None:
@@ -144,16 +164,18 @@ class PredictionPool:
         for i in range(POOL_SLOTS):
             self._latest[i] = -1
         self._ex.shutdown(wait=False, cancel_futures=True)
+        self._quick.shutdown(wait=False, cancel_futures=True)
 
 
 class Predictor:
     """One background thread per session; ``request`` returns the generation number of the request."""
 
-    def __init__(self, deliver: Callable[[int, Result, np.ndarray | None, np.ndarray | None], None],
+    def __init__(self, deliver: Callable[[int, Result, np.ndarray | None, np.ndarray | None, bool], None],
                  fail: Callable[[int, BaseException], None],
                  name: str = "predict", pool: PredictionPool | None = None):
-        """deliver(gen, result, radii, radii_nu) a finished run, the radius at each SWEEP_R and at each N_u in
-        1..N (None: too many robots);
+        """deliver(gen, result, radii, radii_nu, partial) a finished run, the radius at each SWEEP_R and at each
+        N_u in 1..N (None: too many robots); partial: the first PREVIEW_S s of a long run (in a pool: its
+        preview comes first, the whole run after);
         fail(gen, error) a run that raised (both called from this thread);
         pool: worker processes to compute in (None: this thread)."""
         self._deliver = deliver
@@ -209,6 +231,10 @@ class Predictor:
                 out = None
                 if self._pool is not None and slot is not None:
                     try:
+                        short = preview_of(sc)
+                        first = None if short is None else self._pool.preview(slot, gen, short)
+                        if first is not None and not self._stale(gen):
+                            self._deliver(gen, first[0], None, None, True)
                         out = self._pool.run(slot, gen, sc)
                     except BrokenProcessPool:      # a worker died (killed, out of memory): go on in this thread
                         self._pool = None
@@ -219,4 +245,4 @@ class Predictor:
                     self._fail(gen, e)
                 continue
             if out is not None and not self._stale(gen):
-                self._deliver(gen, *out)
+                self._deliver(gen, *out, False)

@@ -84,7 +84,8 @@ class Session:
         self.views.rebuild(preset, self.scenario, self.view)
         self.views.fit_camera(preset, "run", self.live, None)        # the grid for the whole run
         designing.set_view(self, it.SetView("follow"))              # then the formation, large, followed
-        self.predictor = Predictor(lambda gen, res, r, r_nu: self.post(it.PredictionReady(gen, res, r, r_nu)),
+        self.predictor = Predictor(lambda gen, res, r, r_nu, part: self.post(it.PredictionReady(gen, res, r, r_nu,
+                                                                                               part)),
                                    lambda gen, e: self.post(it.PredictionFailed(gen, e)),
                                    name=f"predict-{self.client_id}", pool=getattr(designer, "predictions", None))
         designing.show_design(self)
@@ -319,9 +320,11 @@ class Session:
     def _prediction_ready(self, i: it.PredictionReady) -> None:
         if i.gen < self.pred_gen_drawn or i.result.scenario.M != self.scenario.M:
             return
-        self.views.show_prediction(i.result, self.view.show["prediction"])
-        self.views.panels.analysis.show_stability(i.radii, i.radii_nu, self.scenario)
-        self.pred_gen_drawn, self.pred_result = i.gen, i.result
+        self.views.show_prediction(i.result, self.view.show["prediction"], i.partial)
+        self.pred_gen_drawn = i.gen
+        if not i.partial:                 # a preview draws the lines; the curve and the kept run wait for all
+            self.views.panels.analysis.show_stability(i.radii, i.radii_nu, self.scenario)
+            self.pred_result = i.result
         if self._drag_end is not None and i.gen >= self._drag_end[0]:
             self.latencies.append(time.perf_counter() - self._drag_end[1])
             self._drag_end = None

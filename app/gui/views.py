@@ -223,12 +223,13 @@ class Views:
             self.panels.analysis.show_run(sim.t, sim.k, sc.steps, live.shape_now(), live.consensus_now,
                                           live.settling_time(), dev, last, [(c.t, c.words) for c in live.contacts])
 
-    def show_prediction(self, res: Result | None, visible: bool) -> None:
-        """Draw a new predicted run (res), or only show / hide the one drawn (res None)."""
+    def show_prediction(self, res: Result | None, visible: bool, partial: bool = False) -> None:
+        """Draw a new predicted run (res; partial: its first part, the rest is being computed), or only show /
+        hide the one drawn (res None)."""
         with self.client.atomic():
             self.scene.show_prediction(None if res is None else prediction_paths(res), visible)
         if res is not None:
-            self.panels.analysis.show_prediction(res)
+            self.panels.analysis.show_prediction(res, partial)
 
     # ------------------------------------------------------------------ camera
 

@@ -68,8 +68,12 @@ class AnalysisPanel:
         """Say that a new predicted run is being computed."""
         set_if_changed(self.prediction, "content", "*Predicted run: computing…*")
 
-    def show_prediction(self, res: Result) -> None:
-        """The predicted run's verdict and key figures."""
+    def show_prediction(self, res: Result, partial: bool = False) -> None:
+        """The predicted run's verdict and key figures (partial: of its first part, the whole run follows)."""
+        if partial:
+            set_if_changed(self.prediction, "content", f"#### Predicted run (thin lines)\n*The first "
+                           f"{res.scenario.duration:g} s are drawn; the whole run is being computed…*")
+            return
         try:
             summ = metrics.summarize(res)
             div, why = metrics.diverged(res)
