@@ -18,6 +18,7 @@ import viser
 
 from core import Preset
 
+from . import intents as it
 from .session import Session
 
 if TYPE_CHECKING:
@@ -130,6 +131,9 @@ class Lecture:
         self._banners: dict[int, Any] = {}
         self.client = BroadcastClient(self)
         self.session = Session(designer, self.client, preset, allowed=self.is_lecturer)   # type: ignore[arg-type]
+        # the whole run in view, the camera still: following the leader would move every watcher's camera
+        # every frame (two messages per tab per frame); the lecturer can still choose to follow
+        self.session.post(it.SetView("run"))
         self.forks = _Designer(preset, host=designer.host, port=fork_port, start_from=lambda: self.session.preset,
                                pool=designer.predictions)
 
