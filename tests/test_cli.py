@@ -471,11 +471,14 @@ def fake_modules(monkeypatch):
     import types
 
     import app
+    import app.animation  # noqa: F401  (the parser's --gif options import it, and it imports app.gui.look:
+    #                                   loaded now, before app.gui is faked, whatever ran before this test)
     calls = {}
 
-    def serve(preset_path, host="127.0.0.1", port=8080, processes=1):
+    def serve(preset_path, host="127.0.0.1", port=8080, processes=1, lecture=False):
         calls["serve"] = (preset_path, host, port)
         calls["processes"] = processes
+        calls["lecture"] = lecture
         return 0
 
     def bench_main(argv):
@@ -511,6 +514,18 @@ def test_serve_processes_option(fake_modules, capsys):
             main(["serve", "--processes", bad])
         assert e.value.code == 2
         assert "--processes" in capsys.readouterr().err and "serve" not in fake_modules
+
+
+def test_serve_lecture_option(fake_modules, capsys):
+    # guards: --lecture reaches gui.serve in one process; with --processes K > 1 it is bad input, no server
+    from app.cli import main
+    assert main(["serve", "--lecture"]) == 0
+    assert fake_modules["lecture"] is True and fake_modules["processes"] == 1
+    assert main(["serve"]) == 0 and fake_modules["lecture"] is False
+    fake_modules.clear()
+    assert main(["serve", "--lecture", "--processes", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "--processes" in err and "--lecture" in err and "serve" not in fake_modules
 
 
 def test_serve_with_preset(fake_modules):

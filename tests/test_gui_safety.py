@@ -129,9 +129,10 @@ def test_contacts_marked_in_the_scene_status_and_plot(bodies):
     t, pair, two_r, clear, zero = s.views.panels.plots.plots["gaps"].data
     P = np.concatenate([s.sim.history("poses")[:, :, :2], s.sim.history("leader")[:, None, :2]], axis=1)
     D = np.linalg.norm(P[:, :, None] - P[:, None], axis=-1) + np.where(np.eye(6, dtype=bool), np.inf, 0)
-    k = np.searchsorted(s.sim.history("t"), t - 1e-9)
+    ts = s.sim.history("t")                     # the plot's data are float32 on the wire: nearest sample
+    k = np.clip(np.searchsorted(ts, np.asarray(t, float) - 1e-4), 0, len(ts) - 1)
     scale = 1.0 if np.nanmax(pair) >= 0.05 else 1e3
-    assert np.allclose(pair / scale, D.min(axis=(1, 2))[k], atol=1e-9)
+    assert np.allclose(pair / scale, D.min(axis=(1, 2))[k], rtol=1e-6, atol=1e-7)
     assert np.allclose(two_r / scale, 0.1) and np.nanmin(clear) < 0 and np.allclose(zero, 0)
 
 
