@@ -51,6 +51,7 @@ RUN_LABEL, SCHEME_LABEL, SPEED_LABEL = "Run", "Scheme", "Speed"
 # on under both (with 'hold' it diverges and the designer stops the run).
 EDIT_SCHEMES = ("exchange", "drop")
 STATUS_RE = re.compile(r"\*\*t = (-?[0-9.]+) s\*\* / [^·\n]* · ([^·\n]+)")
+WARM_SPEED = "8x"                        # the warm-up's speed: overshoots warm_t by 8x the status' lag
 TRAILS_FULL_S = 150.0                    # app.gui.live.TRAIL_CAP periods of T = 0.1 s: trails are full
 CAMERA = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [0.0, -5.0, 7.5], "fov": 0.9,
           "near": 0.01, "far": 1000.0, "image_height": 800, "image_width": 1280, "look_at": [0.0, 0.0, 0.0],
@@ -260,13 +261,17 @@ async def _timed(rec: Record, what: str, out: list[float], s: Student, act, pred
 
 
 async def warm_up(s: Student, warm_t: float, timeout: float) -> None:
-    """Play at the fastest speed until the run's time reaches warm_t s (trails and plots full), then 1x."""
-    fastest = s.handle("GuiDropdownMessage", SPEED_LABEL)["props"]["options"][-1]
+    """Play at WARM_SPEED until the run's time reaches warm_t s (trails and plots full), then 1x. Not 'max': there
+    the paper's run plays some 50 s a second, and the status (1 Hz while playing) could first show a time
+    well past warm_t, or the end of a short run."""
     if warm_t > 0:
-        await s.set_value("GuiDropdownMessage", SPEED_LABEL, fastest)
+        await s.set_value("GuiDropdownMessage", SPEED_LABEL, WARM_SPEED)
     await s.click("Play")
     await s.wait_for(s.playing, timeout, "the run to start")
-    await s.wait_for(lambda: s.status is not None and s.status.t >= warm_t, timeout, f"the run at t = {warm_t:g} s")
+    await s.wait_for(lambda: s.status is not None and (s.status.t >= warm_t or s.status.state == "finished"),
+                     timeout, f"the run at t = {warm_t:g} s")
+    if s.status is not None and s.status.state == "finished":
+        raise RuntimeError(f"student {s.index}: the run ended while warming up to t = {warm_t:g} s")
     await s.set_value("GuiDropdownMessage", SPEED_LABEL, "1x")
     await s.wait_for(lambda: "speed 1x" in s.status_text, timeout, "speed 1x")
 

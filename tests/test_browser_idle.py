@@ -29,7 +29,8 @@ def _count_sent(seconds: float) -> collections.Counter:
 def test_a_hidden_page_is_not_drawn_and_is_drawn_again_when_back(tab):
     page, s = tab
     reset(page, s)
-    assert page.get_by_text("Page on screen").count() == 0 or not page.get_by_text("Page on screen").is_visible()
+    probe = page.get_by_text("Page on screen")
+    wait_for(lambda: probe.count() == 0 or not probe.is_visible(), 5, what="the page to hide its probe")
     click_run(page, "Play")
     wait_for(lambda: s.sim_t > 0.5, 30, what="the run to play")
     playing = _count_sent(2.0)

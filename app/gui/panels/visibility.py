@@ -33,6 +33,8 @@ function sync() {
   if ((document.visibilityState === 'visible') !== input.checked) input.click();
 }
 document.addEventListener('visibilitychange', sync);
+var early = 0;
+(function soon(){ if (!box() && ++early < 100) setTimeout(soon, 50); })();
 setInterval(function(){ box(); sync(); }, 2000);
 })()">""".replace("__LABEL__", LABEL)
 
