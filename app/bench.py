@@ -33,6 +33,8 @@ from core.controller import Controller, SubSolver
 from core.metrics import summarize
 from core.solvers import gpnn_factor, gpnn_solve, solve_enumerate
 
+from .arg_types import number, whole_list
+
 PRESETS = presets_dir()
 
 
@@ -344,24 +346,11 @@ def table(rows, cols, title):
     return "\n".join(lines)
 
 
-def _sizes(text: str) -> list[int]:
-    try:
-        ns = [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a list of session counts such as 1,5,10") from None
-    if not ns or not all(1 <= n <= 200 for n in ns):
-        raise argparse.ArgumentTypeError(f"'{text}': give session counts from 1 to 200")
-    return ns
+SESSIONS = whole_list("session counts", 1, 200)
+PROCESSES = whole_list("process counts", 1, 64)
 
 
-def _positive(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not 0 < x < 1e5:
-        raise argparse.ArgumentTypeError(f"'{text}' must be > 0")
-    return x
+SECONDS = number("a number of seconds", 0.0, 1e5)
 
 
 # (key, measure, column heading); the target, where it sets one, is app.classroom.TARGETS[key]
@@ -465,11 +454,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")
     ap.add_argument("--repeats", type=int, default=None)
-    ap.add_argument("--classroom", type=_sizes, metavar="N[,N...]",
+    ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
                     help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
-    ap.add_argument("--processes", type=_sizes, default=[1], metavar="K[,K...]",
+    ap.add_argument("--processes", type=PROCESSES, default=[1], metavar="K[,K...]",
                     help="--classroom: server processes on the one port (default 1; a list: each, side by side)")
-    ap.add_argument("--seconds", type=_positive, default=60.0, metavar="S",
+    ap.add_argument("--seconds", type=SECONDS, default=60.0, metavar="S",
                     help="--classroom: measured wall seconds per classroom (default 60)")
     ap.add_argument("--warm-up", type=float, default=150.0, metavar="T",
                     help="--classroom: play each run at the fastest speed to T simulated s first, so that trails "

@@ -24,6 +24,7 @@ from core.metrics import deviation_text, network_text, safety_text
 from core.preset import PresetError
 
 from . import share
+from .arg_types import number, whole
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -55,34 +56,13 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
-def _duration(text: str) -> float:
-    try:
-        d = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
-    if not math.isfinite(d) or d <= 0:
-        raise argparse.ArgumentTypeError(f"'{text}' must be a finite number of seconds > 0")
-    return d
+_duration = number("a number of seconds")
 
 
-def _port(text: str) -> int:
-    try:
-        p = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a port number") from None
-    if not 0 <= p <= 65535:
-        raise argparse.ArgumentTypeError(f"{p} is not a port number (0..65535)")
-    return p
+_port = whole("a port number", 0, 65535)
 
 
-def _processes(text: str) -> int:
-    try:
-        k = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of processes") from None
-    if not 1 <= k <= 64:
-        raise argparse.ArgumentTypeError(f"{k} processes: give 1 to 64")
-    return k
+_processes = whole("a number of processes", 1, 64)
 
 
 def default_processes() -> int:

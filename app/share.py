@@ -15,20 +15,15 @@ import math
 import time
 from pathlib import Path
 
+from .arg_types import number
+
 REPLAY_NAME = "replay.html"
 GIF_NAME = "animation.gif"
 MP4_NAME = "animation.mp4"
 MAX_FPS = 60.0
 
 
-def _fps(text: str) -> float:
-    try:
-        f = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of frames per second") from None
-    if not math.isfinite(f) or not 0 < f <= MAX_FPS:
-        raise argparse.ArgumentTypeError(f"'{text}' must be a frame rate > 0 and <= {MAX_FPS:g} per second")
-    return f
+_fps = number("a frame rate", 0.0, MAX_FPS, rule=f"> 0 and <= {MAX_FPS:g} per second")
 
 
 def _size(text: str) -> tuple[int, int]:

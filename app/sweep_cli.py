@@ -13,7 +13,6 @@ spec, checks the folder, shows the progress and writes the files of DIR:
 """
 from __future__ import annotations
 
-import argparse
 import io
 import json
 import os
@@ -24,6 +23,8 @@ from importlib import metadata
 from pathlib import Path
 
 from core.preset import atomic_write
+
+from .arg_types import whole
 
 RESULTS_CSV = "results.csv"
 RESULTS_PARQUET = "results.parquet"
@@ -53,14 +54,7 @@ def add_parser(sub) -> None:
                    help="also keep each run's preset, summary and trajectory in DIR/runs/<id>/")
 
 
-def _workers(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if not 0 <= n <= 1024:
-        raise argparse.ArgumentTypeError(f"{n} must be from 0 to 1024")
-    return n
+_workers = whole("a number of workers", 0, 1024)
 
 
 def versions() -> dict[str, str | None]:

@@ -179,6 +179,60 @@ def test_everything_delivered_through_the_network_path_is_the_perfect_run(paper)
         assert np.allclose(res.v, ref.v, atol=1e-7, rtol=0)
 
 
+@pytest.mark.parametrize("frame", ["world", "leader_start"])
+def test_drop_with_delay_one_is_the_perfect_drop_run(paper, frame):
+    """'drop' predicts a neighbour as standing at its current xi, and a message one period old, dead-reckoned
+    with the sender's inputs over that period, is its current pose exactly (the same arcs as the simulation).
+    So with every message late by one period the run is the perfect 'drop' run, to rounding, in either frame
+    (leader_start: the leader starts away from the origin, so the estimate must be shifted like the truth)."""
+    base = paper.with_preset_changes(duration=10.0, coordination={"scheme": "drop"}, mpc={"R": 1000.0, "frame": frame})
+    ref = run(base)
+    res = run(base.with_preset_changes(network={"delay": 1}))
+    assert res.network["max_age"] == 1 and res.network["lost"] == 0
+    assert np.abs(res.poses - ref.poses).max() < 1e-11
+    assert np.abs(res.v - ref.v).max() < 1e-11 and np.abs(res.omega - ref.omega).max() < 1e-11
+    assert np.abs(res.poses[-1] - res.poses[0]).max() > 1.0            # the robots did move
+
+
+@pytest.mark.parametrize("scheme", ["hold", "exchange"])
+def test_stale_neighbours_are_predicted_from_their_dead_reckoned_pose_with_inputs_held(paper, scheme):
+    """delay 1: at period k a receiver knows follower j by its message of k-1. Its heading prediction is
+    omega_j(k-1) held ('hold') or j's plan of k-1 aligned to now: shifted one period, its last entry held
+    ('exchange'); its xi prediction is j's pose of k-1 moved
+    on one period with (v_j, omega_j)(k-1), transformed with j's offset and propagated N periods with those
+    inputs held (docs/NETWORK.md). Checked against that rule computed here from the run's own record."""
+    from core.model import propagate_xi_physical, transform
+    sc = paper.with_preset_changes(duration=2.0, coordination={"scheme": scheme}, mpc={"R": 1000.0},
+                                   network={"delay": 1})
+    sim = Simulation(sc)
+    net = sim.controller.net
+    seen: list[np.ndarray] = []
+    neighbours = net.neighbours
+    net.neighbours = lambda stale: (seen.append(stale.copy()), neighbours(stale))[1]
+    plans = []
+    real_send = net.send
+
+    def send(omega, v, plan, vL, wL):
+        plans.append(plan.copy())
+        return real_send(omega, v, plan, vL, wL)
+    net.send = send
+    res = sim.run()
+    fl = net.src < sc.M
+    j = net.src[fl]
+    N, T, a = sc.N, sc.T, sc.alpha
+    for k in range(2, res.steps):
+        heading, lateral = seen[2 * k], seen[2 * k + 1]
+        w, v = res.omega[k - 1, j], res.v[k - 1, j]
+        want_h = (np.c_[plans[k - 1][j][:, 1:], plans[k - 1][j][:, -1:]] if scheme == "exchange"
+                  else np.repeat(w[:, None], N, axis=1))
+        assert np.allclose(heading, want_h, atol=1e-14, rtol=0), k
+        P = unicycle_step(res.poses[k - 1, j], v, w, T)
+        xi = transform(P, sc.offsets[j], a, 1.0)[:, 1:]
+        want_l = propagate_xi_physical(xi, v, w, N, T, a, 1.0).reshape(len(j), 2 * N)
+        assert np.allclose(lateral, want_l, atol=1e-12, rtol=0), k
+    assert np.abs(seen[-1] - np.repeat(seen[-1][:, :2], N, axis=1)).max() > 1e-4   # the prediction moves
+
+
 # ---------------------------------------------------------------- repeatability and counts in a run
 
 def test_same_seed_same_csv_other_seed_different(paper):
