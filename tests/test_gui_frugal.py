@@ -15,6 +15,7 @@ import core
 from app.gui import design_edits as gd
 from app.gui import live as live_mod
 from app.gui import scene as scene_mod
+from app.gui import trails as trails_mod
 
 
 @pytest.fixture(scope="module")
@@ -58,13 +59,13 @@ def _view(server, sc):
 def test_trail_pieces_are_sent_once_and_draw_the_record(server, paper):
     live = live_mod.LiveRun(paper)
     view = _view(server, paper)
-    P = scene_mod.TRAIL_PIECE
+    P = trails_mod.PIECE
     with sent() as count:
         for _ in range(4 * P + 7):
             live.step()
-            view.show_trails(live.trail_window(), live)
+            view.trails.show(live.trail_window(), live)
     k = live.sim.k
-    assert sorted(view.trail_pieces) == list(range(k // P))
+    assert sorted(view.trails.pieces) == list(range(k // P))
     creations = {n: c for (t, n), c in count.items() if t == "LineSegmentsMessage"}
     assert creations == {f"/trails/piece{c}": 1 for c in range(k // P)}          # each piece sent once
     updates = [(t, n) for (t, n) in count if n and n.startswith("/trails/piece")
@@ -73,11 +74,11 @@ def test_trail_pieces_are_sent_once_and_draw_the_record(server, paper):
     # the pieces and the head together are the record's path of every robot, sample by sample
     xy = np.concatenate([live.sim.history("poses")[:, :, :2], live.sim.history("leader")[:, None, :2]], axis=1)
     R = xy.shape[1]
-    for c, piece in view.trail_pieces.items():
+    for c, piece in view.trails.pieces.items():
         seg = np.asarray(piece.points).reshape(R, P, 2, 3)
         assert np.allclose(seg[:, :, 0, :2], np.swapaxes(xy[c * P:(c + 1) * P], 0, 1), atol=1e-6)
         assert np.allclose(seg[:, :, 1, :2], np.swapaxes(xy[c * P + 1:(c + 1) * P + 1], 0, 1), atol=1e-6)
-    head = np.asarray(view.trails.points).reshape(R, P, 2, 3)
+    head = np.asarray(view.trails.head.points).reshape(R, P, 2, 3)
     n_head = k - (k // P) * P                                   # segments since the last whole piece
     assert np.allclose(head[:, :n_head, 1, :2], np.swapaxes(xy[(k // P) * P + 1:], 0, 1), atol=1e-6)
     assert np.allclose(head[:, n_head:, 1, :2], xy[-1][:, None, :], atol=1e-6)   # padded with the last point
@@ -87,15 +88,15 @@ def test_trail_pieces_leave_from_the_old_end_and_a_new_run_clears_them(server, p
     monkeypatch.setattr(live_mod, "TRAIL_CAP", 60)
     live = live_mod.LiveRun(paper)
     view = _view(server, paper)
-    P = scene_mod.TRAIL_PIECE
+    P = trails_mod.PIECE
     for _ in range(6 * P):
         live.step()
-        view.show_trails(live.trail_window(), live)
+        view.trails.show(live.trail_window(), live)
     k0 = live.sim.k - 59                                       # the window's first sample
-    assert min(view.trail_pieces) == -(-k0 // P) and max(view.trail_pieces) == live.sim.k // P - 1
+    assert min(view.trails.pieces) == -(-k0 // P) and max(view.trails.pieces) == live.sim.k // P - 1
     fresh = live_mod.LiveRun(paper)
-    view.show_trails(fresh.trail_window(), fresh)
-    assert view.trail_pieces == {}
+    view.trails.show(fresh.trail_window(), fresh)
+    assert view.trails.pieces == {}
 
 
 def test_a_formation_holding_its_shape_moves_with_about_two_messages(server, paper):

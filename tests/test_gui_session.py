@@ -691,7 +691,7 @@ def test_presentation_mode_and_log_scale(session):
     s.wait_idle()
     assert s.views.presentation_css.visible and s.view.follow
     assert s.views.scene.size > 1.3 * size0 and s.views.scene.robots[0].label.font_screen_scale > label0
-    assert s.views.scene.trails.thickness > 3.5
+    assert s.views.scene.trails.head.thickness > 3.5
     s.post(it.SetPresentation(False))
     s.wait_idle()
     assert not s.views.presentation_css.visible and abs(s.views.scene.size - size0) < 1e-12

@@ -2,14 +2,13 @@
 
 Top-down: grid in metres; under /slots (a frame that sits at the leader) the oriented bodies R1..RM and
 the leader as one batched mesh, their labels, the slot gizmos, the edge arrows j -> i and the scale bar;
-start-pose gizmos; trails as frozen pieces plus a short growing head, the predicted run as line segments;
+start-pose gizmos; the trails (app.gui.trails), the predicted run as line segments;
 with a safety section the bodies' true extent as discs (one batched mesh), the obstacles (a disc under
 a gizmo each) and the contacts as red marks.
 
 What a frame sends is kept small (issue 11): the robots are drawn relative to the leader, so a formation
 that holds its shape moves with one message for /slots and one for the headings; positions, labels and
-arrows are sent only when they moved by more than MOVE_TOL body sizes, and a trail piece once frozen is
-never sent again.
+arrows are sent only when they moved by more than MOVE_TOL body sizes.
 """
 from __future__ import annotations
 
@@ -45,6 +44,7 @@ from .look import (
     Z_START_GIZMO,
     yaw_wxyz,
 )
+from .trails import Trails
 
 # (which gizmo: 'slot', 'start' or 'obstacle', robot or obstacle (None: the leader's start), phase, xy m,
 # perf_counter time)
@@ -55,7 +55,6 @@ MOVE_TOL = 0.02          # body sizes a robot or arrow moves before it is sent a
 LABEL_TOL = 0.15         # body sizes a label moves before it is sent again (a name may trail its body a little;
                          # in a transient the labels were most of a frame's messages)
 YAW_TOL = 0.005          # rad a heading turns before it is sent again
-TRAIL_PIECE = 25         # samples per frozen trail piece
 
 
 @dataclass
@@ -104,9 +103,7 @@ class SceneView:
         empty = np.zeros((1, 2, 3), np.float32)
         self.prediction = sc.add_line_segments("/prediction", empty, (0, 0, 0), thickness=2.5,
                                                thickness_units="screen", visible=False)
-        self.trail_root = sc.add_frame("/trails", show_axes=False)
-        self.trails = sc.add_line_segments("/trails/head", empty, (0, 0, 0), thickness=3.5, thickness_units="screen",
-                                           visible=False)
+        self.trails = Trails(sc)
         self.ghost = sc.add_line_segments("/ghost", empty, (150, 150, 150), thickness=2.0, thickness_units="screen",
                                           visible=False)
         self.edges: viser.ArrowsHandle | None = None
@@ -124,8 +121,6 @@ class SceneView:
                                               thickness=4.0, thickness_units="screen")
         self.scale_label = sc.add_label("/slots/scale/label", "", anchor="top-center",
                                         font_screen_scale=LABEL_SCALE, position=(0, 0, 0.05))
-        self.trail_pieces: dict[int, viser.LineSegmentsHandle] = {}   # piece c: samples c P .. (c + 1) P
-        self._trail_run: object = None
         self.robots: list[RobotNodes] = []
         self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
         self.obstacles: list[ObstacleNodes] = []
@@ -155,9 +150,7 @@ class SceneView:
     def set_emphasis(self, factor: float) -> None:
         """Bodies, arrows and lines factor times thicker, labels larger (applied by the next show_design)."""
         self.emphasis = factor
-        self.trails.thickness = 3.5 * factor
-        for piece in self.trail_pieces.values():
-            piece.thickness = 3.5 * factor
+        self.trails.set_emphasis(factor)
         self.prediction.thickness = 2.5 * factor
         for lab in [self.leader_label, self.scale_label, *(r.label for r in self.robots)]:
             lab.font_screen_scale = LABEL_SCALE * (1 + (factor - 1) * 1.5)
@@ -170,7 +163,7 @@ class SceneView:
         for old in (self.leader_start, self.bodies, self.warn, self.discs):
             if old is not None:
                 old.remove()
-        self.clear_trails()
+        self.trails.clear()
         sc = self.sc
         s = self.size = look.body_size(p) * self.emphasis
         label_scale = LABEL_SCALE * (1 + (self.emphasis - 1) * 1.5)
@@ -394,49 +387,6 @@ class SceneView:
         self._edge_size = s
         if not self.edges.visible:
             self.edges.visible = True
-
-    def clear_trails(self) -> None:
-        """Remove every frozen trail piece (a new run, a new team)."""
-        for piece in self.trail_pieces.values():
-            piece.remove()
-        self.trail_pieces = {}
-        self._trail_run = None
-
-    def show_trails(self, window: tuple[int, np.ndarray] | None, run: object = None) -> None:
-        """Trails from window = (index of its first sample, positions (n, M + 1, 2) m, the leader last) of the
-        run ``run``, or hide them (None). Whole pieces of TRAIL_PIECE samples are frozen: each is sent once;
-        only the head (the samples since the last whole piece, always TRAIL_PIECE segments) is resent."""
-        if window is None:
-            if self.trail_root.visible:
-                self.trail_root.visible = False
-            return
-        k0, xy = window
-        if run is not self._trail_run or (self.trail_pieces and len(next(iter(self.trail_pieces.values())).colors)
-                                          != xy.shape[1] * TRAIL_PIECE):
-            self.clear_trails()
-            self._trail_run = run
-        P = TRAIL_PIECE
-        k1 = k0 + len(xy) - 1
-        first, end = -(-k0 // P), k1 // P          # pieces first .. end - 1 lie wholly inside the window
-        cols = look.robot_colors(xy.shape[1] - 1)
-        for c in [c for c in self.trail_pieces if not first <= c < end]:
-            self.trail_pieces.pop(c).remove()
-        for c in range(first, end):
-            if c not in self.trail_pieces:
-                seg, cs = look.polyline_segments(xy[c * P - k0:(c + 1) * P - k0 + 1], cols, look.Z_TRAIL)
-                self.trail_pieces[c] = self.sc.add_line_segments(
-                    f"/trails/piece{c}", seg, cs, thickness=3.5 * self.emphasis, thickness_units="screen")
-        head = xy[max(end * P, k0) - k0:]
-        if len(head) < P + 1:                      # a fixed size: the colours never change, only the points
-            head = np.concatenate([head, np.repeat(head[-1:], P + 1 - len(head), axis=0)])
-        seg, cs = look.polyline_segments(head, cols, look.Z_TRAIL)
-        self.trails.points = seg
-        if len(self.trails.colors) != len(cs):
-            self.trails.colors = cs
-        if not self.trails.visible:
-            self.trails.visible = True
-        if not self.trail_root.visible:
-            self.trail_root.visible = True
 
     def show_prediction(self, paths: list[np.ndarray] | None, visible: bool) -> None:
         """The predicted run (M + 1 paths (n, 2) m, the leader last) as thin light lines."""

@@ -178,7 +178,7 @@ class Views:
                 look = np.r_[np.asarray(sim.leader[:2], float), 0.0] + look_off
                 self._camera(look + cam_off, look)
             if trails:
-                self.scene.show_trails(live.trail_window(upto) if view.show["trails"] else None, live)
+                self.scene.trails.show(live.trail_window(upto) if view.show["trails"] else None, live)
             marks = live.contacts_until(None if upto is None else float(sim.history("t")[upto]))
             if (len(marks), id(live.contacts)) != self._marks:
                 self._marks = (len(marks), id(live.contacts))
