@@ -19,6 +19,7 @@ import pytest
 import zstandard
 
 from app import classroom as cr
+from app import page_client as pc
 
 ROOT = Path(__file__).resolve().parents[1]
 WAIT = 180.0        # s: generous, the CI machine is loaded
@@ -41,12 +42,12 @@ def test_decode_frame_reads_messages_and_buffer_lengths():
     msgs = [{"type": "GuiUpdateMessage", "uuid": "u1", "updates": {"_markdown": "**t = 3.4 s** / 90 s · running"}},
             {"type": "SceneNodeUpdateMessage", "name": "/prediction",
              "updates": {"points": {"__binary_index": 0, "dtype": "<f4"}}}]
-    got, lengths = cr.decode_frame(_frame(msgs, [pts]))
+    got, lengths = pc.decode_frame(_frame(msgs, [pts]))
     assert got == msgs and lengths == [240]
 
 
 def test_student_reads_status_title_handles_and_predictions():
-    s = cr.Student("ws://unused")
+    s = pc.Student("ws://unused")
     s._apply({"type": "GuiMarkdownMessage", "uuid": "m1", "props": {"order": 1, "_markdown": "", "visible": True}},
              1.0, [])
     s._apply({"type": "GuiButtonGroupMessage", "uuid": "b1", "value": "Play",
@@ -57,16 +58,16 @@ def test_student_reads_status_title_handles_and_predictions():
               "updates": {"_markdown": "### Mine\n5 followers · scheme *drop* · solver *gpnn*"}}, 2.0, [])
     assert s.status is not None and (s.status.t, s.status.state, s.status.at) == (12.5, "paused", 2.0)
     assert "scheme *drop*" in s.title and s.handle("GuiButtonGroupMessage", "Run")["uuid"] == "b1"
-    upd = {"type": "SceneNodeUpdateMessage", "name": cr.PREDICTION_NODE,
+    upd = {"type": "SceneNodeUpdateMessage", "name": pc.PREDICTION_NODE,
            "updates": {"points": {"__binary_index": 0, "dtype": "<f4"}}}
-    s._apply(upd, 3.0, [cr.EMPTY_LINE_BYTES])          # an emptied line is no prediction drawn
+    s._apply(upd, 3.0, [pc.EMPTY_LINE_BYTES])          # an emptied line is no prediction drawn
     assert s.predictions == 0
-    s._apply(upd, 3.0, [10 * cr.EMPTY_LINE_BYTES])
+    s._apply(upd, 3.0, [10 * pc.EMPTY_LINE_BYTES])
     assert s.predictions == 1
 
 
 def test_run_speed_counts_running_time_only():
-    St = cr.Status
+    St = pc.Status
     lines = [St(10.0, "running", 0.0), St(11.0, "running", 1.0), St(12.0, "running", 2.0),
              St(12.1, "paused", 2.1), St(12.1, "running", 7.0),          # 5 s paused: left out
              St(12.6, "running", 8.0)]                                   # this second at half speed
@@ -89,7 +90,7 @@ def long_designer(tmp_path_factory):
 async def _open(url, n):
     ss = []
     for i in range(n):
-        s = cr.Student(url, i)
+        s = pc.Student(url, i)
         await s.connect(WAIT)
         ss.append(s)
     return ss
@@ -126,7 +127,7 @@ def test_protocol_clients_each_drive_their_own_session(long_designer):
             assert sessions[1].playing and sessions[2].playing and not sessions[0].playing
             # an edit in session 1 reaches its title and design only
             n0 = ss[1].predictions
-            await ss[1].set_value("GuiDropdownMessage", cr.SCHEME_LABEL, "drop")
+            await ss[1].set_value("GuiDropdownMessage", pc.SCHEME_LABEL, "drop")
             await ss[1].wait_for(lambda: "scheme *drop*" in ss[1].title, WAIT, "the new title")
             await ss[1].wait_for(lambda: ss[1].predictions > n0, WAIT, "the new predicted run")
             assert [x.preset.coordination.scheme for x in sessions] == ["exchange", "drop", "exchange", "exchange"]
@@ -178,11 +179,11 @@ def test_two_processes_on_one_port_both_serve_sessions_and_ctrl_c_stops_all(tmp_
         assert len(kids) == 2
 
         async def main():
-            ss: list[cr.Student] = []
+            ss: list[pc.Student] = []
             try:
                 # connect until both processes hold a session (the kernel picks; 2^-29 to miss with 30)
                 for i in range(30):
-                    s = cr.Student(srv.ws_url, i)
+                    s = pc.Student(srv.ws_url, i)
                     await s.connect(WAIT)
                     ss.append(s)
                     by = _serving(kids, port)
@@ -205,7 +206,7 @@ def test_two_processes_on_one_port_both_serve_sessions_and_ctrl_c_stops_all(tmp_
                     assert s.status.state == "ready", s.status
                 # an edit in one process's session does not reach the other process's
                 a, b = first.values()
-                await a.set_value("GuiDropdownMessage", cr.SCHEME_LABEL, "drop")
+                await a.set_value("GuiDropdownMessage", pc.SCHEME_LABEL, "drop")
                 await a.wait_for(lambda: "scheme *drop*" in a.title, WAIT, "the new title")
                 assert "scheme *exchange*" in b.title
             finally:
