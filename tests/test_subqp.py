@@ -1,0 +1,50 @@
+"""The controller's QP batches as data (issue 12): what SubQP says of each robot's problem, checked against
+the problem's definition (predicted errors, the cost (15)), not against the code that builds it."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import core
+from core.controller import StepInfo
+
+
+def _mid(sc, steps):
+    sim = core.Simulation(sc)
+    for _ in range(steps):
+        sim.step()
+    return sim
+
+
+@pytest.mark.parametrize("which", ["heading", "lateral"])
+def test_explicit_qp_is_the_prediction_error_problem(paper, which):
+    """SubQP.qp(e_free), the QP the exact solver gets: its error rows hold exactly when the predicted errors
+    e = e_free + S du lie in [-e_max, e_max], rows dropped are free, and its objective 1/2 du'H du + r'du is
+    Q |e|^2 + R |du|^2 up to the constant Q |e_free|^2 (the cost (15) of the paper with the increments du)."""
+    sc = paper.with_preset_changes(limits={"e_max": 2.0})
+    sim = _mid(sc, 3)
+    ctrl = sim.controller
+    z, zL, e1, e2 = ctrl.measure(sim.poses, sim.leader)
+    rng = np.random.default_rng(3)
+    if which == "heading":
+        sub, _ = ctrl.heading_problem(e1, StepInfo())
+    else:
+        sub, *_ = ctrl.lateral_problem(z, zL, e2, np.full((sc.M, sc.N), 0.2), np.full(sc.M, 0.2), StepInfo())
+    M, q, n = sub.S.shape
+    assert np.isfinite(sub.l0[:, sub.erows]).all()             # no robot's rows given way before (errors < e_max)
+    efree = rng.normal(0.0, 2.0, (M, q))
+    du = rng.normal(0.0, 0.01, (M, n))
+    qp = sub.qp(efree)
+    e = efree + (sub.S @ du[:, :, None])[:, :, 0]
+    Ax = (qp.A @ du[:, :, None])[:, :, 0][:, sub.erows]
+    lo, hi = Ax >= qp.l[:, sub.erows], Ax <= qp.h[:, sub.erows]
+    assert np.array_equal(lo, e >= -sc.e_max - 1e-15) and np.array_equal(hi, e <= sc.e_max + 1e-15)
+    assert (~lo).any() and (~hi).any() and (lo & hi).any()            # both sides cut somewhere
+    f = 0.5 * np.einsum("mi,mij,mj->m", du, qp.H, du) + np.einsum("mi,mi->m", qp.r, du)
+    cost = sc.Q * (e ** 2).sum(axis=1) + sc.R * (du ** 2).sum(axis=1) - sc.Q * (efree ** 2).sum(axis=1)
+    np.testing.assert_allclose(f, cost, rtol=1e-9, atol=1e-12)
+    dropped = np.zeros(M, bool)
+    dropped[1] = True
+    qd = sub.qp(efree, dropped)
+    assert np.isinf(qd.l[1, sub.erows]).all() and np.isinf(qd.h[1, sub.erows]).all()
+    assert np.array_equal(qd.l[~dropped], qp.l[~dropped]) and np.array_equal(qd.h[~dropped], qp.h[~dropped])
