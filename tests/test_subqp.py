@@ -48,3 +48,20 @@ def test_explicit_qp_is_the_prediction_error_problem(paper, which):
     qd = sub.qp(efree, dropped)
     assert np.isinf(qd.l[1, sub.erows]).all() and np.isinf(qd.h[1, sub.erows]).all()
     assert np.array_equal(qd.l[~dropped], qp.l[~dropped]) and np.array_equal(qd.h[~dropped], qp.h[~dropped])
+
+
+def test_unreachable_heading_bounds_are_counted_for_the_heading_subsystem(paper):
+    """omega(k-1) far outside +-omega_max with small increments: the heading rows are widened to the reachable
+    edge and counted as the heading subsystem's (StepInfo index 0), the lateral one's stay 0."""
+    sc = paper.with_preset_changes(limits={"omega_max": 1.0, "domega_max": 0.05})
+    sim = _mid(sc, 3)
+    ctrl = sim.controller
+    z, zL, e1, e2 = ctrl.measure(sim.poses, sim.leader)
+    ctrl.omega_prev = ctrl.omega_prev.copy()
+    ctrl.omega_prev[2] = 1.5                       # 0.5 rad/s above the bound, 0.05 rad/s per step allowed
+    info = StepInfo()
+    sub, _ = ctrl.heading_problem(e1, info)
+    assert info.relaxed == [1, 0] and info.relaxed_rows[0] >= 1 and info.relaxed_rows[1] == 0
+    # widened to the reachable edge: omega(k) <= 1.5 - domega_max, the lowest it can reach
+    assert sub.h0[2, 0] == pytest.approx(-sc.domega_max, abs=1e-15)
+    assert np.isfinite(sub.l0[2, sub.erows]).all()           # the error rows stay
