@@ -154,8 +154,9 @@ def solve_exact(qp: QP) -> Solution:
 def solve_enumerate(qp: QP) -> Solution:
     """Exact batched solver for the tiny QPs here: enumerate every active set of at most n rows
     (each at its lower or upper bound), solve its KKT system for the whole batch at once, keep the
-    candidate that is primal feasible with correct multiplier signs and the lowest objective.
-    Exact up to rounding; cost grows combinatorially with n (fine for N_u <= 3)."""
+    first candidate that is primal feasible with correct multiplier signs: H is positive definite, so
+    that KKT point is the unique optimum (no objective comparison is needed). Exact up to rounding; cost
+    grows combinatorially with n (fine for N_u <= 3)."""
     from itertools import combinations, product
 
     H, r, A, l, h = qp.H, qp.r, qp.A, qp.l, qp.h
@@ -166,8 +167,7 @@ def solve_enumerate(qp: QP) -> Solution:
     best_y = np.zeros((M, m))
     Ax = (A @ zeta[:, :, None])[:, :, 0]
     tol = 1e-9 * (1.0 + np.abs(np.concatenate([l, h], 1)[np.isfinite(np.concatenate([l, h], 1))]).max(initial=1.0))
-    feasible = ((Ax >= l - tol) & (Ax <= h + tol)).all(axis=1)
-    best_f = np.where(feasible, 0.5 * np.einsum("bi,bij,bj->b", zeta, H, zeta) + (r * zeta).sum(1), np.inf)
+    found = ((Ax >= l - tol) & (Ax <= h + tol)).all(axis=1)      # the unconstrained optimum is feasible
     HAt = Hinv @ np.swapaxes(A, 1, 2)                        # (M, n, m)
     for k in range(1, n + 1):
         for combo in combinations(range(m), k):
@@ -188,18 +188,12 @@ def solve_enumerate(qp: QP) -> Solution:
                 sign = np.array([1.0 if s == 0 else -1.0 for s in sides])
                 x = zeta + (HAt[:, :, rows] @ lam[:, :, None])[:, :, 0]
                 Ax = (A @ x[:, :, None])[:, :, 0]
-                ok = det_ok & np.isfinite(b).all(1) & ((lam * sign) >= -tol).all(1)
+                ok = ~found & det_ok & np.isfinite(b).all(1) & ((lam * sign) >= -tol).all(1)
                 ok &= ((Ax >= l - tol) & (Ax <= h + tol)).all(axis=1)
-                if not ok.any():
-                    continue
-                fval = 0.5 * np.einsum("bi,bij,bj->b", x, H, x) + (r * x).sum(1)
-                with np.errstate(invalid="ignore"):
-                    better = ok & ((fval < best_f - 1e-12 * np.abs(best_f).clip(1)) | ~np.isfinite(best_f))
-                if better.any():
-                    best_f = np.where(better, fval, best_f)
-                    best_x[better] = x[better]
-                    yb = np.zeros((int(better.sum()), m))
-                    yb[:, rows] = lam[better]
-                    best_y[better] = yb
-    ok = np.isfinite(best_f)
-    return Solution(best_x, best_y, np.zeros(M, dtype=np.int64), kkt_residual(qp, best_x, best_y), ok)
+                if ok.any():
+                    best_x[ok] = x[ok]
+                    yb = np.zeros((int(ok.sum()), m))
+                    yb[:, rows] = lam[ok]
+                    best_y[ok] = yb
+                    found |= ok
+    return Solution(best_x, best_y, np.zeros(M, dtype=np.int64), kkt_residual(qp, best_x, best_y), found)
