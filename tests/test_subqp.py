@@ -4,16 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_engine_checks import _mid
 
-import core
 from core.controller import StepInfo
-
-
-def _mid(sc, steps):
-    sim = core.Simulation(sc)
-    for _ in range(steps):
-        sim.step()
-    return sim
 
 
 @pytest.mark.parametrize("which", ["heading", "lateral"])
