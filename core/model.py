@@ -26,6 +26,21 @@ def with_leader(followers: np.ndarray, leader) -> np.ndarray:
     return out
 
 
+def start_headings(poses: np.ndarray, theta_L: float) -> np.ndarray:
+    """Start poses (M, 3) whose headings lie within pi of the leader's heading theta_L (rad).
+
+    A heading is an angle: one more than pi away from the leader's is replaced by the same angle
+    within [-pi, pi) of theta_L, so the robot turns the short way (NOTES item 11 keeps theta continuous
+    from there on). Headings already within pi are returned unchanged, bit for bit."""
+    d = poses[:, 2] - theta_L
+    far = np.abs(d) > np.pi
+    if not far.any():
+        return poses.copy()
+    out = poses.copy()
+    out[far, 2] = theta_L + (np.remainder(d[far] + np.pi, 2 * np.pi) - np.pi)
+    return out
+
+
 def transform(pose: np.ndarray, offset: np.ndarray, alpha: float, s: float) -> np.ndarray:
     """z = [z1, z2, z3] of (7) with |u1| -> s*u1; pose (..., 3), offset (..., 2) -> (..., 3)."""
     x = pose[..., 0] - offset[..., 0]

@@ -10,7 +10,7 @@ import numpy as np
 from .controller import Controller, StepInfo
 from .history import Ring
 from .metrics import shape_error
-from .model import unicycle_step, with_leader
+from .model import start_headings, unicycle_step, with_leader
 from .safety import FilterInfo, SafetyFilter
 from .timeline import at_step
 
@@ -125,8 +125,8 @@ class Simulation:
         self.scenario = scenario
         self.controller = Controller(scenario)
         self.k = 0
-        self.poses = scenario.poses.copy()
         self.leader = scenario.leader_pose.copy()
+        self.poses = start_headings(scenario.poses, float(self.leader[2]))
         self.stopped: str | None = None
         cap, grow = (history, False) if history is not None else (scenario.steps + 1, True)
         self._rec = {k: Ring(cap, grow) for k in ("t", *_STATE_FIELDS)}

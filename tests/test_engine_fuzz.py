@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 import core
 from core.analysis import analyze
+from core.controller import Controller
 from core.metrics import summarize
 from core.simulate import Simulation
 
@@ -174,38 +175,66 @@ def _tiny(**changes):
 
 # Shrunk examples found by test_extreme_valid_presets_diverge_cleanly (valid presets, absurd designs).
 BREAKDOWNS = {
-    "follower-heading-1e6-rad": _tiny(mpc={"T": 0.25, "Q": 1e4},
-                                      followers=[{"pose": [0.0, 0.0, 0.0], "offset": [0.0, 0.0]}] * 2
-                                      + [{"pose": [0.0, 0.0, 999996.0], "offset": [0.0, 0.0]}],
-                                      limits={k: 1e6 for k in ("v_max", "omega_max", "dv_max", "domega_max",
-                                                               "e_max")}),
     "leader-omega-2623-eigvals": _tiny(leader={"omega": 2623.0}),
     "leader-omega-2623-alpha-100-singular": _tiny(leader={"omega": 2623.0}, mpc={"Q": 1e7, "alpha": 100.0}),
 }
 
 
-# What each does now: stops with a numerical breakdown, or runs to its end and diverges beyond e_max
-# with its failed QPs counted (the two 2623 rad/s cases broke the linear algebra while an unsolved
-# heading QP's diverged dual became omega; since the infeasibility policy its QP is re-solved without
-# error rows, stays unsolved within max_iter = 200 and is reported as failed).
-BREAKDOWN_EXPECTED = {"follower-heading-1e6-rad": "breakdown", "leader-omega-2623-eigvals": "failed QPs",
-                      "leader-omega-2623-alpha-100-singular": "failed QPs"}
-
-
+# What each does now: runs to its end and diverges beyond e_max with its failed QPs counted (the two
+# 2623 rad/s cases broke the linear algebra while an unsolved heading QP's diverged dual became omega;
+# since the infeasibility policy its QP is re-solved without error rows, stays unsolved within
+# max_iter = 200 and is reported as failed).
 @pytest.mark.parametrize("name", sorted(BREAKDOWNS))
-def test_numerical_breakdown_is_a_divergence(name):
-    """Absurd designs that break the linear algebra stop the run as a divergence (Simulation.step)."""
+def test_absurd_designs_diverge_with_their_failed_qps_counted(name):
+    """Absurd designs that once broke the linear algebra end as a counted divergence, not a crash."""
     sc = core.scenario_from_dict(BREAKDOWNS[name])
     with np.errstate(all="ignore"):
         r = core.simulate(sc)
     s = check_result(sc, r)
     assert s["diverged"] and not s["converged"]
-    if BREAKDOWN_EXPECTED[name] == "breakdown":
-        assert r.stopped and "numerical breakdown" in r.stopped and r.stopped in s["diverged_reason"]
-        assert r.steps == 0
-    else:
-        assert r.stopped is None and r.steps == sc.steps and "exceeded e_max" in s["diverged_reason"]
-        assert s["solver"]["deviations"]["failed_qps"][0] == sc.M == r.failed[0, 0]
+    assert r.stopped is None and r.steps == sc.steps and "exceeded e_max" in s["diverged_reason"]
+    assert s["solver"]["deviations"]["failed_qps"][0] == sc.M == r.failed[0, 0]
+
+
+def test_numerical_breakdown_stops_the_run_as_a_divergence(monkeypatch):
+    """A step whose linear algebra raises stops the run with the reason named (Simulation.step): forced
+    here, since whether a design breaks the linear algebra depends on the platform's rounding."""
+    sc = core.scenario_from_dict(_tiny())
+
+    def broken(*args, **kwargs):
+        raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+    monkeypatch.setattr(Controller, "step", broken)
+    r = core.simulate(sc)
+    s = check_result(sc, r)
+    assert r.steps == 0 and r.stopped.startswith("numerical breakdown at t = 0.00 s (LinAlgError")
+    assert s["diverged"] and not s["converged"] and r.stopped in s["diverged_reason"]
+
+
+@pytest.mark.parametrize("turns", [1, -3, 159154])
+def test_a_start_heading_is_an_angle(turns):
+    """A follower's start heading of theta + 2 pi n is the angle theta (core.model.start_headings): the run
+    is the one from theta, every array of it, whatever n (999996 rad, n = 159154, once broke the linear
+    algebra on some platforms and not on others). The robot turns the short way and the formation
+    converges."""
+    theta = 999996.0 - 2 * np.pi * 159154
+    assert -np.pi < theta < np.pi
+    near = _tiny(mpc={"T": 0.25, "Q": 1e4}, duration=2.0,
+                 limits={k: 1e6 for k in ("v_max", "omega_max", "dv_max", "domega_max", "e_max")})
+    near["followers"][2]["pose"] = [0.0, 0.0, theta]
+    far = json.loads(json.dumps(near))
+    far["followers"][2]["pose"][2] = theta + 2 * np.pi * turns
+    runs = []
+    for d in (near, far):
+        sc = core.scenario_from_dict(d)
+        r = core.simulate(sc)
+        runs.append((r, check_result(sc, r)))
+    (a, sa), (b, sb) = runs
+    assert b.stopped is None and b.steps == a.steps
+    for name in ("t", "v", "omega", "e1", "e2", "leader"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-9, err_msg=name)
+    np.testing.assert_allclose(b.poses, a.poses, rtol=0, atol=1e-9)
+    assert np.abs(b.omega).max() < 2 * np.pi / 0.25      # no spinning through the extra turns
+    assert sb["converged"] and sa["converged"] and not sb["diverged"]
 
 
 @settings(max_examples=12, deadline=None, derandomize=True, database=None,
