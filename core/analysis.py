@@ -18,7 +18,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .graph import f_eigenvalues, has_spanning_tree, hops_from_leader, unreachable_followers
-from .safety import design_warnings
+from .safety_report import design_warnings
 
 DENSE_LIMIT = 300
 # A radius this close to 1 is 1: without a spanning tree F has an eigenvalue 0 and the heading loop one
@@ -40,7 +40,7 @@ class Analysis:
     max_hops: int = 1                   # longest shortest path leader -> follower (exchange needs >= this many rounds)
     max_rounds: int = 200
     origin_distance: float = 0.0        # m, farthest start from the transform's origin (frame 'world')
-    safety_warnings: list[str] = field(default_factory=list)   # core.safety.design_warnings
+    safety_warnings: list[str] = field(default_factory=list)   # core.safety_report.design_warnings
     network: list[str] = field(default_factory=list)   # sentences on an imperfect network (network_sentences)
 
     def as_dict(self) -> dict:

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .safety import contacts
+from .safety import contacts, positions
+from .safety_report import slack_block, start_block, start_text
 
 VIOLATION_TOL = 1e-9
 CONVERGED_TOL = 1e-2
@@ -225,12 +226,14 @@ def safety_summary(result, violations: dict | None = None) -> dict:
     spec = result.scenario.safety
     c = contacts(result.t, result.poses, result.leader, spec)
     out = c.summary(spec is not None and len(spec.radii) > 0)
+    out.update(start_block(c, positions(result.poses[0], result.leader[0]), spec))   # t = 0 apart
+    out["text"] += start_text(out)
     avoided = np.asarray(result.avoided)
     out["avoidance"] = None if spec is None or not spec.avoid else {
         "steps": int(avoided.any(axis=1).sum()), "speed_changes": int(avoided.sum()),
         "max_slack": float(np.max(result.slack, initial=0.0)),
         "slack_steps": int((np.asarray(result.slack) > 0).sum()),
-        "du2_overrides": (violations or limit_violations(result))["du2_by_avoidance"]}
+        "du2_overrides": (violations or limit_violations(result))["du2_by_avoidance"], **slack_block(result)}
     return out
 
 
@@ -241,6 +244,10 @@ def safety_text(s: dict) -> str:
     if a is not None:
         text += (f"; avoidance changed {a['speed_changes']} speeds in {a['steps']} steps, slack used in "
                  f"{a['slack_steps']} steps (largest {a['max_slack']:.3g} m)")
+        if a.get("slack_clusters"):          # the joint QP's infeasible clusters (core.safety_joint)
+            first = a["slack_clusters"][0]
+            text += (f", first at {first['t']:.2f} s by {', '.join(first['robots'][:6])}"
+                     f"{' ...' if len(first['robots']) > 6 else ''}")
     return text
 
 

@@ -241,6 +241,8 @@ class Safety(_Model):
                        "margin per step (1: only contact at the next sample is prevented)")
     obstacles: Annotated[list[Obstacle], _FailFast()] = Field(
         default_factory=list, max_length=MAX_OBSTACLES, description="static discs in the way")
+    solve: Literal["joint", "each"] = Field("joint", description="joint: one speed QP per cluster of followers "
+                                            "that must give way together; each: one per robot, the shortfall split")
 
 
 class Network(_Model):

@@ -26,10 +26,13 @@ from scipy.spatial import cKDTree
 
 from .model import unicycle_step
 from .qp import QP, kkt_residual
+from .safety_joint import joint_dv
 from .solvers import gpnn_factor, gpnn_solve, solve_exact
 
 SLACK_WEIGHT = 100.0  # rho: slack s (m/s) costs rho s^2 against dv^2; larger makes the GPNN crawl (rows turn parallel)
 LEADER = -1           # the leader's robot index in reports (followers are 0..M-1)
+LINEARISATIONS = 3    # passes of the joint filter, each linearising the rows at the last pass's speeds
+OBSTACLE = -2         # the partner of a follower's row against an obstacle (SafetyFilter.constraints)
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,7 @@ class SafetySpec:
     radius: float
     avoid: bool = True
     gamma: float = 1.0
+    solve: str = "joint"        # "joint": one QP per cluster (core.safety_joint); "each": one per robot
     centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -46,7 +50,7 @@ class SafetySpec:
         """The arrays of a preset's 'safety' section (None: no section)."""
         if s is None:
             return None
-        return cls(radius=float(s.radius), avoid=bool(s.avoid), gamma=float(s.gamma),
+        return cls(radius=float(s.radius), avoid=bool(s.avoid), gamma=float(s.gamma), solve=str(s.solve),
                    centers=np.array([o.center for o in s.obstacles], dtype=float).reshape(-1, 2),
                    radii=np.array([o.radius for o in s.obstacles], dtype=float))
 
@@ -158,42 +162,7 @@ def contacts(t: np.ndarray, poses: np.ndarray, leader: np.ndarray, spec: SafetyS
                     hits=hits, M=M1 - 1)
 
 
-# ---------------------------------------------------------------- design checks before a run
-
-def design_warnings(sc) -> list[str]:
-    """Problems a safety section makes visible before any run: slots closer than 2 r (the formation cannot
-    be held), the leader's own path through an obstacle, robots that start in contact."""
-    spec = getattr(sc, "safety", None)
-    if spec is None:
-        return []
-    r = spec.radius
-    out = []
-    slots = np.vstack([sc.offsets, np.zeros((1, 2))])              # the leader's slot is the origin
-    M = sc.M
-    if len(slots) > 1:
-        tree = cKDTree(slots)
-        close = tree.query_pairs(2 * r, output_type="ndarray")
-        if len(close):
-            i, j = close[0]
-            d = float(np.hypot(*(slots[i] - slots[j])))
-            out.append(f"Bodies: the slots of {robot_name(int(i), M)} and {robot_name(int(j), M)} are {d:.3f} m "
-                       f"apart, less than 2 r = {2 * r:g} m: that formation cannot be held without contact "
-                       f"({len(close)} pair{'s' if len(close) > 1 else ''} of slots too close). Spread the pattern.")
-    start = positions(sc.poses, sc.leader_pose)
-    if len(start) > 1:
-        touching = cKDTree(start).query_pairs(2 * r, output_type="ndarray")
-        if len(touching):
-            i, j = touching[0]
-            out.append(f"Bodies: {robot_name(int(i), M)} and {robot_name(int(j), M)} start in contact "
-                       f"(centres closer than {2 * r:g} m).")
-    if len(spec.radii):
-        path = sc.leader_path()
-        gap = np.hypot(*(path[:, None, :2] - spec.centers[None]).transpose(2, 0, 1)) - spec.radii - r
-        k, o = np.unravel_index(int(np.argmin(gap)), gap.shape)
-        if gap[k, o] < 0:
-            out.append(f"Obstacles: the leader's own path runs through obstacle {o + 1} (at t = {k * sc.T:.1f} s); "
-                       "the leader does not avoid, so it will touch it. Move the obstacle off the leader's path.")
-    return out
+# design checks before a run: core.safety_report.design_warnings
 
 
 # ---------------------------------------------------------------- the filter
@@ -207,6 +176,8 @@ class FilterInfo:
     slack: float = 0.0
     iterations: int = 0
     residual: float = 0.0
+    slacked: np.ndarray | None = None    # (M,) bool: followers of a cluster that needed slack (joint QP)
+    clusters: int = 0                    # joint QPs solved (core.safety_joint)
 
 
 def _arc(poses: np.ndarray, omega: np.ndarray, T: float) -> np.ndarray:
@@ -228,7 +199,18 @@ class SafetyFilter:
         return cKDTree(P).query_pairs(reach, output_type="ndarray")
 
     def rows(self, poses, leader, v_hat, omega):
-        """The separation rows: robot (n,), coefficient a = n.g (n,), bound b (n,) in m, as a dv + T s >= b."""
+        """The separation rows: robot (n,), coefficient a = n.g (n,), bound b (n,) in m, as a dv + T s >= b:
+        each pair's shortfall split (half each for two followers, all of it against the leader or an obstacle)."""
+        i, j, ai, aj, short = self.constraints(poses, leader, v_hat, omega)
+        pair, both, obst = j != OBSTACLE, j >= 0, j == OBSTACLE
+        share = np.where(both[pair], 0.5, 1.0)
+        return (np.concatenate([i[pair], j[both], i[obst]]), np.concatenate([ai[pair], aj[both], ai[obst]]),
+                np.concatenate([share * short[pair], 0.5 * short[both], short[obst]]))
+
+    def constraints(self, poses, leader, v_hat, omega):
+        """The separation conditions of this period, whole: ai dv_i + aj dv_j >= short for follower i and
+        robot j (j = LEADER or OBSTACLE: aj = 0), with the shortfall short = D - n.(p_hat_i - p_hat_j)
+        in m. Arrays (n,): i, j (intp), ai, aj (m per m/s), short (m); robot pairs first (i < j), then obstacles."""
         sc, spec = self.sc, self.spec
         T, M, r = sc.T, sc.M, spec.radius
         g = _arc(poses, omega, T)
@@ -239,7 +221,7 @@ class SafetyFilter:
         # the fastest a robot can move this period: its plan, changed by at most dv_max (or the leader)
         vb = max(abs(sc.v_L), float(np.abs(v_hat).max(initial=0.0)) + sc.dv_max)
         travel = 2.0 * T * vb / spec.gamma       # beyond this gap no row can bind this period
-        robot, a, b = [], [], []
+        ri, rj, ai, aj, b = [], [], [], [], []
         pr = self.candidates(p_now, 2 * r + travel)
         if len(pr):
             i, j = pr[:, 0], pr[:, 1]
@@ -248,12 +230,13 @@ class SafetyFilter:
             diff = p_hat[i] - p_hat[j]
             s0 = np.hypot(diff[:, 0], diff[:, 1])
             nrm = _unit(diff, p_now[i] - p_now[j])
-            short = D - s0
             both = j < M                            # i < j, so only j can be the leader
-            share = np.where(both, 0.5, 1.0)
-            robot += [i, j[both]]
-            a += [np.einsum("ij,ij->i", nrm, g[i]), -np.einsum("ij,ij->i", nrm[both], g[j[both]])]
-            b += [share * short, 0.5 * short[both]]
+            gj = g[np.minimum(j, M - 1)]
+            ri.append(i)
+            rj.append(np.where(both, j, LEADER))
+            ai.append(np.einsum("ij,ij->i", nrm, g[i]))
+            aj.append(np.where(both, -np.einsum("ij,ij->i", nrm, gj), 0.0))
+            b.append(D - s0)
         if len(spec.radii):
             gap = np.hypot(*(poses[:, None, :2] - spec.centers[None]).transpose(2, 0, 1)) - spec.radii - r
             ii, oo = np.nonzero(gap < travel)
@@ -263,13 +246,17 @@ class SafetyFilter:
                 D = touch + (1 - spec.gamma) * (np.hypot(*(p_now[ii] - c).T) - touch)
                 diff = p_hat[ii] - c
                 nrm = _unit(diff, p_now[ii] - c)
-                robot.append(ii)
-                a.append(np.einsum("ij,ij->i", nrm, g[ii]))
+                ri.append(ii)
+                rj.append(np.full(len(ii), OBSTACLE))
+                ai.append(np.einsum("ij,ij->i", nrm, g[ii]))
+                aj.append(np.zeros(len(ii)))
                 b.append(D - np.hypot(diff[:, 0], diff[:, 1]))
-        if not robot:
+        if not ri:
             z = np.zeros(0)
-            return np.zeros(0, dtype=np.intp), z, z
-        return np.concatenate(robot), np.concatenate(a), np.concatenate(b)
+            e = np.zeros(0, dtype=np.intp)
+            return e, e, z, z, z
+        return (np.concatenate(ri).astype(np.intp), np.concatenate(rj).astype(np.intp), np.concatenate(ai),
+                np.concatenate(aj), np.concatenate(b))
 
     def qp(self, slot, a, b, lo, hi, slack: bool) -> QP:
         """The batch of safety QPs (one per robot in lo/hi (n,), dv's bounds) from the separation rows
@@ -306,7 +293,7 @@ class SafetyFilter:
         info.residual = max(info.residual, float(kkt_residual(qp, x, y).max(initial=0.0)))
         return x
 
-    def filter(self, poses, leader, v_hat, omega) -> tuple[np.ndarray, FilterInfo]:
+    def filter(self, poses, leader, v_hat, omega, v_prev=None) -> tuple[np.ndarray, FilterInfo]:
         """The applied speeds (M,) m/s for the planned (v_hat, omega), and what the filter did.
 
         Only the speed limits bind the filtered speed, not the MPC's bound on the u2 increment: u2 =
@@ -318,6 +305,8 @@ class SafetyFilter:
         info = FilterInfo()
         if not self.spec.avoid:
             return v_hat, info
+        if self.spec.solve == "joint":
+            return self._filter_joint(poses, leader, v_hat, omega, info, v_prev)
         robot, a, b = self.rows(poses, leader, v_hat, omega)
         info.rows = len(robot)
         need = np.unique(robot[b > 0])
@@ -356,6 +345,33 @@ class SafetyFilter:
         v = v_hat.copy()
         v[need] = v_hat[need] + dv
         info.changed = v != v_hat
+        return v, info
+
+    def _filter_joint(self, poses, leader, v_hat, omega, info: FilterInfo, v_prev=None):
+        """One QP per cluster of followers whose rows bind together, the whole shortfall in each pair's
+        row (core.safety_joint), with the same bounds on dv as each robot's QP. The rows are linearised
+        again at the filtered speeds (LINEARISATIONS passes): any unit normal gives a valid condition, the
+        one at the filtered positions asks for less change than the one at the plan's."""
+        sc = self.sc
+        base = v_hat if v_prev is None else v_prev
+        lo = np.minimum(np.maximum(sc.v_min, np.minimum(v_hat, base) - sc.dv_max) - v_hat, 0.0)
+        hi = np.maximum(np.minimum(sc.v_max, np.maximum(v_hat, base) + sc.dv_max) - v_hat, 0.0)
+        v = v_hat
+        for k in range(LINEARISATIONS):
+            i, j, ai, aj, b = self.constraints(poses, leader, v, omega)
+            if k == 0:
+                info.rows = len(i)
+                if not (b > 0).any():
+                    return v_hat, info      # nobody near enough to need more than their plan: exactly the plan
+            d = v - v_hat                   # the rows in dv from the plan
+            b = b + ai * d[i] + np.where(j >= 0, aj * d[np.maximum(j, 0)], 0.0)
+            out = joint_dv(lambda qp: self._solve(qp, info), sc.M, i, j, ai, aj, b, lo, hi)
+            v_new = v_hat + out.dv
+            if np.array_equal(v_new, v):
+                break
+            v = v_new
+        info.changed = v != v_hat
+        info.slack, info.slacked, info.clusters = out.slack, out.slacked, out.clusters
         return v, info
 
 

@@ -134,9 +134,12 @@ def captured_qps(d):
     return got
 
 
+@pytest.mark.parametrize("solve", ["each", "joint"])
 @pytest.mark.parametrize("name", ["paper-bodies.json", "swap-four.json", "squeeze-two-obstacles.json"])
-def test_gpnn_safety_qps_match_the_exact_solver(name):
-    got = captured_qps(json.loads((PRESETS / name).read_text()))
+def test_gpnn_safety_qps_match_the_exact_solver(name, solve):
+    d = json.loads((PRESETS / name).read_text())
+    d["safety"]["solve"] = solve
+    got = captured_qps(d)
     assert got, "the filter was never needed"
     slack = [qp for qp, _ in got if qp.H.shape[1] == 2]
     for qp, x in got:
@@ -144,7 +147,7 @@ def test_gpnn_safety_qps_match_the_exact_solver(name):
         assert ex.ok.all()
         assert np.allclose(x, ex.x, atol=1e-7), (x, ex.x)
         assert kkt_residual(qp, ex.x, ex.y).max() < 1e-8
-    if name == "paper-bodies.json":
+    if name == "paper-bodies.json" and solve == "each":
         assert slack, "the R1-obstacle squeeze needs slack in this case"
 
 
@@ -289,7 +292,8 @@ def test_filter_equals_the_closed_form_of_its_full_qp():
     rng = np.random.default_rng(11)
     checked = 0
     for _ in range(25):
-        d = paper({"radius": 0.07, "avoid": True, "obstacles": [{"center": [3.4, 2.3], "radius": 0.06}]})
+        d = paper({"radius": 0.07, "avoid": True, "solve": "each",
+                   "obstacles": [{"center": [3.4, 2.3], "radius": 0.06}]})
         for f in d["followers"]:
             f["pose"] = [float(3.5 + rng.uniform(-0.5, 0.5)), float(2.2 + rng.uniform(-0.5, 0.5)),
                          float(rng.uniform(-3, 3))]

@@ -154,7 +154,10 @@ def test_avoidance_block_counts_from_the_record():
     avoided, slack = np.asarray(r.avoided), np.asarray(r.slack)
     assert a == {"steps": int(avoided.any(axis=1).sum()), "speed_changes": int(avoided.sum()),
                  "max_slack": float(slack.max(initial=0.0)), "slack_steps": int((slack > 0).sum()),
-                 "du2_overrides": metrics.limit_violations(r)["du2_by_avoidance"]}
+                 "du2_overrides": metrics.limit_violations(r)["du2_by_avoidance"],
+                 "slack_robots": [f"R{i + 1}" for i in np.flatnonzero(r.slacked.any(axis=0))],
+                 "slack_clusters": [{"t": float(r.t[k]), "robots": [f"R{i + 1}" for i in np.flatnonzero(r.slacked[k])]}
+                                    for k in np.flatnonzero(r.slacked.any(axis=1))[:10]]}
     assert a["steps"] >= 2 and a["speed_changes"] >= a["steps"]     # more than one step changed
 
 
