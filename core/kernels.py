@@ -283,11 +283,34 @@ def _propagate_xi(xi0, v, omega, N, T, alpha, s):
     return out
 
 
+def _gpnn_batch(phi, step, rho, ls, hs, y, tol, max_iter):
+    """A batch of independent GPNNs run one after the other by _gpnn_run (the safety filter's cluster QPs,
+    too small for numpy's per-iteration overhead): y (B, m) updated; returns y, iterations (B,), residual (B,)."""
+    B, m = rho.shape
+    it = np.zeros(B, dtype=np.int64)
+    res = np.zeros(B)
+    w = np.empty(m)
+    g = np.empty(m)
+    for b in range(B):
+        k, r = _gpnn_run(b, phi, step, rho[b], ls, hs, y, w, g, tol, max_iter)
+        it[b] = k
+        res[b] = r
+    return y, it, res
+
+
+def gpnn_batch(phi, step, rho, ls, hs, y, tol: float, max_iter):
+    """gpnn_iterate's compiled twin (core.solvers): phi (B, m, m), step (B, 1), rho/ls/hs/y (B, m) scaled."""
+    y = np.ascontiguousarray(y, dtype=float).copy()
+    return _gpnn_batch(np.ascontiguousarray(phi), np.ascontiguousarray(step[:, 0]), np.ascontiguousarray(rho),
+                       np.ascontiguousarray(ls), np.ascontiguousarray(hs), y, float(tol), int(max_iter))
+
+
 factor: Any
 lateral_model: Any
 propagate_xi: Any
 if HAVE_NUMBA:
     _gpnn_run = numba.njit(cache=True)(_gpnn_run)
+    _gpnn_batch = numba.njit(cache=True)(_gpnn_batch)
     propagate_xi = numba.njit(cache=True)(_propagate_xi)
     _mm = numba.njit(cache=True)(_mm)
     _lam_max_small = numba.njit(cache=True)(_lam_max_small)

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import kernels
 from .model import unicycle_step
 from .qp import QP, kkt_residual
 from .safety_joint import joint_dv
@@ -32,6 +33,7 @@ from .solvers import gpnn_factor, gpnn_solve, solve_exact
 SLACK_WEIGHT = 100.0  # rho: slack s (m/s) costs rho s^2 against dv^2; larger makes the GPNN crawl (rows turn parallel)
 LEADER = -1           # the leader's robot index in reports (followers are 0..M-1)
 LINEARISATIONS = 3    # passes of the joint filter, each linearising the rows at the last pass's speeds
+SETTLED = 1e-9        # m/s: a pass that moves no speed by more than this ends the passes
 OBSTACLE = -2         # the partner of a follower's row against an obstacle (SafetyFilter.constraints)
 
 
@@ -207,10 +209,11 @@ class SafetyFilter:
         return (np.concatenate([i[pair], j[both], i[obst]]), np.concatenate([ai[pair], aj[both], ai[obst]]),
                 np.concatenate([share * short[pair], 0.5 * short[both], short[obst]]))
 
-    def constraints(self, poses, leader, v_hat, omega):
+    def constraints(self, poses, leader, v_hat, omega, vb: float | None = None):
         """The separation conditions of this period, whole: ai dv_i + aj dv_j >= short for follower i and
         robot j (j = LEADER or OBSTACLE: aj = 0), with the shortfall short = D - n.(p_hat_i - p_hat_j)
-        in m. Arrays (n,): i, j (intp), ai, aj (m per m/s), short (m); robot pairs first (i < j), then obstacles."""
+        in m. Arrays (n,): i, j (intp), ai, aj (m per m/s), short (m); robot pairs first (i < j), then obstacles.
+        vb: the fastest any robot can move this period, m/s (None: the plan changed by at most dv_max)."""
         sc, spec = self.sc, self.spec
         T, M, r = sc.T, sc.M, spec.radius
         g = _arc(poses, omega, T)
@@ -219,7 +222,8 @@ class SafetyFilter:
         p_hat[:M] = poses[:, :2] + v_hat[:, None] * g
         p_hat[M] = unicycle_step(leader, sc.v_L, sc.omega_L, T)[:2]
         # the fastest a robot can move this period: its plan, changed by at most dv_max (or the leader)
-        vb = max(abs(sc.v_L), float(np.abs(v_hat).max(initial=0.0)) + sc.dv_max)
+        if vb is None:
+            vb = max(abs(sc.v_L), float(np.abs(v_hat).max(initial=0.0)) + sc.dv_max)
         travel = 2.0 * T * vb / spec.gamma       # beyond this gap no row can bind this period
         ri, rj, ai, aj, b = [], [], [], [], []
         pr = self.candidates(p_now, 2 * r + travel)
@@ -285,7 +289,11 @@ class SafetyFilter:
     def _solve(self, qp: QP, info: FilterInfo) -> np.ndarray:
         sc = self.sc
         if sc.method == "gpnn":
-            x, y, it, _ = gpnn_solve(gpnn_factor(qp.H, qp.A), qp.r, qp.l, qp.h, None, sc.solver_tol, sc.max_iter)
+            # the joint QPs (more than one variable besides a slack) run compiled: numpy's per-iteration
+            # overhead would cost more than the network
+            fast = kernels.gpnn_batch if kernels.HAVE_NUMBA and self.spec.solve == "joint" else None
+            x, y, it, _ = gpnn_solve(gpnn_factor(qp.H, qp.A), qp.r, qp.l, qp.h, None, sc.solver_tol, sc.max_iter,
+                                     iterate=fast)
             info.iterations += int(it.sum())
         else:
             sol = solve_exact(qp)
@@ -351,25 +359,32 @@ class SafetyFilter:
         """One QP per cluster of followers whose rows bind together, the whole shortfall in each pair's
         row (core.safety_joint), with the same bounds on dv as each robot's QP. The rows are linearised
         again at the filtered speeds (LINEARISATIONS passes): any unit normal gives a valid condition, the
-        one at the filtered positions asks for less change than the one at the plan's."""
+        one at the filtered positions asks for less change than the one at the plan's. A pass that needs
+        slack after one that did not is dropped (each pass's answer is safe for its own rows)."""
         sc = self.sc
         base = v_hat if v_prev is None else v_prev
         lo = np.minimum(np.maximum(sc.v_min, np.minimum(v_hat, base) - sc.dv_max) - v_hat, 0.0)
         hi = np.maximum(np.minimum(sc.v_max, np.maximum(v_hat, base) + sc.dv_max) - v_hat, 0.0)
-        v = v_hat
+        # the fastest a robot can move: within dv_max of its plan or of its last speed (the bounds above)
+        vb = max(abs(sc.v_L), float(np.maximum(np.abs(v_hat), np.abs(base)).max(initial=0.0)) + sc.dv_max)
+        v, out = v_hat, None
         for k in range(LINEARISATIONS):
-            i, j, ai, aj, b = self.constraints(poses, leader, v, omega)
+            i, j, ai, aj, b = self.constraints(poses, leader, v, omega, vb)
             if k == 0:
                 info.rows = len(i)
                 if not (b > 0).any():
                     return v_hat, info      # nobody near enough to need more than their plan: exactly the plan
             d = v - v_hat                   # the rows in dv from the plan
             b = b + ai * d[i] + np.where(j >= 0, aj * d[np.maximum(j, 0)], 0.0)
-            out = joint_dv(lambda qp: self._solve(qp, info), sc.M, i, j, ai, aj, b, lo, hi)
-            v_new = v_hat + out.dv
-            if np.array_equal(v_new, v):
-                break
+            step = joint_dv(lambda qp: self._solve(qp, info), sc.M, i, j, ai, aj, b, lo, hi)
+            if out is not None and step.slack > 0 and out.slack == 0:
+                break                       # the last pass met its rows without slack: keep that one
+            out, v_new = step, v_hat + step.dv
+            moved = float(np.abs(v_new - v).max())
             v = v_new
+            if moved <= SETTLED:
+                break
+        assert out is not None
         info.changed = v != v_hat
         info.slack, info.slacked, info.clusters = out.slack, out.slacked, out.clusters
         return v, info

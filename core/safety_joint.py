@@ -25,8 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from .qp import QP
 
@@ -54,13 +52,23 @@ class JointOutcome:
 
 def cluster_labels(M: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Cluster of every follower (M,) over the rows (i, j) (j < 0: no second follower), -1 for a follower
-    in no row: connected components of the graph of follower pairs."""
+    in no row: connected components of the graph of follower pairs, by spreading the smallest index along
+    the pairs (with pointer jumping; as many sweeps as the longest chain needs, few in a crowd)."""
     pair = j >= 0
-    g = coo_matrix((np.ones(int(pair.sum())), (i[pair], j[pair])), shape=(M, M))
-    _, lab = connected_components(g, directed=False)
+    a, b = i[pair], j[pair]
+    lab = np.arange(M)
+    while len(a):
+        m = np.minimum(lab[a], lab[b])
+        new = lab.copy()
+        np.minimum.at(new, a, m)
+        np.minimum.at(new, b, m)
+        new = new[new]                       # pointer jumping: a label's own label is no larger
+        if np.array_equal(new, lab):
+            break
+        lab = new
     used = np.zeros(M, bool)
     used[i] = True
-    used[j[pair]] = True
+    used[b] = True
     out = np.full(M, -1)
     _, out[used] = np.unique(lab[used], return_inverse=True)
     return out

@@ -108,15 +108,16 @@ def gpnn_iterate(phi, step, rho, ls, hs, y, tol: float, max_iter):
     return y, iters, res
 
 
-def gpnn_solve(f: GpnnFactors, r, l, h, y0, tol: float, max_iter: int):
-    """Solve min 1/2 x'Hx + r'x, l <= Ax <= h for a batch; y0/y in unscaled units.
+def gpnn_solve(f: GpnnFactors, r, l, h, y0, tol: float, max_iter: int, iterate=None):
+    """Solve min 1/2 x'Hx + r'x, l <= Ax <= h for a batch; y0/y in unscaled units. iterate: the network's
+    integrator, gpnn_iterate's signature (None: gpnn_iterate; kernels.gpnn_batch is its compiled twin).
 
     Returns x (M, n), y (M, m), iterations (M,), residual (M,) (scaled projection residual).
     """
     zeta = -(f.Hinv @ r[:, :, None])[:, :, 0]
     rho = (f.As @ zeta[:, :, None])[:, :, 0]
     y = np.zeros_like(rho) if y0 is None else y0 / f.d
-    y, it, res = gpnn_iterate(f.phi, f.step, rho, l * f.d, h * f.d, y, tol, max_iter)
+    y, it, res = (iterate or gpnn_iterate)(f.phi, f.step, rho, l * f.d, h * f.d, y, tol, max_iter)
     x = zeta + (f.theta @ y[:, :, None])[:, :, 0]
     return x, y * f.d, it, res
 

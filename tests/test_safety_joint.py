@@ -210,3 +210,47 @@ def test_tree_100_no_contact_begins_after_the_start_and_it_settles_in_time(monke
     off = summarize(simulate(base.with_preset_changes(safety={"radius": 0.1, "avoid": False})))
     assert off["safety"]["new_collisions"] > 10
     assert s["settling_time"]["1e-2"] <= off["settling_time"]["1e-2"] + 2.0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_clusters_match_scipys_connected_components(seed):
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    rng = np.random.default_rng(seed)
+    M = 60
+    i = rng.integers(0, M, 70)
+    j = np.where(rng.random(70) < 0.8, rng.integers(0, M, 70), -1)
+    lab = cluster_labels(M, i, j)
+    pair = j >= 0
+    _, ref = connected_components(coo_matrix((np.ones(pair.sum()), (i[pair], j[pair])), shape=(M, M)),
+                                  directed=False)
+    used = np.zeros(M, bool)
+    used[i] = True
+    used[j[pair]] = True
+    assert (lab[~used] == -1).all()
+    a, b = np.meshgrid(np.flatnonzero(used), np.flatnonzero(used))
+    assert np.array_equal(lab[a] == lab[b], ref[a] == ref[b])          # the same partition
+    assert sorted(set(lab[used])) == list(range(len(set(ref[used]))))
+
+
+def test_the_compiled_network_is_gpnn_iterate():
+    """kernels.gpnn_batch runs the same Euler steps as solvers.gpnn_iterate (the numpy reference)."""
+    from core import kernels
+    from core.solvers import gpnn_factor, gpnn_iterate
+    if not kernels.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    rng = np.random.default_rng(3)
+    B, n, m = 6, 4, 3
+    H = np.stack([np.diag(rng.uniform(1, 3, n)) for _ in range(B)])
+    A = rng.normal(size=(B, m, n))
+    f = gpnn_factor(H, A)
+    rho = rng.normal(size=(B, m))
+    ax = (f.As @ rng.normal(size=(B, n, 1)))[:, :, 0]        # a feasible point: the QPs have solutions
+    lo = ax - rng.uniform(0, 1, (B, m))
+    hi = ax + rng.uniform(0, 1, (B, m))
+    y0 = np.zeros((B, m))
+    for cap in (5, 100000):
+        ya, ita, ra = gpnn_iterate(f.phi, f.step, rho, lo, hi, y0, 1e-10, cap)
+        yb, itb, rb = kernels.gpnn_batch(f.phi, f.step, rho, lo, hi, y0, 1e-10, cap)
+        assert np.array_equal(ita, itb) and np.allclose(ya, yb, atol=1e-9) and np.allclose(ra, rb, atol=1e-11)
+        assert (ita == cap).all() if cap == 5 else (ra <= 1e-10).all()
