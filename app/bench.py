@@ -314,7 +314,9 @@ def avoidance(repeats, sizes):
                           (f"tree-{M}, radius 0.1, avoid off", plain.with_preset_changes(
                               safety={"radius": 0.1, "avoid": False})),
                           (f"tree-{M}, radius 0.1, avoid on", plain.with_preset_changes(
-                              safety={"radius": 0.1, "avoid": True}))):
+                              safety={"radius": 0.1, "avoid": True})),
+                          (f"tree-{M}, radius 0.1, avoid on, each robot alone", plain.with_preset_changes(
+                              safety={"radius": 0.1, "avoid": True, "solve": "each"}))):
             ms, sim = _stepped(sc, steps)
             r = sim.result()
             sf = summarize(r)["safety"]
@@ -323,7 +325,31 @@ def avoidance(repeats, sizes):
                          "start_contacts": start["collisions"] + start["obstacle_hits"],
                          "contacts": sf["collisions"] + sf["obstacle_hits"], "min_gap_m": sf["min_pair_distance"],
                          "avoided_steps": int(r.avoided.any(axis=1).sum()), "max_slack_m": float(r.slack.max())})
+    return _with_ratio(rows)
+
+
+def _with_ratio(rows):
+    """Each row's per-step time over its group's first row (the same design without a safety section)."""
+    base = None
+    for row in rows:
+        if "no safety section" in row["case"]:
+            base = row["per_step_ms"]
+        row["ratio"] = row["per_step_ms"] / base if base else None
     return rows
+
+
+AVOIDANCE_COLUMNS = [("case", "case"), ("M", "M"), ("per_step_ms", "per step [ms]"),
+                     ("ratio", "vs no section"), ("start_contacts", "in contact at t=0"), ("contacts", "contacts"),
+                     ("min_gap_m", "closest centres [m]"), ("avoided_steps", "steps filtered"),
+                     ("max_slack_m", "max slack [m]")]
+
+
+def avoidance_main(a) -> int:
+    """`formation-designer bench --avoidance`: section 5 alone (the safety filter's cost, side by side)."""
+    rows = avoidance(a.repeats or (2 if a.quick else 5), (100,) if a.quick else (100, 1000))
+    print(table(rows, AVOIDANCE_COLUMNS, "5. Avoiding contacts (core.safety): the same design with and without, "
+                f"per step (1-min load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores)"), flush=True)
+    return 0
 
 
 def _fmt(v, nd=3):
@@ -454,6 +480,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")
     ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--avoidance", action="store_true", help="section 5 alone: what avoiding contacts costs")
     ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
                     help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
     ap.add_argument("--processes", type=PROCESSES, default=[1], metavar="K[,K...]",
@@ -472,6 +499,8 @@ def main(argv=None) -> int:
         if not all(1 <= k <= 64 for k in a.processes) or a.warm_up < 0 or a.drag_every < 0:
             ap.error("--processes must be 1 to 64, --warm-up and --drag-every >= 0")
         return classroom_main(a)
+    if a.avoidance:
+        return avoidance_main(a)
     repeats = a.repeats or (2 if a.quick else 5)
     sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
     out: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
@@ -506,10 +535,7 @@ def main(argv=None) -> int:
                        f"{out['sweep'][0]['load_before']:.2f} before, {out['sweep'][0]['load_after']:.2f} after, "
                        f"{os.cpu_count()} cores)"), flush=True)
     out["avoidance"] = avoidance(repeats, (100,) if a.quick else (100, 1000))
-    print("\n" + table(out["avoidance"], [("case", "case"), ("M", "M"), ("per_step_ms", "per step [ms]"),
-                                          ("start_contacts", "in contact at t=0"), ("contacts", "contacts"),
-                                          ("min_gap_m", "closest centres [m]"),
-                                          ("avoided_steps", "steps filtered"), ("max_slack_m", "max slack [m]")],
+    print("\n" + table(out["avoidance"], AVOIDANCE_COLUMNS,
                         "5. Avoiding contacts (core.safety): the same design with and without, per step"),
           flush=True)
     if a.json:
