@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .safety import contacts, positions
-from .safety_report import slack_block, start_block, start_text
+from .safety_report import plan_text, slack_block, start_block, start_text
 
 VIOLATION_TOL = 1e-9
 CONVERGED_TOL = 1e-2
@@ -227,7 +227,7 @@ def safety_summary(result, violations: dict | None = None) -> dict:
     c = contacts(result.t, result.poses, result.leader, spec)
     out = c.summary(spec is not None and len(spec.radii) > 0)
     out.update(start_block(c, positions(result.poses[0], result.leader[0]), spec))   # t = 0 apart
-    out["text"] += start_text(out)
+    out["text"] = start_text(c, out)
     avoided = np.asarray(result.avoided)
     out["avoidance"] = None if spec is None or not spec.avoid else {
         "steps": int(avoided.any(axis=1).sum()), "speed_changes": int(avoided.sum()),
@@ -247,7 +247,7 @@ def safety_text(s: dict) -> str:
         if a.get("slack_clusters"):          # the joint QP's infeasible clusters (core.safety_joint)
             first = a["slack_clusters"][0]
             text += (f", first at {first['t']:.2f} s by {', '.join(first['robots'][:6])}"
-                     f"{' ...' if len(first['robots']) > 6 else ''}")
+                     f"{' ...' if len(first['robots']) > 6 else ''}") + plan_text(a)
     return text
 
 

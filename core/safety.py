@@ -33,6 +33,7 @@ from .solvers import gpnn_factor, gpnn_solve, solve_exact
 SLACK_WEIGHT = 100.0  # rho: slack s (m/s) costs rho s^2 against dv^2; larger makes the GPNN crawl (rows turn parallel)
 LEADER = -1           # the leader's robot index in reports (followers are 0..M-1)
 LINEARISATIONS = 3    # passes of the joint filter, each linearising the rows at the last pass's speeds
+LIMIT_TOL = 1e-6      # m/s: a plan this close to v_max or v_min sits at the limit
 SETTLED = 1e-9        # m/s: a pass that moves no speed by more than this ends the passes
 OBSTACLE = -2         # the partner of a follower's row against an obstacle (SafetyFilter.constraints)
 
@@ -179,6 +180,7 @@ class FilterInfo:
     iterations: int = 0
     residual: float = 0.0
     slacked: np.ndarray | None = None    # (M,) bool: followers of a cluster that needed slack (joint QP)
+    plan_limited: np.ndarray | None = None   # (M,) bool: of those, the ones whose plan sat at a speed limit
     clusters: int = 0                    # joint QPs solved (core.safety_joint)
 
 
@@ -387,6 +389,9 @@ class SafetyFilter:
         assert out is not None
         info.changed = v != v_hat
         info.slack, info.slacked, info.clusters = out.slack, out.slacked, out.clusters
+        # the plan itself is the problem: a robot that had to give way planned at (or past) a speed limit
+        at_limit = (v_hat >= sc.v_max - LIMIT_TOL) | (v_hat <= sc.v_min + LIMIT_TOL)
+        info.plan_limited = out.slacked & at_limit
         return v, info
 
 

@@ -60,32 +60,60 @@ def start_block(c: Contacts, P0: np.ndarray, spec) -> dict:
             "new_obstacle_hits": sum(1 for k in c.hits.values() if k > 0)}
 
 
-def start_text(block: dict) -> str:
-    """The start's overlaps in words ('' when none): '; in contact at the start: R45 and the leader (move
-    R45's start at least 0.054 m away from the leader); no contact begins during the run'."""
+def start_text(c: Contacts, block: dict) -> str:
+    """The contacts in words, the start's overlaps apart (Contacts.text when there are none): 'no contact
+    begins during the run (...); in contact at the start: R45 and the leader (move R45's start at least
+    0.055 m away from the leader)', or 'CONTACT: R2 and R7 touch at 0.30 s (the first that begins during
+    the run); ...'."""
     start = block["start_contacts"]
     if not start:
-        return ""
+        return c.text()
     first = start[0]
     more = f" and {len(start) - 1} more" if len(start) > 1 else ""
-    new = block["new_collisions"] + block["new_obstacle_hits"]
-    during = "no contact begins during the run" if new == 0 else f"{new} begin during the run"
-    return (f"; in contact at the start: {' and '.join(first['robots'])} ({first['fix']}){more}; {during}")
+    d = c.pair_distance[1:].min(initial=np.inf)
+    closest = f"closest approach after the start {d:.3f} m between centres" if np.isfinite(d) else "one robot"
+    events = [(k, f"{robot_name(i, c.M)} and {robot_name(j, c.M)} touch") for (i, j), k in c.pairs.items() if k]
+    events += [(k, f"{robot_name(i, c.M)} touches obstacle {o + 1}") for (i, o), k in c.hits.items() if k]
+    if events:
+        k, words = min(events)
+        head = (f"CONTACT: {words} at {float(c.t[k]):.2f} s, the first that begins during the run; "
+                f"{len(events)} begin during the run ({closest})")
+    else:
+        head = f"no contact begins during the run (radius {c.radius:g} m; {closest})"
+    return f"{head}; in contact at the start: {' and '.join(first['robots'])} ({first['fix']}){more}"
+
+
+def _periods(result, mask) -> list[dict]:
+    """The first 10 periods of mask (K, M) bool with any follower set: t (s) and the followers' names."""
+    M = result.scenario.M
+    return [{"t": float(result.t[k]), "robots": [robot_name(int(i), M) for i in np.flatnonzero(mask[k])]}
+            for k in np.flatnonzero(mask.any(axis=1))[:10]]
 
 
 def slack_block(result) -> dict:
     """The avoidance block's keys on slack: 'slack_robots' (names of every follower that was in a cluster
-    whose joint QP needed slack) and 'slack_clusters' (the first 10 such periods: t s and robots)."""
+    whose joint QP needed slack), 'slack_clusters' (the first 10 such periods: t s and robots), and
+    'plan_at_limits' (the periods where one of those robots' own NMPC plan sat at a speed limit: the plan,
+    not the filter, left no way apart) with 'plan_at_limits_steps' (how many)."""
     slacked = getattr(result, "slacked", None)
     if slacked is None or not len(slacked):
-        return {"slack_robots": [], "slack_clusters": []}
+        return {"slack_robots": [], "slack_clusters": [], "plan_at_limits": [], "plan_at_limits_steps": 0}
+    limited = getattr(result, "plan_limited", None)
+    limited = np.zeros_like(slacked) if limited is None else limited
     M = result.scenario.M
-    names = [robot_name(int(i), M) for i in np.flatnonzero(slacked.any(axis=0))]
-    steps = np.flatnonzero(slacked.any(axis=1))[:10]
-    return {"slack_robots": names,
-            "slack_clusters": [{"t": float(result.t[k]), "robots": [robot_name(int(i), M)
-                                                                     for i in np.flatnonzero(slacked[k])]}
-                               for k in steps]}
+    return {"slack_robots": [robot_name(int(i), M) for i in np.flatnonzero(slacked.any(axis=0))],
+            "slack_clusters": _periods(result, slacked), "plan_at_limits": _periods(result, limited),
+            "plan_at_limits_steps": int(limited.any(axis=1).sum())}
+
+
+def plan_text(a: dict) -> str:
+    """The plan-at-limits finding in words ('' when none)."""
+    first = (a.get("plan_at_limits") or [None])[0]
+    if first is None:
+        return ""
+    who = ", ".join(first["robots"][:6]) + (" ..." if len(first["robots"]) > 6 else "")
+    return (f"; the NMPC's own plan sat at the speed limits in {a['plan_at_limits_steps']} of the steps that "
+            f"needed slack (first {who} at {first['t']:.2f} s): there the plan, not the filter, left no way apart")
 
 
 def design_warnings(sc) -> list[str]:

@@ -54,6 +54,7 @@ class Result:
     wall_time_s: float
     network: dict | None = None   # imperfect network: Network.stats() plus 'links' (link_rows); None: perfect
     slacked: np.ndarray | None = None   # (K, M) bool: in a cluster whose joint safety QP needed slack that period
+    plan_limited: np.ndarray | None = None   # (K, M) bool: of those, planned at a speed limit by the NMPC
 
     @property
     def steps(self) -> int:
@@ -133,7 +134,7 @@ class Simulation:
         self._rec = {k: Ring(cap, grow) for k in ("t", *_STATE_FIELDS)}
         # the StepInfo fields in one ring, (F, 2) a step: one append, not one per field
         self._rec.update({k: Ring(max(cap - 1, 1) if history is not None else cap, grow)
-                          for k in ("v", "omega", "stats", "slack", "avoided", "slacked")})
+                          for k in ("v", "omega", "stats", "slack", "avoided", "slacked", "plan_limited")})
         self.safety = _filter(scenario)
         self.filter_info = FilterInfo()
         self._record_state()
@@ -174,7 +175,8 @@ class Simulation:
         if k is not None:
             return self._rec["stats"].view((len(_STAT_FIELDS), 2))[:, k, :]
         M = self.scenario.M
-        shape = (M,) if name in ("v", "omega", "avoided", "slacked") else () if name == "slack" else (2,)
+        per_robot = ("v", "omega", "avoided", "slacked", "plan_limited")
+        shape = (M,) if name in per_robot else () if name == "slack" else (2,)
         return self._rec[name].view(shape)
 
     def reconfigure(self, scenario) -> None:
@@ -244,6 +246,7 @@ class Simulation:
         rec["slack"].append(fi.slack)
         rec["avoided"].append(np.zeros(sc.M, bool) if fi.changed is None else fi.changed)
         rec["slacked"].append(np.zeros(sc.M, bool) if fi.slacked is None else fi.slacked)
+        rec["plan_limited"].append(np.zeros(sc.M, bool) if fi.plan_limited is None else fi.plan_limited)
         self._record_state()
         self.wall_time += time.perf_counter() - t0
         spread = float(np.abs(self.poses - self.leader).max())     # NaN propagates into the test below
@@ -277,6 +280,7 @@ class Simulation:
             avoided=h("avoided").reshape(-1, M).astype(bool), slack=h("slack"),
             stopped=self.stopped, wall_time_s=self.wall_time, network=self.network_report(),
             slacked=h("slacked").reshape(-1, M).astype(bool),
+            plan_limited=h("plan_limited").reshape(-1, M).astype(bool),
         )
 
     # -- imperfect network (core.network; None when every message arrives at once) -------------------

@@ -115,3 +115,18 @@ def test_the_joint_change_bound_reaches_from_the_last_applied_speed():
     f, sc = filt([0.0, 0.0, 0.0], obstacle, solve="each")
     v, info = f.filter(sc.poses, sc.leader_pose, v_hat, np.zeros(sc.M))
     assert v[0] == pytest.approx(1.0, abs=1e-9) and info.slack == pytest.approx(0.05, abs=1e-9)
+
+
+@pytest.mark.parametrize("plan, at_limit", [(10.0, True), (-10.0, True), (5.0, False)])
+def test_a_plan_at_the_limits_is_named_when_its_cluster_needs_slack(plan, at_limit):
+    """R1 is squeezed between a big disc ahead (radius 2: v <= 0.1 m/s keeps it off) and a small one it
+    already overlaps behind (v >= 0.3 m/s takes it out): no speed meets both, the cluster needs slack.
+    The finding 'the plan sat at the limits' is set exactly when R1's own plan was at v_max or v_min."""
+    sign = 1.0 if plan > 0 else -1.0
+    f, sc = filt([0.0, 0.0, 0.0],          # a negative plan drives it backwards: the discs swap sides
+                 [([2.06 * sign, 0.0], 2.0), ([-0.12 * sign, 0.0], 0.1)])
+    v_hat = np.zeros(sc.M)
+    v_hat[0] = plan
+    v, info = f.filter(sc.poses, sc.leader_pose, v_hat, np.zeros(sc.M), v_hat.copy())
+    assert info.slack > 0 and info.slacked.tolist() == [True, False, False, False, False]
+    assert info.plan_limited.tolist() == [at_limit, False, False, False, False]

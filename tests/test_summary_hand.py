@@ -157,7 +157,11 @@ def test_avoidance_block_counts_from_the_record():
                  "du2_overrides": metrics.limit_violations(r)["du2_by_avoidance"],
                  "slack_robots": [f"R{i + 1}" for i in np.flatnonzero(r.slacked.any(axis=0))],
                  "slack_clusters": [{"t": float(r.t[k]), "robots": [f"R{i + 1}" for i in np.flatnonzero(r.slacked[k])]}
-                                    for k in np.flatnonzero(r.slacked.any(axis=1))[:10]]}
+                                    for k in np.flatnonzero(r.slacked.any(axis=1))[:10]],
+                 "plan_at_limits": [{"t": float(r.t[k]),
+                                     "robots": [f"R{i + 1}" for i in np.flatnonzero(r.plan_limited[k])]}
+                                    for k in np.flatnonzero(r.plan_limited.any(axis=1))[:10]],
+                 "plan_at_limits_steps": int(r.plan_limited.any(axis=1).sum())}
     assert a["steps"] >= 2 and a["speed_changes"] >= a["steps"]     # more than one step changed
 
 
