@@ -9,8 +9,10 @@ planned turn rate, so its next position is linear in its speed, p_i(k+1) = p_i +
 for each robot or obstacle j near i it requires, as a half-plane with the normal n taken at the predicted
 unfiltered positions,
     n . (p_i(k+1) - p_j(k+1)) >= D_ij = d_min + (1 - gamma) (d_ij(k) - d_min),
-which implies ||p_i(k+1) - p_j(k+1)|| >= D_ij. Two followers share the shortfall, a follower takes all of it
-against the leader (which does not avoid) and obstacles. Robot i's own QP, in x = [dv, s] (dv = v - v_hat
+which implies ||p_i(k+1) - p_j(k+1)|| >= D_ij. By default (solve 'joint') the followers whose rows bind
+together solve one QP per cluster with each pair's whole shortfall in its row (core.safety_joint). With
+solve 'each', two followers share the shortfall 50/50, a follower takes all of it against the leader (which
+does not avoid) and obstacles, and robot i solves its own QP, in x = [dv, s] (dv = v - v_hat
 m/s, s >= 0 slack in m/s of speed equivalent, T s metres):
     min dv^2 + s^2 + rho s   s.t.  (n . g_k) dv + T s >= share_k (D_k - n . (p_hat_i - p_hat_k))   for each k
                                   v_min <= v_hat + dv <= v_max,  |u2 - u2(k-1)| <= dv_max,  s >= 0
