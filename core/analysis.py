@@ -328,7 +328,8 @@ def network_sentences(sc) -> list[str]:
         how = "independently" if net.burst == 1 else f"in runs of {net.burst:g} periods on average"
         out.append(f"Network: each message is lost with probability {net.loss:g}, {how} (seed {net.seed}). A "
                    "robot that gets nothing from a neighbour uses the latest message it has, moved on by dead "
-                   "reckoning with the neighbour's last inputs (docs/NETWORK.md).")
+                   f"reckoning with the neighbour's last inputs, for at most {net.stale_after} periods "
+                   f"({net.stale_after * sc.T:g} s); after that the neighbour is unknown (docs/NETWORK.md).")
     if net.delay > 0:
         txt = (f"Network: messages arrive {net.delay} period(s) late, so every neighbour is known "
                f"{net.delay * sc.T:g} s in the past and dead-reckoned to now.")
@@ -363,7 +364,19 @@ def network_sentences(sc) -> list[str]:
                                                                     "hold together."))
         else:
             out.append(f"Range {r:g} m: in the formation's shape every link is within range.")
+        single = single_listeners(sc)
+        if single:
+            out.append(f"Range {r:g} m: {', '.join(single)} each hear a single in-neighbour; if that link leaves "
+                       f"the range (or is silent for more than {net.stale_after} periods) the follower is cut off "
+                       "from the leader and stops until it hears it again (docs/NETWORK.md).")
     return out
+
+
+def single_listeners(sc) -> list[str]:
+    """The followers with exactly one in-link (a neighbour or the leader), as 'R3 <- R4' (1-based)."""
+    M = sc.M
+    src = [np.flatnonzero(sc.A[i] > 0).tolist() + ([M] if sc.B[i] > 0 else []) for i in range(M)]
+    return [f"R{i + 1} <- {'L' if s[0] == M else f'R{s[0] + 1}'}" for i, s in enumerate(src) if len(s) == 1]
 
 
 _LOOP_CACHE: OrderedDict[tuple, tuple[float | None, float | None, float]] = OrderedDict()

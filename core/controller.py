@@ -26,8 +26,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernels
+from .cutoff import CutOff, brake, reached
 from .model import propagate_xi_physical, scenario_sign, transform, u2_from_v, v_from_u2, with_leader
-from .network import Network
+from .network import Network, links
 from .qp import QP, relax_chain
 from .solvers import STEP, GpnnFactors, gpnn_factor, gpnn_iterate, solve_exact
 
@@ -205,6 +206,7 @@ class Controller:
         self.v_prev = np.zeros(M)
         self.y = [None, None]
         self.net: Network | None = None       # imperfect communication (core.network); None: perfect
+        self.cutoff = CutOff(M)               # followers cut off from the leader (core.cutoff)
         self.configure(sc)
 
     def configure(self, sc) -> None:
@@ -236,6 +238,8 @@ class Controller:
         self.A2_fixed = np.zeros((M, 2 * Nu + 2 * N, Nu))
         self.A2_fixed[:, :Nu] = self.Ct
         self.A2_fixed[:, Nu + 2 * N:] = np.eye(Nu)
+        src, dst, _ = links(sc.A, sc.B)
+        self.reach = reached(src, dst, np.ones(len(src), dtype=bool), M)   # over the phase's graph
         spec = getattr(sc, "network", None)
         if spec is None:
             self.net = None                        # perfect network: today's path, untouched
@@ -288,12 +292,15 @@ class Controller:
         return z, zL, e[:, 0], e[:, 1:]
 
     # -- subsystem 1 ------------------------------------------------------------------------------
-    def heading_problem(self, e1, info):
-        """SubQP of the heading subsystem and the free-response map e_free(Om_hat) (M, N)."""
+    def heading_problem(self, e1, info, omega_L=None):
+        """SubQP of the heading subsystem and the free-response map e_free(Om_hat) (M, N).
+        omega_L (M,) rad/s: the leader's turn rate as each follower has it (imperfect network); None: the
+        scenario's."""
         sc = self.sc
         T = sc.T
         wp = self.omega_prev
-        c1 = e1[:, None] + (T * (self.f * wp - sc.B * sc.omega_L))[:, None] * self.steps1
+        wL = sc.omega_L if omega_L is None else omega_L
+        c1 = e1[:, None] + (T * (self.f * wp - sc.B * wL))[:, None] * self.steps1
         sub = self._sub(self.S1, self.H1, self.A1, self.w_lo, self.w_hi, wp, sc.domega_max,
                         np.abs(e1) < sc.e_max, info, 0)
         TU = self.TU
@@ -398,10 +405,20 @@ class Controller:
             solver, efree2(np.zeros_like(Xi_hat)), self.I2N, Xi_free, X, Xi_hat, rounds, exchange)
         self._collect(solver, 1, info)
         u2 = self.u2_prev + du2[:, 0]
+        if self.cutoff.update(self.reach, sc.failed).any():
+            u2, omega = self._brake(u2, omega, z[:, 2])
         v = v_from_u2(u2, omega, z[:, 2], sc.alpha)
         self.z3 = z[:, 2]
         self.omega_prev, self.u2_prev, self.v_prev = omega, u2, v
         return v, omega, info
+
+    def _brake(self, u2, omega, z3):
+        """The cut-off followers' (self.cutoff.cut) u2 and omega replaced by one period of the stop."""
+        sc, cut = self.sc, self.cutoff.cut
+        b_u2, b_w = brake(self.u2_prev[cut], self.omega_prev[cut], z3[cut], sc.alpha, sc.dv_max, sc.domega_max)
+        u2, omega = u2.copy(), omega.copy()
+        u2[cut], omega[cut] = b_u2, b_w
+        return u2, omega
 
     def apply_speeds(self, v: np.ndarray, changed: np.ndarray) -> None:
         """The speeds (M,) m/s actually applied this period (the safety filter's; changed (M,) bool where
@@ -461,18 +478,41 @@ class Controller:
         numpy loop (the compiled kernel reads A directly)."""
         sc, net = self.sc, self.net
         assert net is not None
-        M, N = sc.M, sc.N
-        info = StepInfo()
         z, zL, _, _ = self.measure(poses, leader_pose) if measured is None else measured
         got = net.receive(with_leader(poses, leader_pose), with_leader(self.v_prev, sc.v_L),
                           with_leader(self.omega_prev, sc.omega_L))
-        src, fresh, fl = net.src, got.fresh, net.follower
+        src, fresh = net.src, got.fresh
         Ph = got.pose
         if self.shifted:
             Ph[:, :2] -= sc.origin
         Zhat = transform(Ph, self.offsets_ext[src], sc.alpha, self.s)        # (E, 3) the senders as known
         Zhat[fresh] = with_leader(z, zL)[src[fresh]]
-        e = self.f[:, None] * z - net.gather @ Zhat                # gather holds the weights
+        use = net.use                   # None: every sender known; else unknown ones leave the sums
+        if use is None:
+            return self._network_solve(z, zL, got, net.gather @ Zhat, Zhat)
+        saved = self._weights(use[2])
+        try:
+            return self._network_solve(z, zL, got, use[0] @ Zhat, Zhat)
+        finally:
+            self.f, self.S1, self.H1, self.A1, self.fac1 = saved
+
+    def _weights(self, f):
+        """Take f (M,), the diagonal of F over the links in use, for one step; returns what it replaced."""
+        saved = self.f, self.S1, self.H1, self.A1, self.fac1
+        self.f = f
+        self.S1 = self.sc.T * f[:, None, None] * self.Lam[None]
+        self.H1, self.A1, self.fac1 = self._hessian(self.S1), self._rows(self.S1), None
+        return saved
+
+    def _network_solve(self, z, zL, got, gz, Zhat):
+        """The rest of ``_network_step``: gz (M, 3) = the weighted sum of the senders' transformed states
+        as known, over the links in use (Network.use)."""
+        sc, net = self.sc, self.net
+        assert net is not None
+        M, N = sc.M, sc.N
+        info = StepInfo()
+        src, fresh, fl = net.src, got.fresh, net.follower
+        e = self.f[:, None] * z - gz
         e1, e2 = e[:, 0], e[:, 1:]
         exchange = sc.scheme == "exchange"
         drop = sc.scheme == "drop"
@@ -480,8 +520,16 @@ class Controller:
         warm = sc.warm_start
         Ef = int(fl.sum())
 
+        # the leader's twist as each pinned follower has it: the current one in a fresh message, else the
+        # one its latest message carried (0 once older than stale_after); unpinned followers: unused (b_i = 0)
+        lead = np.flatnonzero(~fl)
+        vL = np.where(fresh[lead], sc.v_L, got.v[lead])
+        wL = np.where(fresh[lead], sc.omega_L, got.omega[lead])
+        wL_i = np.zeros(M)
+        wL_i[net.dst[lead]] = wL
+
         # subsystem 1: heading; stale neighbours: last plan ('exchange') or latest omega held ('hold')
-        sub1, efree1 = self.heading_problem(e1, info)
+        sub1, efree1 = self.heading_problem(e1, info, wL_i)
         if sc.method == "gpnn" and self.fac1 is None:
             self.fac1 = SubSolver.factor(sub1)
         solver = SubSolver(sub1, sc, self.y[0] if warm else None, self.fac1)
@@ -496,10 +544,8 @@ class Controller:
         omega = plan[:, 0].copy()
 
         # subsystem 2: the leader and stale neighbours propagated from their estimated xi, inputs held
-        lead = np.flatnonzero(~fl)
         XiL = np.zeros((M, N, 2))
-        XiL[net.dst[lead]] = self._propagate(Zhat[lead, 1:], np.full(len(lead), sc.v_L),
-                                             np.full(len(lead), sc.omega_L))
+        XiL[net.dst[lead]] = self._propagate(Zhat[lead, 1:], vL, wL)
         sub2, efree2, Xi_free, X, Xi_hat = self.lateral_problem(z, zL, e2, plan, omega, info, XiL)
         xi_f = Zhat[fl, 1:]
         stale2 = (np.repeat(xi_f[:, None], N, axis=1) if drop
@@ -510,6 +556,9 @@ class Controller:
             net.neighbours(stale2))
         self._collect(solver, 1, info)
         u2 = self.u2_prev + du2[:, 0]
+        if self.cutoff.update(reached(src, net.dst, net.known, M), sc.failed).any():
+            u2, omega = self._brake(u2, omega, z[:, 2])
+            plan = np.where(self.cutoff.cut[:, None], omega[:, None], plan)
         v = v_from_u2(u2, omega, z[:, 2], sc.alpha)
         self.z3 = z[:, 2]
         self.omega_prev, self.u2_prev, self.v_prev = omega, u2, v

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .living import alive, cut_off_status, cut_samples, exempt, failures
 from .safety import contacts
 
 VIOLATION_TOL = 1e-9
@@ -33,8 +34,9 @@ def largest_error(e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
 
 
 def consensus_error(result) -> np.ndarray:
-    """Largest |e1|, |e2| component over followers at each time, (K+1,)."""
-    return largest_error(result.e1, result.e2)
+    """Largest |e1|, |e2| component over the followers alive at the end (core.living) at each time, (K+1,)."""
+    live = alive(result)
+    return largest_error(result.e1[:, live], result.e2[:, live])
 
 
 def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float | None:
@@ -61,12 +63,14 @@ def limit_violations(result) -> dict:
     tol = VIOLATION_TOL
     avoided = getattr(result, "avoided", None)
     avoided = np.zeros(v.shape, bool) if avoided is None or avoided.shape != v.shape else avoided
+    stopped = exempt(result, v.shape)          # a failed follower's stop is an event, not a violation
+    ok = np.ones(v.shape, bool) if stopped is None else ~stopped
     with np.errstate(invalid="ignore"):
-        du2 = np.abs(u2 - u2_prev) > sc.dv_max + tol
+        du2 = (np.abs(u2 - u2_prev) > sc.dv_max + tol) & ok
         bad = {
-            "v": ((v > sc.v_max + tol) | (v < sc.v_min - tol)).any(axis=1),
-            "omega": (np.abs(w) > sc.omega_max + tol).any(axis=1),
-            "domega": (np.abs(w - w_prev) > sc.domega_max + tol).any(axis=1),
+            "v": (((v > sc.v_max + tol) | (v < sc.v_min - tol)) & ok).any(axis=1),
+            "omega": ((np.abs(w) > sc.omega_max + tol) & ok).any(axis=1),
+            "domega": ((np.abs(w - w_prev) > sc.domega_max + tol) & ok).any(axis=1),
             "du2": (du2 & ~avoided).any(axis=1),
         }
     out = {k: int(b.sum()) for k, b in bad.items()}
@@ -150,15 +154,20 @@ def deviation_text(d: dict) -> str:
 def summarize(result, analysis=None) -> dict:
     """The summary.json content (see README)."""
     sc = result.scenario
-    offs = sc.offsets
+    live = alive(result)                # the final figures count the followers alive at the end
+    offs = sc.offsets[live]
     err = consensus_error(result)
+    P = result.poses[-1][live]
     fin = {
-        "e1_max": float(np.abs(result.e1[-1]).max()),
-        "e2_max": float(np.abs(result.e2[-1]).max()),
-        "shape_error": float(shape_error(result.poses[-1], offs)),
-        "centroid_error": float(centroid_error(result.poses[-1], result.leader[-1], offs)),
-        "heading_error": float(heading_error(result.poses[-1], result.leader[-1])),
+        "e1_max": float(np.abs(result.e1[-1][live]).max()),
+        "e2_max": float(np.abs(result.e2[-1][live]).max()),
+        "shape_error": float(shape_error(P, offs)),
+        "centroid_error": float(centroid_error(P, result.leader[-1], offs)),
+        "heading_error": float(heading_error(P, result.leader[-1])),
     }
+    cut = cut_samples(result)           # a cut-off follower's errors say nothing: never settled
+    cut_off = None if getattr(result, "cut_off", None) is None else cut_off_status(result.t, result.cut_off)
+    err_settle = err if cut is None else np.where(cut, np.inf, err)
     viol = limit_violations(result)
     div, why = diverged(result)
     v, w = result.v, result.omega
@@ -171,7 +180,7 @@ def summarize(result, analysis=None) -> dict:
         mx = {"v": 0.0, "omega": 0.0, "dv": 0.0, "domega": 0.0}
     converged = (not div and viol["total_steps"] == 0 and fin["e1_max"] < CONVERGED_TOL
                  and fin["e2_max"] < CONVERGED_TOL and fin["shape_error"] < CONVERGED_TOL
-                 and fin["centroid_error"] < CONVERGED_TOL)
+                 and fin["centroid_error"] < CONVERGED_TOL and (cut is None or not cut[-1]))
     K = max(result.steps, 1)
     out = {
         "name": sc.preset.name,
@@ -184,7 +193,8 @@ def summarize(result, analysis=None) -> dict:
         "diverged": bool(div),
         "diverged_reason": why,
         "final": fin,
-        "settling_time": {"1e-2": settling_time(result.t, err, 1e-2), "1e-3": settling_time(result.t, err, 1e-3)},
+        "settling_time": {"1e-2": settling_time(result.t, err_settle, 1e-2),
+                          "1e-3": settling_time(result.t, err_settle, 1e-3)},
         "max": mx,
         "violations": viol["total_steps"],
         "violations_by_limit": {k: viol[k] for k in ("v", "omega", "domega", "du2")},
@@ -210,6 +220,10 @@ def summarize(result, analysis=None) -> dict:
         "safety": safety_summary(result, viol),
         "wall_time_s": float(result.wall_time_s),
     }
+    if getattr(sc, "failed", None) is not None:     # followers failed in the run, when (left out above)
+        out["failed"] = failures(result)
+    if cut_off is not None:             # followers cut off from the leader (core.cutoff), for the status line
+        out["cut_off"] = cut_off
     if getattr(sc, "timeline", None) is not None:       # a scenario that changes over time
         from .timeline import phase_summary
         out["phases"], out["time_without_spanning_tree"] = phase_summary(result)

@@ -22,6 +22,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order
 
 from .model import unicycle_step
+from .preset import STALE_AFTER
 
 
 def links(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -90,6 +91,7 @@ class Received:
     v: np.ndarray
     omega: np.ndarray
     plan: np.ndarray
+    known: np.ndarray | None = None     # (E,) bool: the sender is in use (Network.known)
 
 
 class Network:
@@ -128,6 +130,8 @@ class Network:
             self.mem_k = None
             self.channel.n, self.channel.bad = len(src), None
             self.last_delivered = np.ones(len(src), dtype=bool)
+            self.known = np.ones(len(src), dtype=bool)    # links whose sender is known (age <= stale_after)
+            self.use = None       # this period's weights over the links in use; None: every link (_in_use)
         self.w = w
         E, M = len(src), self.M
         self.gather = csr_matrix((w, (dst, np.arange(E))), shape=(M, E))           # sum over links into i
@@ -149,6 +153,7 @@ class Network:
             self.rec_k[:] = -1
             self.rec_deliv = np.zeros((self.delay + 1, E), dtype=bool)
         self.range = spec.range
+        self.stale_after = int(getattr(spec, "stale_after", STALE_AFTER))
         self.spec = spec
 
     def _start_memory(self, P, v_prev, omega_prev) -> None:
@@ -160,6 +165,7 @@ class Network:
         self.mem_v = v_prev[s].copy()
         self.mem_w = omega_prev[s].copy()
         self.mem_plan = np.repeat(self.mem_w[:, None], self.N, axis=1)
+        self.heard = np.zeros(len(s), dtype=bool)     # per link: a message was ever delivered into the memory
 
     # -- one period -----------------------------------------------------------------------------------
     def receive(self, P: np.ndarray, v_prev: np.ndarray, omega_prev: np.ndarray) -> Received:
@@ -195,6 +201,7 @@ class Network:
                 a = np.flatnonzero(self.rec_deliv[old])
                 j = src[a]
                 self.mem_k[a] = k - d
+                self.heard[a] = True
                 self.mem_pose[a] = self.rec_pose[old, j]
                 self.mem_v[a] = self.rec_v[old, j]
                 self.mem_w[a] = self.rec_w[old, j]
@@ -208,7 +215,13 @@ class Network:
         pose[fresh] = P[src[fresh]]
         idx = np.minimum(age[:, None] + np.arange(self.N), self.N - 1)
         plan = np.take_along_axis(self.mem_plan, idx, axis=1)
-        return Received(fresh=fresh, age=age, pose=pose, v=self.mem_v.copy(), omega=self.mem_w.copy(), plan=plan)
+        # bounded belief: a follower sender silent for more than stale_after periods is unknown (its term
+        # leaves the receiver's sums: in_use); the leader's twist is commanded, no transient: never bounded;
+        # a sender never heard yet is known from the design (its start pose, at rest)
+        self.known = (age <= self.stale_after) | ~self.follower | ~self.heard
+        self.use = self._in_use()
+        return Received(fresh=fresh, age=age, pose=pose, v=self.mem_v.copy(), omega=self.mem_w.copy(), plan=plan,
+                        known=self.known)
 
     def send(self, omega: np.ndarray, v: np.ndarray, plan: np.ndarray, v_L: float, omega_L: float) -> None:
         """Close the period: the inputs (M,) each follower applies over it and its final heading plan
@@ -221,6 +234,7 @@ class Network:
             a = np.flatnonzero(self.fresh)
             j = self.src[a]
             self.mem_k[a] = self.k
+            self.heard[a] = True
             self.mem_pose[a] = self.rec_pose[slot, j]
             self.mem_v[a] = self.rec_v[slot, j]
             self.mem_w[a] = self.rec_w[slot, j]
@@ -236,12 +250,23 @@ class Network:
             a = np.flatnonzero(self.fresh & (self.mem_k == self.k - 1))
             self.mem_v[a] = self.rec_v[slot, self.src[a]]
 
+    def _in_use(self):
+        """This period's weights over the links in use, when some sender is unknown (older than
+        stale_after: its term leaves the sums, as a failed sender's does): (gather (M, E), its follower
+        columns (M, E_f), the row sums (M,): the diagonal of F over the links in use); None: all in use."""
+        if self.known.all():
+            return None
+        w = np.where(self.known, self.w, 0.0)
+        g = csr_matrix((w, (self.dst, np.arange(len(w)))), shape=(self.M, len(w)))
+        return g, g[:, np.flatnonzero(self.follower)], np.asarray(g.sum(axis=1)).ravel()
+
     def neighbours(self, stale: np.ndarray):
         """The neighbour term of the coordination rounds: Y (M, q) -> sum over follower links into i of
-        a_ij * (Y_j if the link's message is fresh, else stale (E_f, q), fixed over the rounds)."""
+        a_ij * (Y_j if the link's message is fresh, else stale (E_f, q), fixed over the rounds), over the
+        links in use this period (``use``)."""
         fresh = self.fresh[self.follower][:, None]
         src = self.src[self.follower]
-        g = self.gather_f
+        g = self.gather_f if self.use is None else self.use[1]
 
         def neigh(Y):
             return g @ np.where(fresh, Y[src], stale)

@@ -243,6 +243,9 @@ class Safety(_Model):
         default_factory=list, max_length=MAX_OBSTACLES, description="static discs in the way")
 
 
+STALE_AFTER = 50     # network.stale_after's default, periods (docs/NETWORK.md, "Bounded belief")
+
+
 class Network(_Model):
     """Imperfect communication (docs/NETWORK.md): per directed link j -> i (leader -> pinned followers
     included) and sampling period, one message; lost, late or out of range. Without this section, or with
@@ -256,6 +259,9 @@ class Network(_Model):
     range: Optional[Num] = Field(None, gt=0.0, le=BIG, description="a link carries messages only while its two "
                                  "robots are within this distance, m; empty: unlimited")
     seed: Int = Field(0, ge=0, le=2**63 - 1, description="seed of the loss draws: the same seed gives the same run")
+    stale_after: Int = Field(STALE_AFTER, ge=0, le=100000, description="periods a receiver dead-reckons a silent "
+                             "follower; older, it is unknown and its term leaves the receiver's sums, as a failed "
+                             "sender's does (the leader's commanded twist is dead-reckoned without bound)")
 
     @model_validator(mode="after")
     def _chain(self):

@@ -53,6 +53,7 @@ class Result:
     stopped: str | None       # why the run stopped early (non-finite or runaway state), else None
     wall_time_s: float
     network: dict | None = None   # imperfect network: Network.stats() plus 'links' (link_rows); None: perfect
+    cut_off: np.ndarray | None = None   # (K, M) bool: follower cut off from the leader in that period (core.cutoff)
 
     @property
     def steps(self) -> int:
@@ -132,7 +133,7 @@ class Simulation:
         self._rec = {k: Ring(cap, grow) for k in ("t", *_STATE_FIELDS)}
         # the StepInfo fields in one ring, (F, 2) a step: one append, not one per field
         self._rec.update({k: Ring(max(cap - 1, 1) if history is not None else cap, grow)
-                          for k in ("v", "omega", "stats", "slack", "avoided")})
+                          for k in ("v", "omega", "stats", "slack", "avoided", "cut_off")})
         self.safety = _filter(scenario)
         self.filter_info = FilterInfo()
         self._record_state()
@@ -173,7 +174,8 @@ class Simulation:
         if k is not None:
             return self._rec["stats"].view((len(_STAT_FIELDS), 2))[:, k, :]
         M = self.scenario.M
-        return self._rec[name].view((M,) if name in ("v", "omega", "avoided") else () if name == "slack" else (2,))
+        return self._rec[name].view((M,) if name in ("v", "omega", "avoided", "cut_off") else () if name == "slack"
+                                    else (2,))
 
     def reconfigure(self, scenario) -> None:
         """Take a changed scenario from the next step on; ValueError if ``reset_reason`` forbids it."""
@@ -240,6 +242,7 @@ class Simulation:
         fi = self.filter_info
         rec["slack"].append(fi.slack)
         rec["avoided"].append(np.zeros(sc.M, bool) if fi.changed is None else fi.changed)
+        rec["cut_off"].append(self.controller.cutoff.cut)
         self._record_state()
         self.wall_time += time.perf_counter() - t0
         spread = float(np.abs(self.poses - self.leader).max())     # NaN propagates into the test below
@@ -272,6 +275,7 @@ class Simulation:
             **{f: h(f).reshape(-1, 2).astype(float if f in _FLOAT_STATS else np.int64) for f in _STAT_FIELDS},
             avoided=h("avoided").reshape(-1, M).astype(bool), slack=h("slack"),
             stopped=self.stopped, wall_time_s=self.wall_time, network=self.network_report(),
+            cut_off=h("cut_off").reshape(-1, M).astype(bool),
         )
 
     # -- imperfect network (core.network; None when every message arrives at once) -------------------

@@ -259,7 +259,12 @@ def phase_summary(result) -> tuple[list[dict], float]:
         if k1 <= k0 or not len(live):                  # before a windowed record, or nobody left
             p.update(peak_error=None, final_error=None, settling_time=None, shape_error=None)
             continue
-        ts = settling_time(t[k0:k1], err, SETTLE_TOL)
+        cut = getattr(result, "cut_off", None)         # cut-off followers' errors say nothing: never settled
+        if cut is not None and len(cut) and cut[:, live].any():
+            at = np.concatenate([cut, cut[-1:]])[k0:k1][:, live].any(axis=1)
+            ts = settling_time(t[k0:k1], np.where(at, np.inf, err), SETTLE_TOL)
+        else:
+            ts = settling_time(t[k0:k1], err, SETTLE_TOL)
         p["peak_error"] = float(err.max())
         p["final_error"] = float(err[-1])
         p["settling_time"] = None if ts is None else round(float(ts - p["start"]), 12)

@@ -1,7 +1,7 @@
 """What the followers know of the leader over an imperfect network (docs/NETWORK.md): a pinned follower
-predicts the leader's xi from its latest message, dead-reckoned to now, with the leader's current twist
-held over the horizon; not from the leader's true state. Losses and a leader that changes its twist make
-the two differ, so the test below can tell them apart."""
+predicts the leader's xi from its latest message, dead-reckoned to now, with the twist that message
+carried held over the horizon (the last received twist); not from the leader's true state or twist.
+Losses and a leader that changes its twist make the two differ, so the test below can tell them apart."""
 from __future__ import annotations
 
 import numpy as np
@@ -23,7 +23,7 @@ def test_pinned_followers_predict_the_leader_from_its_dead_reckoned_message(pape
 
     def spy_receive(*a):
         got = receive(*a)
-        got_by_step.append((got.pose.copy(), got.age.copy(), got.fresh.copy()))
+        got_by_step.append((got.pose.copy(), got.age.copy(), got.fresh.copy(), net.k))
         return got
 
     def spy_lateral(self, z, zL, e2, plan, omega, info, leader_pred=None):
@@ -35,12 +35,16 @@ def test_pinned_followers_predict_the_leader_from_its_dead_reckoned_message(pape
     sim.run()
     lead = np.flatnonzero(net.src == sc.M)                   # the leader's links: to the pinned followers
     pinned = net.dst[lead]
-    differs = 0
-    for (pose, age, _), (pred, zL, vL, wL, s) in zip(got_by_step, pred_by_step, strict=True):
+    differs = old_twist = 0
+    v_sched, w_sched = sc.timeline.twists(sc.steps)
+    for (pose, age, _, k), (pred, zL, vL, wL, s) in zip(got_by_step, pred_by_step, strict=True):
         assert pred is not None
         xi = transform(pose[lead], np.zeros((len(lead), 2)), sc.alpha, s)[:, 1:]
-        want = propagate_xi_physical(xi, np.full(len(lead), vL), np.full(len(lead), wL), sc.N, sc.T, sc.alpha, s)
+        ks = k - age[lead]                                  # the period each leader message was sent in
+        want = propagate_xi_physical(xi, v_sched[ks], w_sched[ks], sc.N, sc.T, sc.alpha, s)
+        old_twist += int((v_sched[ks] != vL).any())
         np.testing.assert_allclose(pred[pinned], want, rtol=0, atol=1e-12)
         truth = propagate_xi_physical(zL[1:], vL, wL, sc.N, sc.T, sc.alpha, s)
         differs += int(np.abs(pred[pinned] - truth[None]).max() > 1e-6)
     assert differs > 0              # the estimate is not the truth after the twist changed under losses
+    assert old_twist > 0            # some steps predict with a twist older than the one now in force
