@@ -15,7 +15,7 @@ import numpy as np
 def alive(result) -> np.ndarray | slice:
     """The followers alive at the end: indices (n,), or slice(None) when none failed (every array indexed
     with it is then the same, bit for bit)."""
-    failed = getattr(result.scenario, "failed", None)
+    failed = getattr(getattr(result, "scenario", None), "failed", None)
     return slice(None) if failed is None else np.flatnonzero(~failed)
 
 
