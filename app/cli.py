@@ -234,11 +234,11 @@ def cmd_check(args) -> int:
 # ---------------------------------------------------------------- run
 
 def _output_files(args=None, links: bool = False) -> list[str]:
-    """The files a run writes: with args, in its figure format and with its sharing options; links.csv with
-    an imperfect network."""
+    """The files a run writes: with args, in its figure format and with its sharing options; links.csv and
+    messages.csv with an imperfect network."""
     from .figures import FIGURE_NAMES, figure_names
-    from .outputs import LINKS_NAME, SUMMARY_NAME, TRAJECTORY_NAME
-    extra = [LINKS_NAME] if links else []
+    from .outputs import LINKS_NAME, MESSAGES_NAME, SUMMARY_NAME, TRAJECTORY_NAME
+    extra = [LINKS_NAME, MESSAGES_NAME] if links else []
     if args is None:
         return [SUMMARY_NAME, TRAJECTORY_NAME, *FIGURE_NAMES, *extra]
     return [SUMMARY_NAME, TRAJECTORY_NAME, *figure_names(args.format), *share.file_names(args), *extra]

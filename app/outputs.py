@@ -24,6 +24,8 @@ SUMMARY_NAME = "summary.json"
 TRAJECTORY_NAME = "trajectory.csv"
 LINKS_NAME = "links.csv"          # only with an imperfect network (preset section "network")
 LINKS_HEADER = "sender,receiver,sent,delivered,lost"
+MESSAGES_NAME = "messages.csv"    # per period and link, only with an imperfect network (docs/NETWORK.md)
+MESSAGES_HEADER = "period,t,sender,receiver,delivered,out_of_range,age,in_use"
 
 
 def _umask() -> int:
@@ -124,9 +126,23 @@ def links_csv(result) -> str | None:
     return LINKS_HEADER + "\n" + "".join(f"{a},{b},{n},{d},{lost}\n" for a, b, n, d, lost in result.network["links"])
 
 
+def messages_csv(result) -> str | None:
+    """messages.csv: one row per period and directed link, what happened to that period's message and how
+    old the information the receiver used was (core.network.message_rows); None with a perfect network."""
+    if result.network is None:
+        return None
+    from core.network import message_rows
+    T, t0 = result.scenario.T, float(result.t[0]) if len(result.t) else 0.0
+    rows = "".join(f"{k},{t0 + k * T:.10g},{a},{b},{d},{o},{age},{u}\n"
+                   for k, a, b, d, o, age, u in message_rows(result.network.get("log", []), result.scenario.M))
+    return MESSAGES_HEADER + "\n" + rows
+
+
 def write_links(path, result) -> bool:
-    """Write links.csv to path atomically if the run had an imperfect network; whether it was written."""
+    """Write links.csv to path, and messages.csv beside it, atomically if the run had an imperfect network;
+    whether they were written."""
     text = links_csv(result)
     if text is not None:
         write_file(path, text)
+        write_file(os.path.join(os.path.dirname(os.fspath(path)), MESSAGES_NAME), messages_csv(result) or "")
     return text is not None

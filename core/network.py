@@ -70,6 +70,16 @@ class Channel:
         return bad
 
 
+def message_rows(log: list[tuple], M: int):
+    """Rows of a Network's per-period log (``keep_log``): per period k and link, (period, sender, receiver,
+    delivered 0/1, out_of_range 0/1, age in periods of the message the receiver uses at k (0: fresh),
+    in_use 0/1: the sender is known, docs/NETWORK.md "Bounded belief"); robots named L, R1..RM."""
+    name = np.array([f"R{i + 1}" for i in range(M)] + ["L"], dtype=object)
+    for k, src, dst, deliv, oor, age, known in log:
+        yield from zip([k] * len(src), name[src], name[dst], deliv.astype(int).tolist(), oor.astype(int).tolist(),
+                       age.tolist(), known.astype(int).tolist(), strict=True)
+
+
 def run_lengths(lost: np.ndarray) -> np.ndarray:
     """Lengths of the runs of True in each row of lost (n, K) bool (concatenated), for tests and reports."""
     lost = np.atleast_2d(np.asarray(lost, bool))
@@ -116,6 +126,8 @@ class Network:
         self.dst = np.zeros(0, dtype=np.int64)
         self.mem_k: np.ndarray | None = None          # the receivers' memory; None: starts at the next receive
         self.delay = -1
+        self.keep_log = False       # keep the per-period log (message_rows); the owner of a whole run sets it
+        self.log: list[tuple] = []
         self.configure(spec, sc)
 
     # -- set-up and live changes --------------------------------------------------------------------
@@ -210,6 +222,9 @@ class Network:
         age = np.where(fresh, 0, k - self.mem_k)
         if len(age):
             self.max_age = max(self.max_age, int(age.max()))
+        if self.keep_log:
+            oor = ~near if self.range is not None else np.zeros(len(src), dtype=bool)
+            self.log.append((k, src, dst, deliv.copy(), oor, age.copy()))
         # dead reckoning: the latest pose moved on with the latest inputs held over the age (exact arcs)
         pose = unicycle_step(self.mem_pose, self.mem_v, self.mem_w, self.T * age)
         pose[fresh] = P[src[fresh]]
@@ -220,6 +235,8 @@ class Network:
         # a sender never heard yet is known from the design (its start pose, at rest)
         self.known = (age <= self.stale_after) | ~self.follower | ~self.heard
         self.use = self._in_use()
+        if self.keep_log:
+            self.log[-1] += (self.known.copy(),)
         return Received(fresh=fresh, age=age, pose=pose, v=self.mem_v.copy(), omega=self.mem_w.copy(), plan=plan,
                         known=self.known)
 

@@ -136,6 +136,8 @@ class Simulation:
                           for k in ("v", "omega", "stats", "slack", "avoided", "cut_off")})
         self.safety = _filter(scenario)
         self.filter_info = FilterInfo()
+        self._whole = history is None           # a whole run keeps the network's per-period log
+        self._keep_network_log()
         self._record_state()
         self.wall_time = 0.0
 
@@ -186,6 +188,7 @@ class Simulation:
             raise ValueError(f"{why}: this cannot change during a run; reset it instead")
         self.scenario = scenario
         self.controller.configure(scenario)
+        self._keep_network_log()
         self.safety = _filter(scenario)
         if scenario.method != old.method:
             self.controller.y = [None, None]
@@ -284,10 +287,16 @@ class Simulation:
         """The run's core.network.Network (read only: links src/dst, last_delivered, spanning_tree), or None."""
         return self.controller.net
 
-    def network_report(self) -> dict | None:
-        """The network's counts so far (Network.stats) with the per-link rows under 'links', or None."""
+    def _keep_network_log(self) -> None:
         net = self.controller.net
-        return None if net is None else {**net.stats(), "links": net.link_rows()}
+        if net is not None:
+            net.keep_log = self._whole
+
+    def network_report(self) -> dict | None:
+        """The network's counts so far (Network.stats) with the per-link rows under 'links' and the
+        per-period log under 'log' (core.network.message_rows; empty for a windowed run), or None."""
+        net = self.controller.net
+        return None if net is None else {**net.stats(), "links": net.link_rows(), "log": list(net.log)}
 
 
 def simulate(scenario, duration: float | None = None, progress=None) -> Result:
