@@ -191,7 +191,7 @@ def summarize(result, analysis=None) -> dict:
         "spanning_tree": None if analysis is None else analysis.spanning_tree,
         "converged": bool(converged),
         "diverged": bool(div),
-        "diverged_reason": why,
+        "diverged_reason": why if not (div and cut_off and cut_off["followers"]) else f"{why}; {cut_off['text']}",
         "final": fin,
         "settling_time": {"1e-2": settling_time(result.t, err_settle, 1e-2),
                           "1e-3": settling_time(result.t, err_settle, 1e-3)},

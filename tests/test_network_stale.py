@@ -171,3 +171,22 @@ def test_the_range_analysis_names_single_in_neighbours():
 def test_stale_after_is_validated(paper, bad, msg):
     with pytest.raises(PresetError, match=msg.replace(".", r"\.")):
         paper.with_preset_changes(network={"loss": 0.1, "stale_after": bad})
+
+
+def test_the_issues_case_names_its_cut_off_followers_and_they_stand_still():
+    """paper-lossy with bodies, avoidance and an obstacle at (4.628, 5.4314) (issue 22): R4 -> R3 goes
+    silent for good. With the bound R3 no longer chases R4's phantom for 17 s; it is cut off, stops and is
+    named. (The run still diverges: docs/NETWORK.md, "Bounded belief".)"""
+    sc = load_preset(PRESETS / "paper-lossy.json").with_preset_changes(
+        safety={"radius": 0.05, "avoid": True, "obstacles": [{"center": [4.628, 5.4314], "radius": 0.08}]})
+    res = Simulation(sc).run()
+    from core.metrics import summarize
+    s = summarize(res)
+    cut = s["cut_off"]
+    assert 3 in cut["followers"]
+    if s["diverged"]:
+        assert s["diverged_reason"].endswith(cut["text"])
+    for i in cut["followers"]:
+        assert res.v[-1, i - 1] == 0.0 and res.omega[-1, i - 1] == 0.0
+        since = int(round(cut["since"][cut["followers"].index(i)] / sc.T))
+        assert np.abs(res.v[since + 2:, i - 1]).max() == 0.0          # stopped within two periods, and held
