@@ -287,6 +287,12 @@ class Simulation:
         """The run's core.network.Network (read only: links src/dst, last_delivered, spanning_tree), or None."""
         return self.controller.net
 
+    def cut_off_status(self) -> dict | None:
+        """The followers cut off from the leader now and since when, over the record kept
+        (core.living.cut_off_status: {"followers", "since", "steps", "text"}), or None: nobody ever was."""
+        from .living import cut_off_status
+        return cut_off_status(self.history("t"), self.history("cut_off"))
+
     def _keep_network_log(self) -> None:
         net = self.controller.net
         if net is not None:

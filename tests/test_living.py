@@ -173,3 +173,16 @@ def test_cut_off_status_names_the_last_spell():
     assert st["text"] == "R1 cut off from the leader since 1.5 s; R2 cut off from the leader since 1.0 s"
     assert cut_off_status(t, np.zeros((5, 2), bool)) is None
     assert cut_off_status(t, cut[:3])["text"].startswith("R2 cut off")
+
+
+def test_a_live_simulation_reports_its_cut_off_followers():
+    sc = load_preset(PRESETS / "tree-failure.json").with_preset_changes(duration=22.0)
+    sim = Simulation(sc, history=50)
+    while sim.k < 200:
+        sim.step()
+    assert sim.cut_off_status() is None
+    sim.step()
+    assert sim.cut_off_status()["text"] == "R4, R5 cut off from the leader since 20.0 s"
+    while not sim.done:
+        sim.step()
+    assert sim.cut_off_status()["text"] == "R4, R5 cut off from the leader since 20.0 s"
