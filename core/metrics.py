@@ -151,20 +151,26 @@ def deviation_text(d: dict) -> str:
     return text
 
 
-def summarize(result, analysis=None) -> dict:
-    """The summary.json content (see README)."""
-    sc = result.scenario
-    live = alive(result)                # the final figures count the followers alive at the end
-    offs = sc.offsets[live]
-    err = consensus_error(result)
+def final_errors(result) -> dict:
+    """summary.json's "final": the errors at the last sample of the followers alive at the end (core.living):
+    e1_max (rad), e2_max, shape_error, centroid_error (m), heading_error (rad)."""
+    live = alive(result)
+    offs = result.scenario.offsets[live]
     P = result.poses[-1][live]
-    fin = {
+    return {
         "e1_max": float(np.abs(result.e1[-1][live]).max()),
         "e2_max": float(np.abs(result.e2[-1][live]).max()),
         "shape_error": float(shape_error(P, offs)),
         "centroid_error": float(centroid_error(P, result.leader[-1], offs)),
         "heading_error": float(heading_error(P, result.leader[-1])),
     }
+
+
+def summarize(result, analysis=None) -> dict:
+    """The summary.json content (see README)."""
+    sc = result.scenario
+    err = consensus_error(result)
+    fin = final_errors(result)
     cut = cut_samples(result)           # a cut-off follower's errors say nothing: never settled
     cut_off = None if getattr(result, "cut_off", None) is None else cut_off_status(result.t, result.cut_off)
     err_settle = err if cut is None else np.where(cut, np.inf, err)
