@@ -520,8 +520,8 @@ class Controller:
         warm = sc.warm_start
         Ef = int(fl.sum())
 
-        # the leader's twist as each pinned follower has it: the current one in a fresh message, else the
-        # one its latest message carried (0 once older than stale_after); unpinned followers: unused (b_i = 0)
+        # the leader's twist as each pinned follower has it (the last received twist): the current one in a
+        # fresh message, else the one its latest message carried; unpinned followers: unused (b_i = 0)
         lead = np.flatnonzero(~fl)
         vL = np.where(fresh[lead], sc.v_L, got.v[lead])
         wL = np.where(fresh[lead], sc.omega_L, got.omega[lead])

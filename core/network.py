@@ -222,9 +222,6 @@ class Network:
         age = np.where(fresh, 0, k - self.mem_k)
         if len(age):
             self.max_age = max(self.max_age, int(age.max()))
-        if self.keep_log:
-            oor = ~near if self.range is not None else np.zeros(len(src), dtype=bool)
-            self.log.append((k, src, dst, deliv.copy(), oor, age.copy()))
         # dead reckoning: the latest pose moved on with the latest inputs held over the age (exact arcs)
         pose = unicycle_step(self.mem_pose, self.mem_v, self.mem_w, self.T * age)
         pose[fresh] = P[src[fresh]]
@@ -236,7 +233,8 @@ class Network:
         self.known = (age <= self.stale_after) | ~self.follower | ~self.heard
         self.use = self._in_use()
         if self.keep_log:
-            self.log[-1] += (self.known.copy(),)
+            oor = ~near if self.range is not None else np.zeros(len(src), dtype=bool)
+            self.log.append((k, src, dst, deliv.copy(), oor, age.copy(), self.known.copy()))
         return Received(fresh=fresh, age=age, pose=pose, v=self.mem_v.copy(), omega=self.mem_w.copy(), plan=plan,
                         known=self.known)
 
