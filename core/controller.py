@@ -556,7 +556,8 @@ class Controller:
             net.neighbours(stale2))
         self._collect(solver, 1, info)
         u2 = self.u2_prev + du2[:, 0]
-        if self.cutoff.update(reached(src, net.dst, net.known, M), sc.failed).any():
+        reach = self.reach if net.use is None else reached(src, net.dst, net.known, M)   # all in use: the graph
+        if self.cutoff.update(reach, sc.failed).any():
             u2, omega = self._brake(u2, omega, z[:, 2])
             plan = np.where(self.cutoff.cut[:, None], omega[:, None], plan)
         v = v_from_u2(u2, omega, z[:, 2], sc.alpha)
