@@ -55,6 +55,7 @@ class Result:
     network: dict | None = None   # imperfect network: Network.stats() plus 'links' (link_rows); None: perfect
     slacked: np.ndarray | None = None   # (K, M) bool: in a cluster whose joint safety QP needed slack that period
     plan_limited: np.ndarray | None = None   # (K, M) bool: of those, planned at a speed limit by the NMPC
+    cut_off: np.ndarray | None = None   # (K, M) bool: follower cut off from the leader in that period (core.cutoff)
 
     @property
     def steps(self) -> int:
@@ -134,9 +135,12 @@ class Simulation:
         self._rec = {k: Ring(cap, grow) for k in ("t", *_STATE_FIELDS)}
         # the StepInfo fields in one ring, (F, 2) a step: one append, not one per field
         self._rec.update({k: Ring(max(cap - 1, 1) if history is not None else cap, grow)
-                          for k in ("v", "omega", "stats", "slack", "avoided", "slacked", "plan_limited")})
+                          for k in ("v", "omega", "stats", "slack", "avoided", "slacked", "plan_limited",
+                                    "cut_off")})
         self.safety = _filter(scenario)
         self.filter_info = FilterInfo()
+        self._whole = history is None           # a whole run keeps the network's per-period log
+        self._keep_network_log()
         self._record_state()
         self.wall_time = 0.0
 
@@ -175,7 +179,7 @@ class Simulation:
         if k is not None:
             return self._rec["stats"].view((len(_STAT_FIELDS), 2))[:, k, :]
         M = self.scenario.M
-        per_robot = ("v", "omega", "avoided", "slacked", "plan_limited")
+        per_robot = ("v", "omega", "avoided", "slacked", "plan_limited", "cut_off")
         shape = (M,) if name in per_robot else () if name == "slack" else (2,)
         return self._rec[name].view(shape)
 
@@ -188,6 +192,7 @@ class Simulation:
             raise ValueError(f"{why}: this cannot change during a run; reset it instead")
         self.scenario = scenario
         self.controller.configure(scenario)
+        self._keep_network_log()
         self.safety = _filter(scenario)
         if scenario.method != old.method:
             self.controller.y = [None, None]
@@ -247,6 +252,7 @@ class Simulation:
         rec["avoided"].append(np.zeros(sc.M, bool) if fi.changed is None else fi.changed)
         rec["slacked"].append(np.zeros(sc.M, bool) if fi.slacked is None else fi.slacked)
         rec["plan_limited"].append(np.zeros(sc.M, bool) if fi.plan_limited is None else fi.plan_limited)
+        rec["cut_off"].append(self.controller.cutoff.cut)
         self._record_state()
         self.wall_time += time.perf_counter() - t0
         spread = float(np.abs(self.poses - self.leader).max())     # NaN propagates into the test below
@@ -281,6 +287,7 @@ class Simulation:
             stopped=self.stopped, wall_time_s=self.wall_time, network=self.network_report(),
             slacked=h("slacked").reshape(-1, M).astype(bool),
             plan_limited=h("plan_limited").reshape(-1, M).astype(bool),
+            cut_off=h("cut_off").reshape(-1, M).astype(bool),
         )
 
     # -- imperfect network (core.network; None when every message arrives at once) -------------------
@@ -289,10 +296,22 @@ class Simulation:
         """The run's core.network.Network (read only: links src/dst, last_delivered, spanning_tree), or None."""
         return self.controller.net
 
-    def network_report(self) -> dict | None:
-        """The network's counts so far (Network.stats) with the per-link rows under 'links', or None."""
+    def cut_off_status(self) -> dict | None:
+        """The followers cut off from the leader now and since when, over the record kept
+        (core.living.cut_off_status: {"followers", "since", "steps", "text"}), or None: nobody ever was."""
+        from .living import cut_off_status
+        return cut_off_status(self.history("t"), self.history("cut_off"))
+
+    def _keep_network_log(self) -> None:
         net = self.controller.net
-        return None if net is None else {**net.stats(), "links": net.link_rows()}
+        if net is not None:
+            net.keep_log = self._whole
+
+    def network_report(self) -> dict | None:
+        """The network's counts so far (Network.stats) with the per-link rows under 'links' and the
+        per-period log under 'log' (core.network.message_rows; empty for a windowed run), or None."""
+        net = self.controller.net
+        return None if net is None else {**net.stats(), "links": net.link_rows(), "log": list(net.log)}
 
 
 def simulate(scenario, duration: float | None = None, progress=None) -> Result:
