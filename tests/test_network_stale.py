@@ -173,12 +173,25 @@ def test_stale_after_is_validated(paper, bad, msg):
         paper.with_preset_changes(network={"loss": 0.1, "stale_after": bad})
 
 
+ISSUE_CASE = {"radius": 0.05, "avoid": True, "obstacles": [{"center": [4.628, 5.4314], "radius": 0.08}]}
+
+
+def test_the_issues_case_no_longer_diverges():
+    """paper-lossy with bodies, avoidance and an obstacle at (4.628, 5.4314) (issue 22) diverged with a final
+    shape error of 2.45 m while R3 chased R4's phantom. With the joint safety QP (the default filter) and
+    the bound on belief it ends undiverged, nobody cut off, within a few cm of the shape."""
+    sc = load_preset(PRESETS / "paper-lossy.json").with_preset_changes(safety=ISSUE_CASE)
+    from core.metrics import summarize
+    s = summarize(Simulation(sc).run())
+    assert not s["diverged"] and "cut_off" not in s
+    assert s["final"]["shape_error"] < 0.1
+
+
 def test_the_issues_case_names_its_cut_off_followers_and_they_stand_still():
-    """paper-lossy with bodies, avoidance and an obstacle at (4.628, 5.4314) (issue 22): R4 -> R3 goes
-    silent for good. With the bound R3 no longer chases R4's phantom for 17 s; it is cut off, stops and is
-    named. (The run still diverges: docs/NETWORK.md, "Bounded belief".)"""
-    sc = load_preset(PRESETS / "paper-lossy.json").with_preset_changes(
-        safety={"radius": 0.05, "avoid": True, "obstacles": [{"center": [4.628, 5.4314], "radius": 0.08}]})
+    """The same case with the per-robot filter (safety.solve 'each'), which still lets the group oscillate:
+    R4 -> R3 goes silent for good. With the bound R3 no longer chases R4's phantom for 17 s; it is cut
+    off, stops and is named. (The run still diverges: docs/NETWORK.md, "Bounded belief".)"""
+    sc = load_preset(PRESETS / "paper-lossy.json").with_preset_changes(safety={**ISSUE_CASE, "solve": "each"})
     res = Simulation(sc).run()
     from core.metrics import summarize
     s = summarize(res)
