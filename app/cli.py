@@ -414,7 +414,11 @@ def cmd_serve(preset: str | None, host: str, port: int, processes: int | None = 
                        *(f"  {ln}" for ln in e.errors)) from None
     except OSError as e:               # address not available, permission denied for a low port, ...
         raise BadInput(f"--host/--port: cannot listen on {host}:{port} ({e.strerror or e})") from None
-    return rc if isinstance(rc, int) else EXIT_OK
+    if not isinstance(rc, int):        # a server that ran until stopped, and everything it started has ended:
+        sys.stdout.flush()             # leave now, without the interpreter's shutdown of the loaded engine
+        sys.stderr.flush()             # (1-2 s on a loaded machine; all gone within 2 s of Ctrl-C, issue 25)
+        os._exit(EXIT_OK)
+    return rc
 
 
 def cmd_bench(argv: list[str]) -> int:

@@ -63,3 +63,47 @@ def tab(browser, designer):
     page, session = open_page(browser, designer)
     yield page, session
     page.context.close()
+
+
+# No test leaves a process behind (issue 25): every process the session starts inherits SESSION_MARK in its
+# environment, so even one whose parent died (adopted by init) is found at the end. The session's own
+# multiprocessing helpers (forkserver, resource tracker) end with it and are not counted.
+SESSION_MARK = "FORMATION_DESIGNER_TEST_SESSION"
+LEFTOVER_GRACE_S = 10.0
+_session: list = []
+
+
+def pytest_configure(config):
+    import os
+    import uuid
+    os.environ.setdefault(SESSION_MARK, uuid.uuid4().hex)     # xdist workers inherit the controller's
+
+
+def pytest_sessionstart(session):
+    _session.append(session)
+
+
+def _own_helpers() -> tuple[int, ...]:
+    from multiprocessing import forkserver, resource_tracker
+    pids = (getattr(forkserver._forkserver, "_forkserver_pid", None),
+            getattr(resource_tracker._resource_tracker, "_pid", None))
+    return tuple(p for p in pids if p)
+
+
+def pytest_unconfigure(config):
+    import os
+    if os.environ.get("PYTEST_XDIST_WORKER") or not _session:    # the controller looks, once its workers ended
+        return
+    from proc_util import describe, kill_all, wait_gone
+    left = wait_gone(SESSION_MARK, os.environ[SESSION_MARK], LEFTOVER_GRACE_S, exclude=_own_helpers())
+    if left:
+        lines = describe(left)
+        kill_all(left)
+        tr = config.pluginmanager.get_plugin("terminalreporter")
+        msg = f"{len(left)} process(es) started by the tests were still running {LEFTOVER_GRACE_S:g} s after the " \
+              "end (now killed):\n  " + "\n  ".join(lines)
+        if tr is not None:
+            tr.write_line(msg, red=True)
+        else:
+            print(msg)
+        _session[0].exitstatus = 1

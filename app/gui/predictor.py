@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 import threading
-import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -29,6 +29,8 @@ import numpy as np
 import core
 from core import Result, Scenario
 from core.analysis import Analysis, analyze, radius_sweep
+
+from . import orphans
 
 SWEEP_R = np.logspace(0, 5, 41)      # R values of the stability curve
 PREVIEW_S = 30.0                    # s of a long run predicted first (and drawn) while the whole run follows
@@ -65,28 +67,21 @@ def predict(sc: Scenario, stale: Callable[[], bool], sweeps: bool = True) -> Pre
 _LATEST: Any = None        # the pool's shared array of each slot's newest generation, in a worker process
 
 
-def _init_worker(latest: Any, owner: int, nice: int = 0) -> None:
+def _init_worker(latest: Any, owner: int, owner_started: float | None, forked: bool, nice: int = 0) -> None:
+    """A pool worker starts: it ends with its owner (the server process of the pool, started at
+    owner_started) even when that one is killed outright, and (forked: a child of the forkserver, whose main
+    thread lives as long as it does) with the forkserver (app.gui.orphans). Ctrl-C in a terminal reaches
+    the whole process group: the workers ignore it, their owner stops them."""
     global _LATEST
     _LATEST = latest
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if forked:
+        orphans.die_with_parent(signal.SIGKILL)
     try:
         os.nice(nice)
     except OSError:
         pass
-    threading.Thread(target=_watch_owner, args=(owner,), daemon=True, name="owner-watch").start()
-
-
-def _watch_owner(owner: int) -> None:
-    """End this worker when the server process that owns the pool is gone (killed without closing the pool):
-    a pool worker holds both ends of its task pipe, so it would otherwise wait forever, and keep the
-    forkserver alive with it."""
-    while True:
-        time.sleep(2.0)
-        try:
-            os.kill(owner, 0)
-        except ProcessLookupError:
-            os._exit(0)
-        except PermissionError:     # a process of someone else's has that number now: ours is gone
-            os._exit(0)
+    orphans.watch_owner(owner, owner_started)
 
 
 def _predict_in_worker(slot: int, gen: int, sc: Scenario, sweeps: bool = True) -> Prediction | None:
@@ -108,16 +103,17 @@ class PredictionPool:
         methods = mp.get_all_start_methods()
         ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
         if "forkserver" in methods:
-            ctx.set_forkserver_preload(["core", "app.gui.predictor"])
+            ctx.set_forkserver_preload(["core", "app.gui.predictor", "app.gui.forkserver_exit"])
         self.workers = n
         self._latest = ctx.RawArray("q", POOL_SLOTS)
         self._free = list(range(POOL_SLOTS - 1, -1, -1))
         self._lock = threading.Lock()
+        owner = (os.getpid(), orphans.started_at(os.getpid()), "forkserver" in methods)
         self._ex = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init_worker,
-                                      initargs=(self._latest, os.getpid(), WORKER_NICE))
+                                      initargs=(self._latest, *owner, WORKER_NICE))
         # previews of long runs in a worker of their own, so that they never wait behind whole runs
         self._quick = ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker,
-                                          initargs=(self._latest, os.getpid(), PREVIEW_NICE))
+                                          initargs=(self._latest, *owner, PREVIEW_NICE))
 
     def slot(self) -> int | None:
         """A slot for a new session (None: all taken; that session predicts in its own thread)."""
@@ -160,11 +156,15 @@ class PredictionPool:
             f.result()
 
     def close(self) -> None:
-        """Stop the workers (running predictions are dropped)."""
+        """Stop the workers now (running predictions are dropped; nothing in a worker needs saving)."""
         for i in range(POOL_SLOTS):
             self._latest[i] = -1
-        self._ex.shutdown(wait=False, cancel_futures=True)
-        self._quick.shutdown(wait=False, cancel_futures=True)
+        for ex in (self._ex, self._quick):
+            procs = list((getattr(ex, "_processes", None) or {}).values())    # before shutdown forgets them
+            ex.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                if p.is_alive():
+                    p.terminate()
 
 
 class Predictor:

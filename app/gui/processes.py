@@ -21,8 +21,11 @@ import threading
 import time
 from collections.abc import Iterator
 
+from . import orphans
+
 START_TIMEOUT = 180.0     # s for one process to listen (a fresh machine compiles the kernels: ~10 s)
-STOP_TIMEOUT = 20.0       # s for a process to close its sessions after Ctrl-C, then it is terminated
+STOP_TIMEOUT = 1.2        # s for a process to close its sessions after Ctrl-C, then it is killed (issue 25: all
+                          # gone within 2 s of Ctrl-C or SIGTERM)
 
 _patch_lock = threading.Lock()
 
@@ -56,10 +59,16 @@ def free_port(host: str, port: int, tries: int = 100) -> int:
     raise OSError(f"no free port at {host} from {port} to {port + tries - 1}")
 
 
-def _child(preset_path: str | None, host: str, port: int, k: int, ready, parent: int) -> None:
+def _child(preset_path: str | None, host: str, port: int, k: int, ready, parent: int, parent_started: float | None,
+           from_main_thread: bool) -> None:
     """One designer process on host:port (SO_REUSEPORT); reports (k, port or None, error) on ready; ends with
-    its parent (pid parent). Not a daemon process: it has prediction workers of its own."""
-    from . import server
+    its parent (pid parent, started at parent_started) however that one ends: PDEATHSIG when the parent
+    started us from its main thread, else (and also) a thread that watches it (app.gui.orphans). Not a daemon
+    process: it has prediction workers of its own."""
+    from . import orphans, server
+    if from_main_thread:
+        orphans.die_with_parent(signal.SIGKILL)
+    orphans.watch_owner(parent, parent_started)    # also covers a parent gone before PDEATHSIG was set
     sys.stdout = open(os.devnull, "w")     # noqa: SIM115 - viser's banner and logs: the parent prints the URL
     try:
         p = server.load_preset(preset_path)
@@ -74,12 +83,13 @@ def _child(preset_path: str | None, host: str, port: int, k: int, ready, parent:
         return
     ready.put((k, port, None))
     try:
-        while os.getppid() == parent:      # the parent went away without stopping us: stop too
-            time.sleep(1.0)
-        d.stop()
+        while True:
+            time.sleep(3600)
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)      # a second Ctrl-C does not cut the cleanup short
         d.stop()
+        sys.stderr.flush()
+        os._exit(0)        # stopped: no interpreter shutdown of the loaded engine (1-2 s on a loaded machine)
 
 
 class Processes:
@@ -93,7 +103,9 @@ class Processes:
         self.procs: list = []
         try:
             for i in range(k):       # the first one alone, then the rest (each checks it got the port)
-                pr = ctx.Process(target=_child, args=(preset_path, host, self.port, i, self._ready, os.getpid()),
+                me = (os.getpid(), orphans.started_at(os.getpid()),
+                      threading.current_thread() is threading.main_thread())
+                pr = ctx.Process(target=_child, args=(preset_path, host, self.port, i, self._ready, *me),
                                  name=f"designer-{i}")
                 pr.start()
                 self.procs.append(pr)
@@ -130,17 +142,20 @@ class Processes:
         return all(p.is_alive() for p in self.procs)
 
     def stop(self) -> None:
-        """Ctrl-C to every process (each closes its sessions), wait, terminate the ones that hang."""
+        """Ctrl-C to every process (each closes its sessions), wait STOP_TIMEOUT s, kill the ones still there
+        (their prediction workers end with them, app.gui.orphans)."""
         for p in self.procs:
             if p.is_alive() and p.pid is not None:
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(p.pid, signal.SIGINT)
         end = time.monotonic() + STOP_TIMEOUT
         for p in self.procs:
-            p.join(max(0.1, end - time.monotonic()))
+            p.join(max(0.0, end - time.monotonic()))
+        for p in self.procs:
             if p.is_alive():
-                p.terminate()
-                p.join(5)
+                p.kill()
+        for p in self.procs:
+            p.join(5)
 
 
 def serve_processes(preset_path: str | None, host: str, port: int, k: int, name: str, open_browser: bool = False,

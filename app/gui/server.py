@@ -1,6 +1,7 @@
 """The designer's server: one viser server, one Session per connected tab, and ``serve``."""
 from __future__ import annotations
 
+import signal
 import sys
 import threading
 import time
@@ -183,10 +184,14 @@ def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8
         import webbrowser
         threading.Thread(target=webbrowser.open, args=(first,), daemon=True).start()
     if block:
+        if threading.current_thread() is threading.main_thread():      # `kill PID` stops it as Ctrl-C does
+            signal.signal(signal.SIGTERM, signal.default_int_handler)
         try:
             while True:
                 time.sleep(3600)
         except KeyboardInterrupt:
             print("Stopping.")
+            signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C does not cut the cleanup short
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
             d.stop()
     return d
