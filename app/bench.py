@@ -151,11 +151,17 @@ def capture_kernel_call(step):
     return solver, args
 
 
+OSQP_MISSING = "(OSQP rows skipped: osqp is not installed; pip install -e '.[bench]' adds them)"
+
+
 def qp_batch(repeats, step):
     """Section 3: one step's lateral QP batch by each solver; (rows with us per QP and max error, meta)."""
     import daqp
-    import osqp
     import scipy.sparse as sp
+    try:
+        import osqp
+    except ImportError:        # an optional solver (the 'bench' extra): its rows are left out, with a note
+        osqp = None
 
     from core import kernels
 
@@ -226,9 +232,13 @@ def qp_batch(repeats, step):
                 out.append(x)
             return out
         return run
+    meta = {"qps": n_qp, "rounds": len(qps), "active_fraction": active, "step": step}
+    if osqp is None:
+        meta["note"] = OSQP_MISSING
+        return rows, meta
     record("OSQP default (set up once, updated)", osqp_solver(None))
     record("OSQP eps 1e-6 (set up once, updated)", osqp_solver(1e-6))
-    return rows, {"qps": n_qp, "rounds": len(qps), "active_fraction": active, "step": step}
+    return rows, meta
 
 
 def sweep_speedup(n_r, repeats, workers=None):
@@ -495,6 +505,8 @@ def main(argv=None) -> int:
                            f"3. One step's lateral QP batch (paper run, step {meta['step']}: {meta['qps']} QPs in "
                            f"{meta['rounds']} exchange rounds, {meta['active_fraction']:.0%} with an active "
                            "constraint), median of repeats"), flush=True)
+        if meta.get("note"):
+            print(meta["note"], flush=True)
     out["sweep"] = sweep_speedup(4 if a.quick else 16, max(1, min(repeats, 3)))
     print("\n" + table(out["sweep"], [("mode", "mode"), ("workers", "workers"), ("runs", "runs"),
                                       ("wall_s", "sweep [s]"), ("per_run_ms", "per run [ms]"),
