@@ -435,14 +435,30 @@ def full_row(v: Variant, run_row: dict) -> dict:
 
 # ---------------------------------------------------------------- the journal (resume)
 
+NON_FINITE = "__float__"    # a journal's non-finite number: {"__float__": "nan" | "inf" | "-inf"} (valid JSON)
+
+
+def _journal_value(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return {NON_FINITE: repr(float(x))}
+    return x
+
+
+def _journal_object(d: dict):
+    if len(d) == 1 and NON_FINITE in d and d[NON_FINITE] in ("nan", "inf", "-inf"):
+        return float(d[NON_FINITE])
+    return d
+
+
 def read_journal(path) -> dict[str, dict]:
-    """{run_id: row of run_variant} of the runs recorded in a journal file (unreadable lines skipped)."""
+    """{run_id: row of run_variant} of the runs recorded in a journal file (unreadable lines skipped); the
+    non-finite numbers come back as the floats they were."""
     out: dict[str, dict] = {}
     try:
         with open(path, encoding="utf-8") as f:
             for line in f:
                 try:
-                    rec = json.loads(line)
+                    rec = json.loads(line, object_hook=_journal_object)
                     out[str(rec["run_id"])] = dict(rec["row"])
                 except (ValueError, KeyError, TypeError):
                     continue       # a line cut short by an interruption
@@ -452,7 +468,10 @@ def read_journal(path) -> dict[str, dict]:
 
 
 def _append(f, rid: str, row: dict) -> None:
-    f.write(json.dumps({"run_id": rid, "row": row}, default=str) + "\n")
+    """One line of strict JSON (no NaN or Infinity tokens, which JSON readers refuse): the row, its non-finite
+    numbers tagged (NON_FINITE) so that read_journal gives them back."""
+    row = {k: _journal_value(v.item() if isinstance(v, np.floating) else v) for k, v in row.items()}
+    f.write(json.dumps({"run_id": rid, "row": row}, default=str, allow_nan=False) + "\n")
     f.flush()
 
 
@@ -562,20 +581,36 @@ def _transient(row: dict) -> bool:
     return bool(row.get("error")) and str(row["error"]).startswith("cluster: ")
 
 
+RETRIES = 2     # times a run whose task failed on the cluster (a worker lost) is submitted again
+
+
 def _run_dask(client, todo: dict[str, Variant], keep: bool, finish) -> None:
+    """Run todo's variants on the cluster, finish(variant, run_variant's dict) each as it ends. run_variant
+    never raises, so a task that fails was lost by the cluster (a worker died, the task was killed): it is
+    submitted again up to RETRIES times, then its row says why (and, not journaled, a resume retries it)."""
     from distributed import as_completed
     client.register_plugin(EngineWarmup())
     token = uuid.uuid4().hex[:8]    # keys unique to this call: a key the scheduler still holds is not re-run
-    futures = {}
-    for rid, v in todo.items():
-        fut = client.submit(run_variant, v.preset_json, keep, key=f"formation-run-{rid}-{token}", pure=False)
-        futures[fut] = v
+    tries = dict.fromkeys(todo, 0)
+
+    def submit(rid: str, v: Variant):
+        key = f"formation-run-{rid}-{token}" + (f"-retry{tries[rid]}" if tries[rid] else "")
+        return client.submit(run_variant, v.preset_json, keep, key=key, pure=False)
+    futures = {submit(rid, v): v for rid, v in todo.items()}
     try:
-        for fut in as_completed(futures):
-            v = futures[fut]
+        pending = as_completed(list(futures))
+        for fut in pending:
+            v = futures.pop(fut)
             try:
                 out = fut.result()
-            except Exception as e:  # noqa: BLE001 - a worker lost, the task killed: the run's row says so
+            except Exception as e:  # noqa: BLE001 - a worker lost, the task killed: again, then the row says so
+                if tries[v.run_id] < RETRIES:
+                    tries[v.run_id] += 1
+                    again = submit(v.run_id, v)
+                    futures[again] = v
+                    pending.add(again)
+                    fut.release()
+                    continue
                 out = {"row": {"error": f"cluster: {type(e).__name__}: {e}", "run_wall_s": None, "worker": None},
                        "summary": None, "result": None}
             finish(v, out)
@@ -612,6 +647,7 @@ def sweep(spec, *, scheduler: str | None = None, workers: int | None = None, cli
 # ---------------------------------------------------------------- the plot's numbers
 
 Z95 = 1.959963984540054     # the standard normal's 97.5 % quantile
+NULL = "null"               # a varied value of null in the plot's table (its JSON spelling)
 
 
 def plot_table(df, plot: dict, paths: list[str] | None = None):
@@ -633,6 +669,9 @@ def plot_table(df, plot: dict, paths: list[str] | None = None):
     others = ([color] if color else []) + [_vary_column(p) for p in paths if p not in (x, color)]
     out = []
     keys = [*others, x]
+    # a varied value of null (an optional field left empty, e.g. network.range) is a line and a point of its
+    # own, named as the spec wrote it; grouping on a missing value would drop or mislabel it
+    df = df.assign(**{k: df[k].astype(object).where(df[k].notna(), NULL) for k in keys if k in df})
     for key, g in df.groupby(keys, sort=False, dropna=False):
         key = key if isinstance(key, tuple) else (key,)
         col = g[y] if y in g else pd.Series([], dtype=float)
