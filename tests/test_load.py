@@ -1,21 +1,20 @@
-"""Load test: LOAD_SESSIONS (default 20) browser tabs against ONE designer, each with its own design and
-its own running simulation, all clicked concurrently.
+"""Load test: LOAD_SESSIONS (default 20) sessions on ONE designer, each with its own design and its own running
+simulation, all clicked concurrently; and the tab lifecycle and typed fields in a real browser.
+
+The 20 "tabs" are protocol clients (app.page_client.Student: viser's websocket protocol, as a page speaks
+it; viser-notes S1), not Chromium pages: nothing here needs a browser to draw, and 20 software-rendered
+pages on a 2-core machine made the test slow and flaky (a click once took ~10 min to land). Drawing in the
+browser is covered by tests/test_browser*.py and tests/test_soak.py.
 
 Guards the per-tab isolation of app.gui (every Session builds its scene and panel with client.scene /
 client.gui and owns its Preset): if a session wrote to the shared server.gui / server.scene or shared a
-design, the names, R values and run states checked below would leak between tabs and the test fails.
-Reports the latency from a Playwright click (Pause / Step / Play) to the server-side effect, two ways:
+design, the names, R values and run states checked below would leak between sessions and the test fails.
+What each client received is checked (its title, its boxes, its status line), and the sessions' own state.
+Reports the latency from a client's click (Pause / Step / Play) to the server-side effect, and to the
+status line that shows it, in $LOAD_OUT (default <tmp>/load.json); how fast sessions answer is measured by
+`formation-designer bench --classroom`, so the latencies are reported, not bounded.
 
-* click->effect: from the Playwright ``click()`` call to the session state changing. It includes
-  Playwright's actionability waits (two stable animation frames), so it mostly measures how slowly 20
-  software-rendered (SwiftShader) WebGL pages draw on this machine.
-* event->effect: from the moment the page handled the DOM click event (capture listener) to the
-  session state changing: the client's message path (web worker, websocket), the viser callback and the
-  session worker.
-* callback->effect: from the viser callback posting the intent to the session state changing (the
-  session worker alone).
-
-    python -m pytest -q -s tests/test_load.py           # figures also in $LOAD_OUT (default <tmp>/load.json)
+    python -m pytest -q -s tests/test_load.py
 """
 from __future__ import annotations
 
@@ -29,28 +28,17 @@ from pathlib import Path
 
 import pytest
 
-from browser_util import ARGS, CHROMIUM, async_open_page, async_wait_for, percentile, row, LOSE_WEBGL_JS
-
-pytestmark = pytest.mark.browser
-
-async_api = pytest.importorskip("playwright.async_api")
+from app import page_client as pc
+from browser_util import ARGS, CHROMIUM, percentile, row
 
 N_SESSIONS = int(os.environ.get("LOAD_SESSIONS", "20"))
 ROUNDS = int(os.environ.get("LOAD_ROUNDS", "1"))
-VIEWPORT = {"width": 800, "height": 600}
-# How many tabs keep drawing their 3D view (default 0). The viser client redraws its WebGL canvas
-# continuously; software-rendered (SwiftShader) canvases in one headless Chromium share its single GPU
-# process on this 2-core machine (measured: 4 idle drawing tabs -> 117-150 % CPU in the GPU process, each
-# new tab then took 15-20 s to open; with 1 drawing tab among 20, one click in it took 41 s), while real
-# users each draw on their own machine. So the tabs drop their WebGL context (WEBGL_lose_context) once
-# loaded: their client still receives and applies every scene, plot and panel message, only the drawing
-# stops. Drawing in the browser is covered by tests/test_browser.py and tests/test_soak.py.
-LOAD_RENDERING = int(os.environ.get("LOAD_RENDERING", "0"))
-# What is asserted is behaviour, each tab judged on its own: its Play starts its own run, that run goes on
-# (relative to where it was when the tab's click landed, however long another tab waited), its design
-# stays its own. The latencies are reported ($LOAD_OUT), not bounded: on a loaded CI machine one tab's
-# click once took ~10 min to land. How fast sessions answer is measured by `bench --classroom`.
-PROGRESS_WAIT_S = 300.0    # generous: a run to move on after its tab's click, or to have played to its end
+# Budgets for a loaded 2-core machine (other jobs beside this one): generous for anything to happen, as
+# what is asserted is behaviour, each session judged on its own: its Play starts its own run, that run goes
+# on (relative to where it was when its click landed, however long another session waited), its design
+# stays its own.
+WAIT_S = 300.0
+R_LABEL, NAME_LABEL = "R: increment weight", "Name"
 
 
 def _log(msg):
@@ -61,181 +49,185 @@ def _name(i):
     return f"Load-{i:02d}"
 
 
-async def _set_text(page, label, value):
-    box = row(page, label).locator("input, textarea").first
-    await box.fill(value)
-    await box.press("Tab")          # blur: the value is sent; the session applies it after a typing pause
+def _box(st: pc.Student, label: str) -> tuple[str, dict]:
+    """(message type, creation message) of the client's text box of that label."""
+    return next((k, m) for (k, lab), m in st.handles.items() if lab == label)
 
 
-_POSTED: dict[int, list[tuple[str, float]]] = {}
+def _title(st: pc.Student) -> str:
+    """The client's title as text (the markdown's escapes removed: 'Load\\-00' is 'Load-00')."""
+    return st.title.replace("\\", "")
 
 
-def _record_posts(s):
-    """Note when each intent reaches the session (the GUI callbacks post through Session.post)."""
-    posted = _POSTED[s.client_id] = []
-    s.on_intent(lambda intent: posted.append((type(intent).__name__.lower(), time.time())))
+def _shown(st: pc.Student, label: str):
+    """The value the client's box of that label shows (its creation value, or the last update it received)."""
+    _, m = _box(st, label)
+    return m.get("value", m["props"].get("value"))
 
 
-async def _timed_click(page, s, button, effect, what, samples):
-    """Click a Run button, wait for effect(); append (button, click->effect, event->effect,
-    callback->effect) to samples."""
-    await page.evaluate("() => { window.__lastClickEpochMs = null; }")
-    n = len(_POSTED[s.client_id])
-    t0 = time.time()
-    await row(page, "Run").get_by_role("button", name=button, exact=True).click(timeout=300_000)
-    t_eff = await async_wait_for(effect, PROGRESS_WAIT_S, what=what)
-    ev = await page.evaluate("() => window.__lastClickEpochMs")
-    posted = [t for k, t in _POSTED[s.client_id][n:] if k == button.lower()]
-    samples.append((button, t_eff - t0, None if ev is None else max(0.0, t_eff - ev / 1000.0),
-                    max(0.0, t_eff - posted[0]) if posted else None))
-    print(f"[load] {s.client_id} {button}: " + " / ".join("-" if x is None else f"{x:.2f} s" for x in samples[-1][1:]),
-          file=sys.__stdout__, flush=True)
+async def _until(pred, what: str, timeout: float = WAIT_S, interval: float = 0.02) -> float:
+    """Wait until pred() holds; the perf_counter s at which it did."""
+    end = time.perf_counter() + timeout
+    while not pred():
+        if time.perf_counter() > end:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        await asyncio.sleep(interval)
+    return time.perf_counter()
 
 
 def _went_on(s, t_ref):
-    """The tab's run moved on from t_ref (s), or played to its end."""
+    """The session's run moved on from t_ref (s), or played to its end."""
     return s.sim_t > t_ref or s.live.sim.done
 
 
-async def _all_went_on(sessions, refs, what):
-    await asyncio.gather(*(async_wait_for(lambda s=s, t=t: _went_on(s, t), PROGRESS_WAIT_S, interval=0.05,
-                                          what=f"tab {i}'s run {what} (it was at t = {t:.1f} s)")
-                           for i, (s, t) in enumerate(zip(sessions, refs))))
+async def _timed_click(st, s, button, effect, samples):
+    """Click a Run button in client st (session s), wait for the session's effect(); note (button, click ->
+    effect s, click -> status line s)."""
+    n = len(st.statuses)
+    t0 = time.perf_counter()
+    await st.click(button)
+    t_eff = await _until(effect, f"session {s.client_id}: {button}")
+    want = {"Pause": "paused", "Play": "running"}.get(button)
+    t_seen = None
+    if want:          # the client's status line says so too (Step: paused at the next sample)
+        t_seen = await st.wait_for(lambda: any(x.state.startswith(want) for x in st.statuses[n:]), WAIT_S,
+                                   f"the status line after {button}")
+    samples.append((button, t_eff - t0, None if t_seen is None else t_seen - t0))
 
 
-async def _rounds(page, s, samples, k_rng):
-    await asyncio.sleep(k_rng)           # stagger the 20 "users" a little
-    if s.live.sim.done:                  # played to its end while other tabs waited: from the start again
-        await row(page, "Run").get_by_role("button", name="Reset", exact=True).click(timeout=300_000)
-        await async_wait_for(lambda: s.sim_k == 0, PROGRESS_WAIT_S, what=f"{s.client_id} reset")
-        await row(page, "Run").get_by_role("button", name="Play", exact=True).click(timeout=300_000)
-        await async_wait_for(lambda: s.playing and s.sim_k > 0, PROGRESS_WAIT_S, what=f"{s.client_id} replay")
+async def _rounds(st, s, samples, delay):
+    await asyncio.sleep(delay)           # stagger the "users" a little
+    if s.live.sim.done:                  # played to its end while other sessions waited: from the start again
+        await st.click("Reset")
+        await _until(lambda: s.sim_k == 0, f"{s.client_id} reset")
+        await st.click("Play")
+        await _until(lambda: s.playing and s.sim_k > 0, f"{s.client_id} replay")
     for _ in range(ROUNDS):
-        await _timed_click(page, s, "Pause", lambda: not s.playing, f"{s.client_id} pause", samples)
+        await _timed_click(st, s, "Pause", lambda: not s.playing, samples)
         k0 = s.sim_k
-        await _timed_click(page, s, "Step", lambda: s.sim_k == k0 + 1, f"{s.client_id} step", samples)
-        await _timed_click(page, s, "Play", lambda: s.playing, f"{s.client_id} play", samples)
+        await _timed_click(st, s, "Step", lambda: s.sim_k == k0 + 1, samples)
+        await _timed_click(st, s, "Play", lambda: s.playing, samples)
         await asyncio.sleep(0.5)
 
 
-async def _main(designer, out, samples, tmp_path, t_start):
-    async with async_api.async_playwright() as pw:
-        browser = await pw.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
-        pages, sessions, designs = [], [], []
-        t_open = time.monotonic()
-        # open in sequence (nothing plays yet, so the software renderer keeps up); each tab gets its own
-        # design through its own panel
+async def _main(designer, out, samples):
+    url = f"ws://127.0.0.1:{designer.port}"
+    clients, sessions, designs, r_first, name_first = [], [], [], [], []
+    t_open = time.monotonic()
+    try:
+        # open in sequence; each client gives its session a design of its own through its own panel
         for i in range(N_SESSIONS):
-            page, s = await async_open_page(browser, designer, VIEWPORT)
-            if i >= LOAD_RENDERING:
-                assert any(await page.evaluate(LOSE_WEBGL_JS))
-            _record_posts(s)
-            await page.get_by_role("tab", name="Parameters").click()
-            await _set_text(page, "R: increment weight", str(10 + i))
-            await page.get_by_role("tab", name="Presets").click()
-            await _set_text(page, "Name", _name(i))
-            await async_wait_for(lambda: s.preset.name == _name(i) and s.preset.mpc.R == 10 + i, 60,
-                                 what=f"the design of tab {i}")
-            pages.append(page)
+            before = set(designer.sessions)
+            st = pc.Student(url, i)
+            await st.connect(WAIT_S)
+            s = designer.sessions[next(iter(await _new_session(designer, before)))]
+            r_first.append(str(_shown(st, R_LABEL)))
+            name_first.append(str(_shown(st, NAME_LABEL)))
+            for label, value in ((R_LABEL, str(10 + i)), (NAME_LABEL, _name(i))):
+                await st.set_value(_box(st, label)[0], label, value)
+            await _until(lambda s=s, i=i: s.preset.name == _name(i) and s.preset.mpc.R == 10 + i,
+                         f"the design of session {i}")
+            clients.append(st)
             sessions.append(s)
             designs.append(s.preset_json())
-            print(f"[load] tab {i} open, {time.monotonic() - t_open:.1f} s", file=sys.__stdout__, flush=True)
         out["open_s"] = round(time.monotonic() - t_open, 1)
         assert len({s.client_id for s in sessions}) == N_SESSIONS
-        assert len(designer.sessions) >= N_SESSIONS
 
-        # no cross-talk in the pages: each shows its own name only (title + Name box), none of the others'
-        # (checked before the runs start: Playwright's driver slows down as the 20 message streams go on)
-        for i, page in enumerate(pages):
-            # the server already holds the name; the page shows it once the update message is applied
-            # (the last tab opened has had the least time: CI once read it before the title changed)
-            await page.wait_for_function("(n) => document.body.innerText.includes(n)", arg=_name(i),
-                                         timeout=120_000, polling=200)
-            text = await asyncio.wait_for(page.evaluate("() => document.body.innerText"), 120)
-            shown = set(re.findall(r"Load-\d\d", text))
-            assert _name(i) in shown and shown <= {_name(i)}, (i, shown)
-            assert await row(page, "Name").locator("input").first.input_value(timeout=120_000) == _name(i)
-        _log("pages checked")
-        # every tab presses Play at about the same time (timed too): each run starts, then moves on from
-        # where it was when its own click landed
+        # no cross-talk in what each client received: its own name in its title and Name box, no other's
+        for i, st in enumerate(clients):
+            await st.wait_for(lambda st=st, i=i: _name(i) in _title(st), WAIT_S, f"client {i}'s title")
+            assert set(re.findall(r"Load-\d\d", _title(st))) == {_name(i)}, (i, st.title)
+            assert str(_shown(st, NAME_LABEL)) in (name_first[i], _name(i)), (i, _shown(st, NAME_LABEL))
+            assert str(_shown(st, R_LABEL)) in (r_first[i], str(10 + i)), (i, _shown(st, R_LABEL))   # no other's R
+        _log(f"{N_SESSIONS} sessions open in {out['open_s']} s, designs checked")
+
+        # every client presses Play at about the same time: each run starts, then goes on from where it was
+        # when its own click landed
         landed: dict[int, float] = {}
 
-        async def play(p, s):
+        async def play(st, s):
             def started():
                 if s.playing and s.client_id not in landed:
                     landed[s.client_id] = s.sim_t
                 return s.playing
-            await _timed_click(p, s, "Play", started, f"{s.client_id} play", samples)
-        await asyncio.gather(*(play(p, s) for p, s in zip(pages, sessions)))
-        await _all_went_on(sessions, [landed[s.client_id] for s in sessions], "to go on after Play")
+            await _timed_click(st, s, "Play", started, samples)
+        await asyncio.gather(*(play(st, s) for st, s in zip(clients, sessions)))
+        await asyncio.gather(*(_until(lambda s=s: _went_on(s, landed[s.client_id]), f"{s.client_id}'s run to go on")
+                               for s in sessions))
         t1, w1 = [s.sim_t for s in sessions], time.monotonic()
         await asyncio.sleep(2.0)
         rate = [(s.sim_t - a) / (time.monotonic() - w1) for s, a in zip(sessions, t1)]   # simulated s per wall s
         out["sim_speed_all_playing_min_mean"] = [round(min(rate), 2), round(sum(rate) / len(rate), 2)]
 
-        # concurrent clicking in every tab
+        # concurrent clicking in every session
         t_conc = time.monotonic()
-        await asyncio.gather(*(_rounds(p, s, samples, 0.1 * i) for i, (p, s) in enumerate(zip(pages, sessions))))
+        await asyncio.gather(*(_rounds(st, s, samples, 0.1 * i) for i, (st, s) in enumerate(zip(clients, sessions))))
         out["concurrent_s"] = round(time.monotonic() - t_conc, 1)
-        _figures(out, samples, t_start, tmp_path)          # the figures, before the checks below
 
-        # still progressing after the clicks (each ended on Play)
-        _log("rounds done")
-        await _all_went_on(sessions, [s.sim_t for s in sessions], "to go on after the clicks")
+        # still progressing after the clicks (each ended on Play), in the session and on the client's status line
+        refs = [(s.sim_t, st.status.t if st.status else 0.0) for st, s in zip(clients, sessions)]
+        for (t_s, t_c), st, s in zip(refs, clients, sessions):
+            await _until(lambda s=s, t_s=t_s: _went_on(s, t_s), f"{s.client_id}'s run to go on after the clicks")
+            await st.wait_for(lambda st=st, s=s, t_c=t_c: st.status.t > t_c or s.live.sim.done, WAIT_S,
+                              "the status line to go on")
 
-        # no cross-talk: each design is its own and untouched by the other tabs' edits
+        # no cross-talk: each design is its own and untouched by the other sessions' edits
         for i, s in enumerate(sessions):
-            assert s.preset_json() == designs[i], f"tab {i}'s design changed"
+            assert s.preset_json() == designs[i], f"session {i}'s design changed"
             d = json.loads(s.preset_json())
             assert d["name"] == _name(i) and d["mpc"]["R"] == 10 + i
-        assert len(set(designs)) == N_SESSIONS
-        for s in sessions:
             assert not s.errors, s.errors
-        try:
-            await asyncio.wait_for(browser.close(), 120)
-        except asyncio.TimeoutError:     # the driver is still draining; the context manager ends it
-            pass
+        assert len(set(designs)) == N_SESSIONS
+        for i, st in enumerate(clients):
+            assert set(re.findall(r"Load-\d\d", _title(st))) == {_name(i)}, (i, st.title)
+            assert st.closed is None, st.closed
+    finally:
+        await asyncio.gather(*(st.close() for st in clients), return_exceptions=True)
 
 
+async def _new_session(designer, before, timeout=WAIT_S):
+    await _until(lambda: set(designer.sessions) - before, "the new session", timeout)
+    return set(designer.sessions) - before
+
+
+@pytest.mark.slow
 def test_twenty_sessions_concurrently(tmp_path):
     from app.gui import serve
-    if not os.path.exists(CHROMIUM):
-        pytest.skip("no /usr/bin/chromium")
-    # a run long enough that none ends in a normal run of the test (600 s), short enough that each tab's
-    # predicted run (re-simulated after every edit) stays cheap; a tab whose run ended while others waited
-    # still counts as having gone on, and starts again (Reset, Play) before its clicks
+    # a run long enough that none ends in a normal run of the test (600 s), short enough that each session's
+    # predicted run (re-simulated after every edit) stays cheap; a run that ended while others waited still
+    # counts as having gone on, and starts again (Reset, Play) before its clicks
     P = json.loads((Path(__file__).resolve().parents[1] / "presets" / "paper-section-vi.json").read_text())
     P["duration"] = 600.0
     preset = tmp_path / "long.json"
     preset.write_text(json.dumps(P))
     d = serve(str(preset), port=0, block=False)
-    out: dict = {"sessions": N_SESSIONS, "viewport": VIEWPORT, "rounds": ROUNDS, "tabs_drawing_3d": min(LOAD_RENDERING, N_SESSIONS)}
+    out: dict = {"sessions": N_SESSIONS, "rounds": ROUNDS, "clients": "protocol (app.page_client)"}
     t0 = time.monotonic()
     samples: list = []
     try:
-        asyncio.run(_main(d, out, samples, tmp_path, t0))
+        asyncio.run(_main(d, out, samples))
     finally:
         d.stop()
-    _figures(out, samples, t0, tmp_path)
+        _figures(out, samples, t0, tmp_path)
     assert len(samples) == N_SESSIONS * (ROUNDS * 3 + 1)
-    assert out["event_samples"] >= 0.9 * len(samples)      # the page's click probe saw the clicks
+    assert all(x[1] >= 0 for x in samples)
+    # every Pause and Play was shown on its client's status line
+    assert all(x[2] is not None for x in samples if x[0] != "Step")
 
 
 def _figures(out, samples, t0, tmp_path):
     if not samples:
         return
-    e2e = [x[1] for x in samples]
-    evt = [x[2] for x in samples if x[2] is not None]
-    srv = [x[3] for x in samples if x[3] is not None]
+    eff = [x[1] for x in samples]
+    seen = [x[2] for x in samples if x[2] is not None]
     out.update({
-        "samples": len(samples), "event_samples": len(evt),
-        "click_to_effect_p50_s": round(percentile(e2e, 50), 3), "click_to_effect_p95_s": round(percentile(e2e, 95), 3),
-        "click_to_effect_max_s": round(max(e2e), 3),
-        "event_to_effect_p50_s": round(percentile(evt, 50), 3), "event_to_effect_p95_s": round(percentile(evt, 95), 3),
-        "event_to_effect_max_s": round(max(evt), 3),
-        "callback_to_effect_p95_s": round(percentile(srv, 95), 3), "callback_to_effect_max_s": round(max(srv), 3),
+        "samples": len(samples), "status_samples": len(seen),
+        "click_to_effect_p50_s": round(percentile(eff, 50), 3), "click_to_effect_p95_s": round(percentile(eff, 95), 3),
+        "click_to_effect_max_s": round(max(eff), 3),
+        **({"click_to_status_p95_s": round(percentile(seen, 95), 3), "click_to_status_max_s": round(max(seen), 3)}
+           if seen else {}),
         "by_button_p95_s": {b: round(percentile([x[1] for x in samples if x[0] == b], 95), 3)
-                            for b in ("Pause", "Step", "Play")},
+                            for b in ("Pause", "Step", "Play") if any(x[0] == b for x in samples)},
         "test_s": round(time.monotonic() - t0, 1)})
     path = os.environ.get("LOAD_OUT") or str(tmp_path / "load.json")
     with open(path, "w") as f:
@@ -252,11 +244,13 @@ def _own_threads():
                   if not t.name.startswith(("ThreadPoolExecutor", "asyncio")) and t.is_alive())
 
 
+@pytest.mark.browser
 def test_closing_a_tab_frees_its_session_and_reload_gets_a_fresh_one():
     # guards: Designer._on_disconnect (pop + Session.close: worker and predictor threads end)
     import threading
     from playwright.sync_api import sync_playwright
 
+    pytest.importorskip("playwright")
     from app.gui import serve
     from browser_util import click_run, goto_tab, open_page, wait_for
     if not os.path.exists(CHROMIUM):
