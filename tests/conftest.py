@@ -107,3 +107,54 @@ def pytest_unconfigure(config):
         else:
             print(msg)
         _session[0].exitstatus = 1
+
+
+# Markers (registered in pyproject.toml), given here by file and test so that the developer's loop
+# (`pytest -m "not slow and not browser"`) and .ci/run's two steps (`-n 2 -m "not serial"`, then
+# `-m serial` one at a time) need no edit of the test files: a new test in a browser file is a browser test.
+SLOW = ("test_classroom.py", "test_orphans.py", "test_packaging.py", "test_soak.py",
+        "test_load.py::test_twenty_sessions_concurrently",
+        "test_sweep.py::test_sweep_on_a_dask_cluster_equals_direct_runs", "test_sweep.py::test_local_cluster_default_path",
+        "test_atomic.py::test_run_in_a_subprocess_refuses_then_forces",
+        "test_analysis.py::test_transient_gain_flags_string_unstable_chains",
+        # >= ~10 s each on a loaded 2-core machine (measured, issue 25): command-line subprocesses, long runs
+        *(f"test_cli.py::test_{n}" for n in (
+            "exact_solver_option", "no_overwrite_without_force", "no_spanning_tree_runs_and_says_why",
+            "paper_run_matches_published_numbers", "leader_straight_runs_and_says_why", "hold_is_flagged_diverged_early",
+            "default_out_dir_is_out_slash_stem", "grid_preset_few_steps", "progress_bar_on_a_terminal",
+            "exact_solver_option_uses_daqp", "hold_r1000_converges", "bad_input_run")),
+        *(f"test_malformed.py::test_{n}" for n in (
+            "cli_subprocess", "cli_rejects", "cli_batch_in_a_fresh_interpreter", "cli_check_subprocess_nonfinite_names_the_field")),
+        *(f"test_gui_frugal.py::test_{n}" for n in (
+            "prediction_workers_end_with_a_killed_server", "prediction_pool_runs_only_the_newest_request",
+            "a_long_run_is_previewed_first_then_predicted_whole")),
+        "test_safety.py::test_avoiding_presets_never_touch_in_trajectory_csv_and_still_form",
+        "test_safety.py::test_cli_names_the_first_contact", "test_safety.py::test_cli_refuses_a_bad_section_and_writes_nothing",
+        "test_network_paths.py::test_a_step_measures_the_state_itself_when_not_given_it",
+        "test_security.py::test_cli_default_listens_on_loopback_without_warning",
+        "test_security.py::test_api_default_listens_on_loopback_only",
+        "test_network.py::test_same_seed_same_csv_other_seed_different",
+        "test_qp.py::test_gpnn_matches_exact_on_10000_random_qps", "test_presets.py::test_1000_presets_run_a_few_steps",
+        "test_gui_session.py::test_every_bundled_preset_loads",
+        "test_gui_timeline.py::test_lost_pin_plays_to_the_end_without_a_divergence_stop")
+# timing-sensitive (their budgets assume the machine is not also running other tests) or heavy on it
+SERIAL = ("test_classroom.py", "test_orphans.py", "test_load.py", "test_soak.py",
+          "test_gui_session.py::test_prediction_generation_drops_stale")     # failed once beside other tests
+BROWSER_FIXTURES = {"browser", "tab"}
+
+
+def _matches(item, names) -> bool:
+    here = f"{item.path.name}::{item.name}"
+    return any(here == n or here.startswith(n + "[") or item.path.name == n for n in names)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        browser = item.path.name.startswith("test_browser") or bool(BROWSER_FIXTURES & set(item.fixturenames)) \
+            or item.get_closest_marker("browser") is not None
+        if browser and item.get_closest_marker("browser") is None:
+            item.add_marker(pytest.mark.browser)
+        if _matches(item, SLOW) and item.get_closest_marker("slow") is None:
+            item.add_marker(pytest.mark.slow)
+        if browser or _matches(item, SERIAL):
+            item.add_marker(pytest.mark.serial)

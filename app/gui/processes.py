@@ -65,7 +65,7 @@ def _child(preset_path: str | None, host: str, port: int, k: int, ready, parent:
     its parent (pid parent, started at parent_started) however that one ends: PDEATHSIG when the parent
     started us from its main thread, else (and also) a thread that watches it (app.gui.orphans). Not a daemon
     process: it has prediction workers of its own."""
-    from . import orphans, server
+    from . import server
     if from_main_thread:
         orphans.die_with_parent(signal.SIGKILL)
     orphans.watch_owner(parent, parent_started)    # also covers a parent gone before PDEATHSIG was set
