@@ -136,7 +136,13 @@ SLOW = ("test_classroom.py", "test_orphans.py", "test_packaging.py", "test_soak.
         "test_network.py::test_same_seed_same_csv_other_seed_different",
         "test_qp.py::test_gpnn_matches_exact_on_10000_random_qps", "test_presets.py::test_1000_presets_run_a_few_steps",
         "test_gui_session.py::test_every_bundled_preset_loads",
-        "test_gui_timeline.py::test_lost_pin_plays_to_the_end_without_a_divergence_stop")
+        "test_gui_timeline.py::test_lost_pin_plays_to_the_end_without_a_divergence_stop",
+        "test_share.py::test_run_writes_the_shared_files", "test_share.py::test_paper_figure_files",
+        "test_malformed.py::test_cli_runs_the_1000_follower_benchmark_preset",
+        "test_security.py::test_cli_other_host_only_when_asked_and_warns",
+        "test_cli.py::test_paper_run_summary_is_strict_json", "test_cli.py::test_unknown_command_and_missing_argument",
+        "test_cli.py::test_serve_validates_preset_first", "test_cli.py::test_writers_are_fast_at_1000_followers",
+        "test_sweep.py::test_scheduler_that_does_not_answer")
 # timing-sensitive (their budgets assume the machine is not also running other tests) or heavy on it
 SERIAL = ("test_classroom.py", "test_orphans.py", "test_load.py", "test_soak.py",
           "test_gui_session.py::test_prediction_generation_drops_stale")     # failed once beside other tests
