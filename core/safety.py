@@ -191,6 +191,55 @@ def _arc(poses: np.ndarray, omega: np.ndarray, T: float) -> np.ndarray:
     return unicycle_step(poses, 1.0, omega, T)[:, :2] - poses[:, :2]
 
 
+@dataclass
+class _Near:
+    """One period's rows that do not depend on the speeds (SafetyFilter.near): followers M, arcs g (M, 2),
+    centres now (M + 1, 2) (the leader last), the leader's next centre (2,), robot pairs i < j (n,) with
+    their bounds D (n,) m, and follower ii (k,) against obstacle centres c (k, 2) with bounds Do (k,) m."""
+    M: int
+    g: np.ndarray
+    p_now: np.ndarray
+    lead: np.ndarray
+    i: np.ndarray
+    j: np.ndarray
+    D: np.ndarray
+    ii: np.ndarray
+    c: np.ndarray
+    Do: np.ndarray
+
+    def rows_at(self, poses, v):
+        """The rows (i, j, ai, aj, short) of SafetyFilter.constraints linearised at the speeds v (M,) m/s."""
+        M, g, i, j, ii = self.M, self.g, self.i, self.j, self.ii
+        p_hat = np.empty_like(self.p_now)
+        p_hat[:M] = poses[:, :2] + v[:, None] * g
+        p_hat[M] = self.lead
+        ri, rj, ai, aj, b = [], [], [], [], []
+        if len(i):
+            diff = p_hat[i] - p_hat[j]
+            s0 = np.hypot(diff[:, 0], diff[:, 1])
+            nrm = _unit(diff, self.p_now[i] - self.p_now[j])
+            both = j < M                            # i < j, so only j can be the leader
+            ri.append(i)
+            rj.append(np.where(both, j, LEADER))
+            ai.append(np.einsum("ij,ij->i", nrm, g[i]))
+            aj.append(np.where(both, -np.einsum("ij,ij->i", nrm, g[np.minimum(j, M - 1)]), 0.0))
+            b.append(self.D - s0)
+        if len(ii):
+            diff = p_hat[ii] - self.c
+            nrm = _unit(diff, self.p_now[ii] - self.c)
+            ri.append(ii)
+            rj.append(np.full(len(ii), OBSTACLE))
+            ai.append(np.einsum("ij,ij->i", nrm, g[ii]))
+            aj.append(np.zeros(len(ii)))
+            b.append(self.Do - np.hypot(diff[:, 0], diff[:, 1]))
+        if not ri:
+            z = np.zeros(0)
+            e = np.zeros(0, dtype=np.intp)
+            return e, e, z, z, z
+        return (np.concatenate(ri).astype(np.intp), np.concatenate(rj).astype(np.intp), np.concatenate(ai),
+                np.concatenate(aj), np.concatenate(b))
+
+
 class SafetyFilter:
     """The per-follower safety QPs of one period, batched over the followers that need one."""
 
@@ -218,53 +267,32 @@ class SafetyFilter:
         robot j (j = LEADER or OBSTACLE: aj = 0), with the shortfall short = D - n.(p_hat_i - p_hat_j)
         in m. Arrays (n,): i, j (intp), ai, aj (m per m/s), short (m); robot pairs first (i < j), then obstacles.
         vb: the fastest any robot can move this period, m/s (None: the plan changed by at most dv_max)."""
+        if vb is None:
+            vb = max(abs(self.sc.v_L), float(np.abs(v_hat).max(initial=0.0)) + self.sc.dv_max)
+        return self.near(poses, leader, omega, vb).rows_at(poses, v_hat)
+
+    def near(self, poses, leader, omega, vb: float) -> _Near:
+        """The part of this period's rows that does not depend on the speeds: the pairs and obstacles
+        within reach (a KD-tree), their bounds D and the arcs g. vb m/s: the fastest any robot can move."""
         sc, spec = self.sc, self.spec
         T, M, r = sc.T, sc.M, spec.radius
         g = _arc(poses, omega, T)
         p_now = positions(poses, leader)
-        p_hat = np.empty_like(p_now)
-        p_hat[:M] = poses[:, :2] + v_hat[:, None] * g
-        p_hat[M] = unicycle_step(leader, sc.v_L, sc.omega_L, T)[:2]
-        # the fastest a robot can move this period: its plan, changed by at most dv_max (or the leader)
-        if vb is None:
-            vb = max(abs(sc.v_L), float(np.abs(v_hat).max(initial=0.0)) + sc.dv_max)
+        lead = unicycle_step(leader, sc.v_L, sc.omega_L, T)[:2]
         travel = 2.0 * T * vb / spec.gamma       # beyond this gap no row can bind this period
-        ri, rj, ai, aj, b = [], [], [], [], []
         pr = self.candidates(p_now, 2 * r + travel)
-        if len(pr):
-            i, j = pr[:, 0], pr[:, 1]
-            dmin = 2 * r
-            D = dmin + (1 - spec.gamma) * (np.hypot(*(p_now[i] - p_now[j]).T) - dmin)
-            diff = p_hat[i] - p_hat[j]
-            s0 = np.hypot(diff[:, 0], diff[:, 1])
-            nrm = _unit(diff, p_now[i] - p_now[j])
-            both = j < M                            # i < j, so only j can be the leader
-            gj = g[np.minimum(j, M - 1)]
-            ri.append(i)
-            rj.append(np.where(both, j, LEADER))
-            ai.append(np.einsum("ij,ij->i", nrm, g[i]))
-            aj.append(np.where(both, -np.einsum("ij,ij->i", nrm, gj), 0.0))
-            b.append(D - s0)
+        e = np.zeros(0, dtype=np.intp)
+        i, j = (pr[:, 0], pr[:, 1]) if len(pr) else (e, e)
+        dmin = 2 * r
+        D = dmin + (1 - spec.gamma) * (np.hypot(*(p_now[i] - p_now[j]).T) - dmin)
+        ii, oo = e, e
         if len(spec.radii):
             gap = np.hypot(*(poses[:, None, :2] - spec.centers[None]).transpose(2, 0, 1)) - spec.radii - r
             ii, oo = np.nonzero(gap < travel)
-            if len(ii):
-                c = spec.centers[oo]
-                touch = spec.radii[oo] + r
-                D = touch + (1 - spec.gamma) * (np.hypot(*(p_now[ii] - c).T) - touch)
-                diff = p_hat[ii] - c
-                nrm = _unit(diff, p_now[ii] - c)
-                ri.append(ii)
-                rj.append(np.full(len(ii), OBSTACLE))
-                ai.append(np.einsum("ij,ij->i", nrm, g[ii]))
-                aj.append(np.zeros(len(ii)))
-                b.append(D - np.hypot(diff[:, 0], diff[:, 1]))
-        if not ri:
-            z = np.zeros(0)
-            e = np.zeros(0, dtype=np.intp)
-            return e, e, z, z, z
-        return (np.concatenate(ri).astype(np.intp), np.concatenate(rj).astype(np.intp), np.concatenate(ai),
-                np.concatenate(aj), np.concatenate(b))
+        c = spec.centers[oo]
+        touch = spec.radii[oo] + r
+        Do = touch + (1 - spec.gamma) * (np.hypot(*(p_now[ii] - c).T) - touch)
+        return _Near(M, g, p_now, lead, i, j, D, ii, c, Do)
 
     def qp(self, slot, a, b, lo, hi, slack: bool) -> QP:
         """The batch of safety QPs (one per robot in lo/hi (n,), dv's bounds) from the separation rows
@@ -372,8 +400,9 @@ class SafetyFilter:
         # the fastest a robot can move: within dv_max of its plan or of its last speed (the bounds above)
         vb = max(abs(sc.v_L), float(np.maximum(np.abs(v_hat), np.abs(base)).max(initial=0.0)) + sc.dv_max)
         v, out = v_hat, None
+        near = self.near(poses, leader, omega, vb)      # the passes differ only in the speeds
         for k in range(LINEARISATIONS):
-            i, j, ai, aj, b = self.constraints(poses, leader, v, omega, vb)
+            i, j, ai, aj, b = near.rows_at(poses, v)
             if k == 0:
                 info.rows = len(i)
                 if not (b > 0).any():
