@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import safety_kernels
 from .qp import QP
 
 SLACK_WEIGHT = 100.0   # w, (m/s)^2 per m^2, about 1 / (n.g)^2 = 1 / T^2: a row's slack and speed parts weigh
@@ -117,15 +118,16 @@ def cluster_qp(cl, loc, rc, ai, aj, b, lo, hi, n: int, m: int) -> QP:
 def solve_clusters(solve, M: int, i, j, ai, aj, b, lo, hi):
     """dv (M,) m/s and each row's slack (r,) m for the rows (i, j, ai, aj, b) of the working set, one QP
     per cluster; lo, hi (M,) the bounds of dv. solve(qp) -> x (B, nv) is the filter's solver."""
-    lab = cluster_labels(M, i, j)
+    lab = (safety_kernels.labels or cluster_labels)(M, i, j)
+    rank = safety_kernels.rank or _rank      # the compiled twins: numpy's call overhead dominated here
     C = int(lab.max(initial=-1)) + 1
     members = np.flatnonzero(lab >= 0)
     size = np.bincount(lab[members], minlength=C)
     loc_of = np.full(M, -1)
-    loc_of[members] = _rank(lab[members])
+    loc_of[members] = rank(lab[members])
     cl = lab[i]
     rows = np.bincount(cl, minlength=C)
-    rc = _rank(cl)
+    rc = rank(cl)
     loc = np.stack([loc_of[i], np.where(j >= 0, loc_of[np.maximum(j, 0)], -1)], axis=1)
     dv = np.zeros(M)
     s = np.zeros(len(i))
