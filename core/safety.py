@@ -29,7 +29,7 @@ from scipy.spatial import cKDTree
 from . import kernels
 from .model import unicycle_step
 from .qp import QP, kkt_residual
-from .safety_joint import joint_dv
+from .safety_joint import MARGIN, joint_dv
 from .solvers import gpnn_factor, gpnn_solve, solve_exact
 
 SLACK_WEIGHT = 100.0  # rho: slack s (m/s) costs rho s^2 against dv^2; larger makes the GPNN crawl (rows turn parallel)
@@ -37,6 +37,7 @@ LEADER = -1           # the leader's robot index in reports (followers are 0..M-
 LINEARISATIONS = 3    # passes of the joint filter, each linearising the rows at the last pass's speeds
 LIMIT_TOL = 1e-6      # m/s: a plan this close to v_max or v_min sits at the limit
 SETTLED = 1e-9        # m/s: a pass that moves no speed by more than this ends the passes
+CUSHION = 1e-7       # m: room for rounding in SafetyFilter's pruning of rows that cannot bind (_Near.within)
 OBSTACLE = -2         # the partner of a follower's row against an obstacle (SafetyFilter.constraints)
 
 
@@ -206,6 +207,27 @@ class _Near:
     ii: np.ndarray
     c: np.ndarray
     Do: np.ndarray
+
+    def within(self, poses, v_hat, width) -> _Near:
+        """The rows that can ask for a change at some speeds v_hat + d, |d_i| <= width_i (M,) m/s; the others
+        are left out (exactly: at any such d their row holds with room to spare, so the joint solve never
+        takes them into its working set). The row linearised at v_hat + d has the shortfall
+        D - n_d . diff, diff = p_hat_i - p_hat_j at the plan, with n_d the unit vector of diff + e,
+        |e| <= E = |g_i| width_i + |g_j| width_j, so n_d . diff >= sqrt(|diff|^2 - E^2); and |a_i d_i + a_j d_j|
+        <= E. A row is dropped when sqrt(|diff|^2 - E^2) > D + E + MARGIN (+ CUSHION for rounding)."""
+        M, g, i, j, ii = self.M, self.g, self.i, self.j, self.ii
+        ph = poses[:, :2] + v_hat[:, None] * g
+        reach = np.hypot(g[:, 0], g[:, 1]) * width
+        ph = np.vstack([ph, self.lead])
+        rl = np.r_[reach, 0.0]                      # the leader keeps its course
+        d = ph[i] - ph[j]
+        E = rl[i] + rl[j]
+        keep = d[:, 0] ** 2 + d[:, 1] ** 2 <= (self.D + E + MARGIN + CUSHION) ** 2 + E ** 2
+        do = ph[ii] - self.c
+        Eo = rl[ii]
+        keep_o = do[:, 0] ** 2 + do[:, 1] ** 2 <= (self.Do + Eo + MARGIN + CUSHION) ** 2 + Eo ** 2
+        return _Near(M, g, self.p_now, self.lead, i[keep], j[keep], self.D[keep], ii[keep_o], self.c[keep_o],
+                     self.Do[keep_o])
 
     def rows_at(self, poses, v):
         """The rows (i, j, ai, aj, short) of SafetyFilter.constraints linearised at the speeds v (M,) m/s."""
@@ -401,10 +423,11 @@ class SafetyFilter:
         vb = max(abs(sc.v_L), float(np.maximum(np.abs(v_hat), np.abs(base)).max(initial=0.0)) + sc.dv_max)
         v, out = v_hat, None
         near = self.near(poses, leader, omega, vb)      # the passes differ only in the speeds
+        info.rows = len(near.i) + len(near.ii)
+        near = near.within(poses, v_hat, np.maximum(-lo, hi))   # a pass's speeds stay within lo..hi of the plan
         for k in range(LINEARISATIONS):
             i, j, ai, aj, b = near.rows_at(poses, v)
             if k == 0:
-                info.rows = len(i)
                 if not (b > 0).any():
                     return v_hat, info      # nobody near enough to need more than their plan: exactly the plan
             d = v - v_hat                   # the rows in dv from the plan
