@@ -460,6 +460,8 @@ def _largest_per_slot(slot: np.ndarray, key: np.ndarray, mask: np.ndarray) -> np
 def _unit(d: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """Rows of d (n, 2) normalised; where d is zero, fallback's direction (then the x axis)."""
     n = np.hypot(d[:, 0], d[:, 1])
+    if (n > 1e-12).all():                  # the usual case: the same numbers without the fallbacks' passes
+        return d / n[:, None]
     d = np.where((n > 1e-12)[:, None], d, fallback)
     n = np.hypot(d[:, 0], d[:, 1])
     d = np.where((n > 1e-12)[:, None], d, np.array([1.0, 0.0]))
