@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import kernels
+from . import kernels, safety_kernels
 from .model import unicycle_step
 from .qp import QP, kkt_residual
 from .safety_joint import MARGIN, joint_dv
@@ -232,6 +232,9 @@ class _Near:
     def rows_at(self, poses, v):
         """The rows (i, j, ai, aj, short) of SafetyFilter.constraints linearised at the speeds v (M,) m/s."""
         M, g, i, j, ii = self.M, self.g, self.i, self.j, self.ii
+        if safety_kernels.rows is not None and len(i) + len(ii):     # compiled: the same operations per row
+            return safety_kernels.rows(poses, np.asarray(v, float), g, self.p_now, self.lead, i, j, self.D, ii,
+                                       self.c, self.Do)
         p_hat = np.empty_like(self.p_now)
         p_hat[:M] = poses[:, :2] + v[:, None] * g
         p_hat[M] = self.lead

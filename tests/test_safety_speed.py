@@ -77,3 +77,27 @@ def test_the_run_is_the_run_without_the_precheck(monkeypatch):
     assert fast.avoided.any()
     for name in ("poses", "v", "omega", "avoided", "slack"):
         assert np.array_equal(getattr(fast, name), getattr(full, name)), name
+
+
+@needs_numba
+def test_the_compiled_rows_are_the_numpy_rows(monkeypatch):
+    """_Near.rows_at compiled and in numpy, bit for bit, on the crowd and on paper-bodies (an obstacle),
+    with a degenerate row (two robots predicted at the same point: the fallback normal)."""
+    for sc in (crowd(), load_preset(PRESETS / "paper-bodies.json")):
+        f = SafetyFilter(sc)
+        rng = np.random.default_rng(3)
+        poses = sc.poses.copy()
+        poses[1, :2] = poses[0, :2]
+        for _ in range(3):
+            v = rng.uniform(-2, 2, sc.M)
+            v[:2] = 0.0
+            omega = rng.uniform(-1, 1, sc.M)
+            near = f.near(poses, sc.leader_pose, omega, 100.0)      # a reach of 20 m: every obstacle
+            assert len(near.i) and (sc.M > 5 or len(near.ii))
+            fast = near.rows_at(poses, v)
+            with monkeypatch.context() as m:
+                m.setattr(safety_kernels, "rows", None)
+                ref = near.rows_at(poses, v)
+            for a, b in zip(fast, ref, strict=True):
+                assert a.dtype == b.dtype and np.array_equal(a, b)
+                assert np.array_equal(np.signbit(a), np.signbit(b))
