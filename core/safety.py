@@ -26,19 +26,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import kernels, safety_kernels
+from . import kernels
 from .model import unicycle_step
 from .qp import QP, kkt_residual
-from .safety_joint import MARGIN, joint_dv
+from .safety_joint import joint_dv
+from .safety_rows import LEADER, OBSTACLE, _Near
 from .solvers import gpnn_factor, gpnn_solve, solve_exact
 
 SLACK_WEIGHT = 100.0  # rho: slack s (m/s) costs rho s^2 against dv^2; larger makes the GPNN crawl (rows turn parallel)
-LEADER = -1           # the leader's robot index in reports (followers are 0..M-1)
 LINEARISATIONS = 3    # passes of the joint filter, each linearising the rows at the last pass's speeds
 LIMIT_TOL = 1e-6      # m/s: a plan this close to v_max or v_min sits at the limit
 SETTLED = 1e-9        # m/s: a pass that moves no speed by more than this ends the passes
-CUSHION = 1e-7       # m: room for rounding in SafetyFilter's pruning of rows that cannot bind (_Near.within)
-OBSTACLE = -2         # the partner of a follower's row against an obstacle (SafetyFilter.constraints)
 
 
 @dataclass(frozen=True)
@@ -190,79 +188,6 @@ class FilterInfo:
 def _arc(poses: np.ndarray, omega: np.ndarray, T: float) -> np.ndarray:
     """g (M, 2): the next position is p + v g under a constant turn rate omega (the exact arc)."""
     return unicycle_step(poses, 1.0, omega, T)[:, :2] - poses[:, :2]
-
-
-@dataclass
-class _Near:
-    """One period's rows that do not depend on the speeds (SafetyFilter.near): followers M, arcs g (M, 2),
-    centres now (M + 1, 2) (the leader last), the leader's next centre (2,), robot pairs i < j (n,) with
-    their bounds D (n,) m, and follower ii (k,) against obstacle centres c (k, 2) with bounds Do (k,) m."""
-    M: int
-    g: np.ndarray
-    p_now: np.ndarray
-    lead: np.ndarray
-    i: np.ndarray
-    j: np.ndarray
-    D: np.ndarray
-    ii: np.ndarray
-    c: np.ndarray
-    Do: np.ndarray
-
-    def within(self, poses, v_hat, width) -> _Near:
-        """The rows that can ask for a change at some speeds v_hat + d, |d_i| <= width_i (M,) m/s; the others
-        are left out (exactly: at any such d their row holds with room to spare, so the joint solve never
-        takes them into its working set). The row linearised at v_hat + d has the shortfall
-        D - n_d . diff, diff = p_hat_i - p_hat_j at the plan, with n_d the unit vector of diff + e,
-        |e| <= E = |g_i| width_i + |g_j| width_j, so n_d . diff >= sqrt(|diff|^2 - E^2); and |a_i d_i + a_j d_j|
-        <= E. A row is dropped when sqrt(|diff|^2 - E^2) > D + E + MARGIN (+ CUSHION for rounding)."""
-        M, g, i, j, ii = self.M, self.g, self.i, self.j, self.ii
-        ph = poses[:, :2] + v_hat[:, None] * g
-        reach = np.hypot(g[:, 0], g[:, 1]) * width
-        ph = np.vstack([ph, self.lead])
-        rl = np.r_[reach, 0.0]                      # the leader keeps its course
-        d = ph[i] - ph[j]
-        E = rl[i] + rl[j]
-        keep = d[:, 0] ** 2 + d[:, 1] ** 2 <= (self.D + E + MARGIN + CUSHION) ** 2 + E ** 2
-        do = ph[ii] - self.c
-        Eo = rl[ii]
-        keep_o = do[:, 0] ** 2 + do[:, 1] ** 2 <= (self.Do + Eo + MARGIN + CUSHION) ** 2 + Eo ** 2
-        return _Near(M, g, self.p_now, self.lead, i[keep], j[keep], self.D[keep], ii[keep_o], self.c[keep_o],
-                     self.Do[keep_o])
-
-    def rows_at(self, poses, v):
-        """The rows (i, j, ai, aj, short) of SafetyFilter.constraints linearised at the speeds v (M,) m/s."""
-        M, g, i, j, ii = self.M, self.g, self.i, self.j, self.ii
-        if safety_kernels.rows is not None and len(i) + len(ii):     # compiled: the same operations per row
-            return safety_kernels.rows(poses, np.asarray(v, float), g, self.p_now, self.lead, i, j, self.D, ii,
-                                       self.c, self.Do)
-        p_hat = np.empty_like(self.p_now)
-        p_hat[:M] = poses[:, :2] + v[:, None] * g
-        p_hat[M] = self.lead
-        ri, rj, ai, aj, b = [], [], [], [], []
-        if len(i):
-            diff = p_hat[i] - p_hat[j]
-            s0 = np.hypot(diff[:, 0], diff[:, 1])
-            nrm = _unit(diff, self.p_now[i] - self.p_now[j])
-            both = j < M                            # i < j, so only j can be the leader
-            ri.append(i)
-            rj.append(np.where(both, j, LEADER))
-            ai.append(np.einsum("ij,ij->i", nrm, g[i]))
-            aj.append(np.where(both, -np.einsum("ij,ij->i", nrm, g[np.minimum(j, M - 1)]), 0.0))
-            b.append(self.D - s0)
-        if len(ii):
-            diff = p_hat[ii] - self.c
-            nrm = _unit(diff, self.p_now[ii] - self.c)
-            ri.append(ii)
-            rj.append(np.full(len(ii), OBSTACLE))
-            ai.append(np.einsum("ij,ij->i", nrm, g[ii]))
-            aj.append(np.zeros(len(ii)))
-            b.append(self.Do - np.hypot(diff[:, 0], diff[:, 1]))
-        if not ri:
-            z = np.zeros(0)
-            e = np.zeros(0, dtype=np.intp)
-            return e, e, z, z, z
-        return (np.concatenate(ri).astype(np.intp), np.concatenate(rj).astype(np.intp), np.concatenate(ai),
-                np.concatenate(aj), np.concatenate(b))
 
 
 class SafetyFilter:
@@ -458,14 +383,3 @@ def _largest_per_slot(slot: np.ndarray, key: np.ndarray, mask: np.ndarray) -> np
     order = idx[np.lexsort((key[idx], slot[idx]))]
     s = slot[order]
     return order[np.r_[s[1:] != s[:-1], True]] if len(order) else order
-
-
-def _unit(d: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    """Rows of d (n, 2) normalised; where d is zero, fallback's direction (then the x axis)."""
-    n = np.hypot(d[:, 0], d[:, 1])
-    if (n > 1e-12).all():                  # the usual case: the same numbers without the fallbacks' passes
-        return d / n[:, None]
-    d = np.where((n > 1e-12)[:, None], d, fallback)
-    n = np.hypot(d[:, 0], d[:, 1])
-    d = np.where((n > 1e-12)[:, None], d, np.array([1.0, 0.0]))
-    return d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import core.safety as safety
+import core.safety_rows as safety_rows
 from core import load_preset, safety_kernels, simulate
 from core.safety import SafetyFilter
 from core.safety_joint import MARGIN, _rank, cluster_labels
@@ -72,7 +72,7 @@ def test_a_dropped_row_holds_at_every_speed_within_the_bounds(monkeypatch):
 def test_the_run_is_the_run_without_the_precheck(monkeypatch):
     sc = crowd(2.0)
     fast = simulate(sc)
-    monkeypatch.setattr(safety._Near, "within", lambda self, poses, v_hat, width: self)
+    monkeypatch.setattr(safety_rows._Near, "within", lambda self, poses, v_hat, width: self)
     full = simulate(sc)
     assert fast.avoided.any()
     for name in ("poses", "v", "omega", "avoided", "slack"):
