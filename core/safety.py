@@ -30,14 +30,13 @@ from . import kernels
 from .model import unicycle_step
 from .qp import QP, kkt_residual
 from .safety_joint import joint_dv
+from .safety_rows import LEADER, OBSTACLE, _Near
 from .solvers import gpnn_factor, gpnn_solve, solve_exact
 
 SLACK_WEIGHT = 100.0  # rho: slack s (m/s) costs rho s^2 against dv^2; larger makes the GPNN crawl (rows turn parallel)
-LEADER = -1           # the leader's robot index in reports (followers are 0..M-1)
 LINEARISATIONS = 3    # passes of the joint filter, each linearising the rows at the last pass's speeds
 LIMIT_TOL = 1e-6      # m/s: a plan this close to v_max or v_min sits at the limit
 SETTLED = 1e-9        # m/s: a pass that moves no speed by more than this ends the passes
-OBSTACLE = -2         # the partner of a follower's row against an obstacle (SafetyFilter.constraints)
 
 
 @dataclass(frozen=True)
@@ -218,53 +217,32 @@ class SafetyFilter:
         robot j (j = LEADER or OBSTACLE: aj = 0), with the shortfall short = D - n.(p_hat_i - p_hat_j)
         in m. Arrays (n,): i, j (intp), ai, aj (m per m/s), short (m); robot pairs first (i < j), then obstacles.
         vb: the fastest any robot can move this period, m/s (None: the plan changed by at most dv_max)."""
+        if vb is None:
+            vb = max(abs(self.sc.v_L), float(np.abs(v_hat).max(initial=0.0)) + self.sc.dv_max)
+        return self.near(poses, leader, omega, vb).rows_at(poses, v_hat)
+
+    def near(self, poses, leader, omega, vb: float) -> _Near:
+        """The part of this period's rows that does not depend on the speeds: the pairs and obstacles
+        within reach (a KD-tree), their bounds D and the arcs g. vb m/s: the fastest any robot can move."""
         sc, spec = self.sc, self.spec
         T, M, r = sc.T, sc.M, spec.radius
         g = _arc(poses, omega, T)
         p_now = positions(poses, leader)
-        p_hat = np.empty_like(p_now)
-        p_hat[:M] = poses[:, :2] + v_hat[:, None] * g
-        p_hat[M] = unicycle_step(leader, sc.v_L, sc.omega_L, T)[:2]
-        # the fastest a robot can move this period: its plan, changed by at most dv_max (or the leader)
-        if vb is None:
-            vb = max(abs(sc.v_L), float(np.abs(v_hat).max(initial=0.0)) + sc.dv_max)
+        lead = unicycle_step(leader, sc.v_L, sc.omega_L, T)[:2]
         travel = 2.0 * T * vb / spec.gamma       # beyond this gap no row can bind this period
-        ri, rj, ai, aj, b = [], [], [], [], []
         pr = self.candidates(p_now, 2 * r + travel)
-        if len(pr):
-            i, j = pr[:, 0], pr[:, 1]
-            dmin = 2 * r
-            D = dmin + (1 - spec.gamma) * (np.hypot(*(p_now[i] - p_now[j]).T) - dmin)
-            diff = p_hat[i] - p_hat[j]
-            s0 = np.hypot(diff[:, 0], diff[:, 1])
-            nrm = _unit(diff, p_now[i] - p_now[j])
-            both = j < M                            # i < j, so only j can be the leader
-            gj = g[np.minimum(j, M - 1)]
-            ri.append(i)
-            rj.append(np.where(both, j, LEADER))
-            ai.append(np.einsum("ij,ij->i", nrm, g[i]))
-            aj.append(np.where(both, -np.einsum("ij,ij->i", nrm, gj), 0.0))
-            b.append(D - s0)
+        e = np.zeros(0, dtype=np.intp)
+        i, j = (pr[:, 0], pr[:, 1]) if len(pr) else (e, e)
+        dmin = 2 * r
+        D = dmin + (1 - spec.gamma) * (np.hypot(*(p_now[i] - p_now[j]).T) - dmin)
+        ii, oo = e, e
         if len(spec.radii):
             gap = np.hypot(*(poses[:, None, :2] - spec.centers[None]).transpose(2, 0, 1)) - spec.radii - r
             ii, oo = np.nonzero(gap < travel)
-            if len(ii):
-                c = spec.centers[oo]
-                touch = spec.radii[oo] + r
-                D = touch + (1 - spec.gamma) * (np.hypot(*(p_now[ii] - c).T) - touch)
-                diff = p_hat[ii] - c
-                nrm = _unit(diff, p_now[ii] - c)
-                ri.append(ii)
-                rj.append(np.full(len(ii), OBSTACLE))
-                ai.append(np.einsum("ij,ij->i", nrm, g[ii]))
-                aj.append(np.zeros(len(ii)))
-                b.append(D - np.hypot(diff[:, 0], diff[:, 1]))
-        if not ri:
-            z = np.zeros(0)
-            e = np.zeros(0, dtype=np.intp)
-            return e, e, z, z, z
-        return (np.concatenate(ri).astype(np.intp), np.concatenate(rj).astype(np.intp), np.concatenate(ai),
-                np.concatenate(aj), np.concatenate(b))
+        c = spec.centers[oo]
+        touch = spec.radii[oo] + r
+        Do = touch + (1 - spec.gamma) * (np.hypot(*(p_now[ii] - c).T) - touch)
+        return _Near(M, g, p_now, lead, i, j, D, ii, c, Do)
 
     def qp(self, slot, a, b, lo, hi, slack: bool) -> QP:
         """The batch of safety QPs (one per robot in lo/hi (n,), dv's bounds) from the separation rows
@@ -372,10 +350,12 @@ class SafetyFilter:
         # the fastest a robot can move: within dv_max of its plan or of its last speed (the bounds above)
         vb = max(abs(sc.v_L), float(np.maximum(np.abs(v_hat), np.abs(base)).max(initial=0.0)) + sc.dv_max)
         v, out = v_hat, None
+        near = self.near(poses, leader, omega, vb)      # the passes differ only in the speeds
+        info.rows = len(near.i) + len(near.ii)
+        near = near.within(poses, v_hat, np.maximum(-lo, hi))   # a pass's speeds stay within lo..hi of the plan
         for k in range(LINEARISATIONS):
-            i, j, ai, aj, b = self.constraints(poses, leader, v, omega, vb)
+            i, j, ai, aj, b = near.rows_at(poses, v)
             if k == 0:
-                info.rows = len(i)
                 if not (b > 0).any():
                     return v_hat, info      # nobody near enough to need more than their plan: exactly the plan
             d = v - v_hat                   # the rows in dv from the plan
@@ -403,12 +383,3 @@ def _largest_per_slot(slot: np.ndarray, key: np.ndarray, mask: np.ndarray) -> np
     order = idx[np.lexsort((key[idx], slot[idx]))]
     s = slot[order]
     return order[np.r_[s[1:] != s[:-1], True]] if len(order) else order
-
-
-def _unit(d: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    """Rows of d (n, 2) normalised; where d is zero, fallback's direction (then the x axis)."""
-    n = np.hypot(d[:, 0], d[:, 1])
-    d = np.where((n > 1e-12)[:, None], d, fallback)
-    n = np.hypot(d[:, 0], d[:, 1])
-    d = np.where((n > 1e-12)[:, None], d, np.array([1.0, 0.0]))
-    return d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
