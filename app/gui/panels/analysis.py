@@ -1,6 +1,8 @@
 """The Analysis tab: the design analysis in words, this run so far, and the predicted run."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import viser
 import viser.uplot as uplot
@@ -10,7 +12,31 @@ from core.analysis import Analysis, boundary_crossings
 
 from ..predictor import SWEEP_R
 from ..text import md_escape
+from ..timeline_edits import LOW, vertical_lines
+from .timeline import CHANGE_SCALE
 from .wiring import set_if_changed
+
+STABILITY_SERIES = (
+    uplot.Series(label="R"), uplot.Series(label="spectral radius", stroke="rgb(31,119,180)", width=2),
+    uplot.Series(label="1: stability boundary", stroke="rgb(220,20,30)", width=1.5, dash=(6.0, 4.0)),
+    uplot.Series(label="this design's R", stroke="rgb(30,30,30)", width=2, scale="changes", points={"show": False}))
+
+
+def stability_columns(r_values: np.ndarray, radii: np.ndarray, R: float,
+                      exact: float | None = None) -> tuple[np.ndarray, list[np.ndarray]] | None:
+    """The stability chart's columns: R (n',) > 0, the spectral radius, the boundary 1 and a vertical line at
+    R (timeline_edits.vertical_lines, on the 'changes' scale fixed to [0, 1]) where the curve takes exact (this
+    design's own radius; None: interpolated in log R). Only the finite radii are kept: uPlot 1.6 takes a NaN
+    for a number (a leading one blanked the whole chart). None when fewer than 2 radii are finite."""
+    r_values, radii = np.asarray(r_values, np.float64), np.asarray(radii, np.float64)
+    ok = np.isfinite(radii) & (r_values > 0)
+    if ok.sum() < 2:
+        return None
+    lx, ys = vertical_lines(np.log(r_values[ok]), [radii[ok], np.ones(int(ok.sum()))], [float(np.log(R))])
+    rho, one, line = ys
+    if exact is not None and np.isfinite(exact):
+        rho = np.where(np.isclose(lx, np.log(R), rtol=0.0, atol=1e-12), exact, rho)
+    return np.exp(lx), [rho, one, line]
 
 
 class AnalysisPanel:
@@ -20,15 +46,12 @@ class AnalysisPanel:
         self.analysis = gui.add_markdown("")
         self.run_so_far = gui.add_markdown("")
         self.prediction = gui.add_markdown("*Predicted run: computing...*")
+        # hidden until the first curve comes: no placeholder is drawn as if it were data
         self.stability = gui.add_uplot(
-            (np.array([1.0, 1e5]), np.array([np.nan, np.nan]), np.ones(2), np.array([np.nan, np.nan])),
-            (uplot.Series(label="R"), uplot.Series(label="spectral radius", stroke="rgb(31,119,180)", width=2),
-             uplot.Series(label="1: stability boundary", stroke="rgb(220,20,30)", width=1.5, dash=(6.0, 4.0)),
-             uplot.Series(label="this design", stroke="rgb(30,30,30)", width=0,
-                          points=uplot.Series_Points(show=True, size=10, fill="rgb(30,30,30)"))),
+            (np.array([1.0, 1e5]), np.ones(2), np.ones(2), np.full(2, LOW)), STABILITY_SERIES,
             title="Heading loop: spectral radius against R", aspect=1.6,
-            scales={"x": uplot.Scale(time=False, distr=3, log=10, auto=True)},
-            axes=(uplot.Axis(label="R (increment weight)"), uplot.Axis(size=56)))
+            scales={"x": uplot.Scale(time=False, distr=3, log=10, auto=True), **CHANGE_SCALE},
+            axes=(uplot.Axis(label="R (increment weight)"), uplot.Axis(size=56)), visible=False)
         self.stability_note = gui.add_markdown("")
 
     def show_analysis(self, an: Analysis | None, lines: list[str]) -> None:
@@ -97,21 +120,51 @@ class AnalysisPanel:
         """The stability curve: radius at each predictor.SWEEP_R, the boundary 1 and this design's R; and the
         radius at each N_u = 1..N (radii_nu) in words."""
         R, scheme = sc.R, sc.scheme
-        if radii is None:
-            set_if_changed(self.stability_note, "content", "*The curve is drawn for up to 30 followers.*")
+        exact = None if radii_nu is None or not 1 <= sc.Nu <= len(radii_nu) else float(radii_nu[sc.Nu - 1])
+        cols = None if radii is None else stability_columns(SWEEP_R, radii, R, exact)
+        if radii is None or cols is None:
+            set_if_changed(self.stability, "visible", False)
+            set_if_changed(self.stability_note, "content", "*The curve is drawn for up to 30 followers.*"
+                           if radii is None else "*The spectral radius could not be computed for this design.*")
             return
-        here = np.full(len(SWEEP_R), np.nan)
-        k = int(np.argmin(np.abs(np.log(SWEEP_R) - np.log(R))))
-        here[k] = radii[k]
-        self.stability.data = (SWEEP_R.astype(np.float64), radii.astype(np.float64), np.ones(len(SWEEP_R)), here)
-        cross = boundary_crossings(SWEEP_R, radii)
-        where = ", ".join(f"R ≈ {c:.3g}" for c in cross) if cross else "nowhere in 1 to 1e5"
-        set_if_changed(self.stability_note, "content",
-                       f"Under *{scheme}*, the headings converge where the curve is below 1; it crosses 1 at "
-                       f"{where}. This design: R = {R:g}, radius {radii[k]:.3g} at the nearest point."
-                       + ("" if radii_nu is None else "  \nAgainst N_u (this R): " + ", ".join(
-                           f"N_u = {n + 1}: {r:.3g}" + (" (this design)" if n + 1 == sc.Nu else "")
-                           for n, r in enumerate(radii_nu))))
+        x, ys = cols
+        self.stability.data = (x, *ys)
+        set_if_changed(self.stability, "visible", True)
+        set_if_changed(self.stability_note, "content", stability_note(SWEEP_R, radii, R, exact, scheme, radii_nu,
+                                                                      sc.Nu))
+
+
+def _short(v: float) -> str:
+    """1, 3.16, 1e5 (not 100000 or 1e+05)."""
+    return re.sub(r"e\+?(-?)0*(\d)", r"e\1\2", f"{v:.3g}")
+
+
+def stability_note(r_values: np.ndarray, radii: np.ndarray, R: float, exact: float | None, scheme: str,
+                   radii_nu: np.ndarray | None, Nu: int) -> str:
+    """The stability chart in words: where the curve crosses 1 (or that it stays below / above 1 over the whole
+    sweep), this design's own radius (exact; None: the curve's nearest point, said so) and the radius at each
+    N_u."""
+    cross = boundary_crossings(r_values, radii)
+    fin = np.asarray(radii, float)[np.isfinite(radii)]
+    span = f"from {_short(r_values[0])} to {_short(r_values[-1])}"
+    if cross:
+        where = "it crosses 1 at " + ", ".join(f"R ≈ {c:.3g}" for c in cross)
+    elif fin.size and fin.max() < 1:
+        where = f"it stays below 1 for every R {span}"
+    elif fin.size and fin.min() > 1:
+        where = f"it stays above 1 for every R {span}"
+    else:
+        where = f"it does not cross 1 for R {span}"
+    if exact is not None:
+        here = f"spectral radius {exact:.3g}"
+    else:
+        k = int(np.argmin(np.abs(np.log(r_values) - np.log(R))))
+        here = f"spectral radius ≈ {radii[k]:.3g} (the curve's nearest point, R = {r_values[k]:g})"
+    return (f"Under *{md_escape(scheme)}*, the headings converge where the curve is below 1; {where}. "
+            f"This design: R = {R:g}, {here}."
+            + ("" if radii_nu is None else "  \nAgainst N_u (this R): " + ", ".join(
+                f"N_u = {n + 1}: {r:.3g}" + (" (this design)" if n + 1 == Nu else "")
+                for n, r in enumerate(radii_nu))))
 
 
 CONTACTS_LISTED = 8
