@@ -248,7 +248,7 @@ def test_session_followers_graph_resize(session):
     s.wait_idle()
     assert len(s.preset.followers) == 6
     assert len(s.views.scene.robots) == 6 and len(s.views.panels.graph.rows) == 6
-    assert len(s.views.panels.plots.plots["e1"].data) == 7
+    assert len(s.views.panels.plots.plots["e1"].data) == 8          # t, R1..R6, the shown-time line
     assert s.view.selected == 5
     s.post(it.RemoveSelected())
     s.wait_idle()
@@ -701,7 +701,8 @@ def test_presentation_mode_and_log_scale(session):
     s.wait_idle()
     plots = s.views.panels.plots.plots
     _wait(lambda: "log scale" in plots["e1"].title and len(plots["e1"].data[0]) == 4, 5)
-    assert min(float(np.min(y)) for y in plots["e1"].data[1:]) > 0          # |e1| >= the floor
+    # |e1| >= the floor (the last series is the shown-time line, on a linear scale of its own)
+    assert min(float(np.min(y)) for y in plots["e1"].data[1:-1]) > 0
     assert "log scale" not in plots["v"].title
     s.post(it.SetLogScale(False))
     s.wait_idle()
@@ -774,8 +775,9 @@ def test_stability_curve_and_scale_bar(session):
     assert 130 < cross < 140, text                                     # NOTES: stable for R > 134
     assert "N_u = 2: 1.65 (this design)" in text, text                 # the paper's N_u = 2, R = 10
     data = s.views.panels.analysis.stability.data
-    k = int(np.nanargmax(data[3]))                                      # the marked point: R = 10
-    assert abs(data[0][k] - 10) / 10 < 0.2 and abs(data[3][k] - 1.651) < 0.05
+    assert all(np.isfinite(np.asarray(c)).all() for c in data)        # uPlot 1.6 draws nothing with a NaN
+    k = int(np.argmax(data[3]))                                         # this design's line: R = 10
+    assert abs(data[0][k] - 10) < 1e-9 and abs(data[1][k] - 1.651) < 0.005     # on the curve, exactly
     bar = s.views.scene.scale_bar.points
     assert s.views.scene.scale_label.text == "0.5 m" and abs(bar[0, 1, 0] - bar[0, 0, 0] - 0.5) < 1e-6
 

@@ -383,7 +383,7 @@ def _scrub(s: Session, i: it.Scrub) -> None:
     if not at_end:
         s.player.stop()
     s.view.scrub_t = None if at_end else max(float(i.t), float(sim.history("t")[0]))
-    s._dirty |= {"scene", "status"}
+    s._dirty |= {"scene", "status", "plots"}       # the plots' line at the shown time
 
 
 def _keep_ghost(s: Session, _: it.KeepGhost) -> None:

@@ -20,8 +20,10 @@ from core.timeline import event_times
 
 from .. import animation, figures
 from . import intents as it
+from .live import HISTORY_CAP
 from .panels.plots import EXPORT_POINTS, PLOTS, title_of
 from .text import safe_filename
+from .thinning import thin
 
 if TYPE_CHECKING:
     from .session import Session
@@ -132,8 +134,9 @@ def _plot(s: Session, i: it.SavePlot) -> None:
         s.notify("Nothing to save yet", "Press Play or Step first: the plots show the run so far.", color="blue",
                  seconds=5)
         return
-    d = live.plot_data(EXPORT_POINTS)
+    d = live.plot_data(HISTORY_CAP + 1)
     x, ys, note = spec.data(d, live.scenario)
+    x, ys = thin(x, ys, EXPORT_POINTS)
     series = spec.series(live.scenario.M)
     log = s.views.panels.plots.log and spec.log_floor is not None
     if log:

@@ -38,7 +38,8 @@ class PlotData:
     """What the plots show, decimated to at most ``points`` samples. t (n,) s; e1 (n, M) rad;
     e2 (n, M, 2) m; shape (n,) m; tv with v (m/s), omega (rad/s), iterations and rounds ([heading,
     lateral]) for the inputs applied up to each time tv (nv,); largest (n,) the largest consensus error;
-    ghost: the kept run's (t (g,), largest consensus error (g,), shape error (g,)), or None."""
+    ghost: the kept run's (t (g,), largest consensus error (g,), shape error (g,)), or None; predicted: the
+    same of the current design's predicted run, or None."""
     t: np.ndarray
     e1: np.ndarray
     e2: np.ndarray
@@ -52,6 +53,7 @@ class PlotData:
     ghost: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     pair_distance: np.ndarray | None = None     # (n,) m, the smallest centre distance of two robots
     clearance: np.ndarray | None = None         # (n,) m, the smallest obstacle clearance (inf: no obstacles)
+    predicted: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 def decimate(n: int, cap: int) -> np.ndarray:
@@ -178,9 +180,11 @@ class LiveRun:
         k = int(np.clip(np.searchsorted(ts, t - 1e-9), 0, len(ts) - 1))
         return k, float(ts[k])
 
-    def plot_data(self, points: int, ghost: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> PlotData:
-        """The record decimated for the plots (at most ``points`` samples per series), with a ghost run's
-        (t, largest consensus error, shape error) if one is kept."""
+    def plot_data(self, points: int, ghost: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                  predicted: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> PlotData:
+        """The record decimated for the plots (at most ``points`` samples per series, evenly spread: pass
+        HISTORY_CAP + 1 for all of it and thin each plot with app.gui.thinning), with a ghost run's and the
+        predicted run's (t, largest consensus error, shape error) if there are."""
         h = self.sim.history
         t = h("t")
         idx = decimate(len(t), points)
@@ -197,7 +201,7 @@ class LiveRun:
         return PlotData(t=t[idx], e1=h("e1")[idx], e2=h("e2")[idx], shape=h("shape")[idx], tv=tv[iv],
                         v=v[iv], omega=w[iv], iterations=np.asarray(it, float)[iv],
                         rounds=np.asarray(ro, float)[iv], largest=largest[idx], ghost=ghost,
-                        pair_distance=gaps[idx, 0], clearance=gaps[idx, 1])
+                        pair_distance=gaps[idx, 0], clearance=gaps[idx, 1], predicted=predicted)
 
     def deviations(self) -> tuple[dict, list[int]]:
         """The departures from the QPs as posed over the record kept (core.metrics.deviations), and the last

@@ -286,7 +286,7 @@ class Session:
                 last["trail"] = now
             self._dirty.discard("scene")
         if "plots" in self._dirty and now - last["plots"] >= 1 / PLOT_HZ:
-            self.views.show_plots(self.live, self.ghost)
+            self.views.show_plots(self.live, self.ghost, self.pred_result, self.view.scrub_t)
             last["plots"] = now
             self._dirty.discard("plots")
         if "status" in self._dirty and (urgent or not playing or now - last["status"] >= 1 / STATUS_HZ):
@@ -325,6 +325,8 @@ class Session:
         if not i.partial:                 # a preview draws the lines; the curve and the kept run wait for all
             self.views.panels.analysis.show_stability(i.radii, i.radii_nu, self.scenario)
             self.pred_result = i.result
+            if self.ghost is not None:    # the compared plots show this design's predicted run
+                self._dirty.add("plots")
         if self._drag_end is not None and i.gen >= self._drag_end[0]:
             self.latencies.append(time.perf_counter() - self._drag_end[1])
             self._drag_end = None

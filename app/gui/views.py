@@ -15,7 +15,7 @@ from core.analysis import Analysis
 
 from . import camera
 from .design_edits import bundled_presets
-from .live import LiveRun, decimate
+from .live import HISTORY_CAP, LiveRun, decimate
 from .network_look import network_status
 from .network_view import NetworkOverlay
 from .panels.analysis import AnalysisPanel
@@ -23,7 +23,7 @@ from .panels.design import DesignPanel
 from .panels.graph import GraphPanel, spanning_text
 from .panels.help import HelpPanel
 from .panels.params import ParamsPanel
-from .panels.plots import PLOT_POINTS, PlotsPanel
+from .panels.plots import PlotsPanel
 from .panels.presets import PresetsPanel
 from .panels.run_bar import RunBar
 from .panels.share import SharePanel
@@ -101,6 +101,13 @@ def prediction_paths(res: Result) -> list[np.ndarray]:
     return [q[np.abs(q).max(axis=1) < 1e5] for q in paths]
 
 
+def compared(res: Result | None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """What the plots compare of a whole run: (t (n,) s, largest consensus error (n,), shape error (n,) m)."""
+    if res is None:
+        return None
+    return res.t, metrics.consensus_error(res), metrics.shape_error(res.poses, res.scenario.offsets)
+
+
 class Views:
     """The scene (``scene``) and the panels (``panels``) of one client."""
 
@@ -175,7 +182,7 @@ class Views:
             if view.follow and view.follow_offsets is not None:
                 # absolute pose every frame: relative updates would be lost to the client's camera echoes
                 look_off, cam_off = view.follow_offsets
-                look = np.r_[np.asarray(sim.leader[:2], float), 0.0] + look_off
+                look = np.r_[np.asarray(leader[:2], float), 0.0] + look_off     # the leader shown (scrubbed)
                 self._camera(look + cam_off, look)
             if trails:
                 self.scene.trails.show(live.trail_window(upto) if view.show["trails"] else None, live)
@@ -184,12 +191,12 @@ class Views:
                 self._marks = (len(marks), id(live.contacts))
                 self.scene.show_contacts(np.array([c.xy for c in marks]).reshape(-1, 2))
 
-    def show_plots(self, live: LiveRun, ghost: Result | None) -> None:
-        """Every plot from the live run's record (and the kept run's, if any)."""
-        g = None
-        if ghost is not None:
-            g = (ghost.t, metrics.consensus_error(ghost), metrics.shape_error(ghost.poses, ghost.scenario.offsets))
-        self.panels.plots.show(live.plot_data(PLOT_POINTS, g), live.scenario)
+    def show_plots(self, live: LiveRun, ghost: Result | None, predicted: Result | None = None,
+                   cursor: float | None = None) -> None:
+        """Every plot from the live run's whole record (each plot thins it), the kept run's and the current
+        design's predicted run (compared with the kept one), and a line at cursor (s; None: none)."""
+        self.panels.plots.show(live.plot_data(HISTORY_CAP + 1, compared(ghost), compared(predicted)),
+                               live.scenario, cursor)
 
     def show_ghost(self, ghost: Result | None) -> None:
         self.scene.show_ghost(None if ghost is None else prediction_paths(ghost))

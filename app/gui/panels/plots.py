@@ -19,11 +19,13 @@ from core.timeline import event_times
 from .. import intents as it
 from ..live import PlotData
 from ..look import color, css
+from ..thinning import thin
 from ..timeline_edits import vertical_lines
 from .timeline import CHANGE_SCALE, EVENT_SERIES
 from .wiring import Wiring
 
-PLOT_POINTS = 200        # samples sent per plot update (decimated; a plot is a few hundred pixels wide)
+PLOT_POINTS = 200        # samples sent per plot update (thinned keeping each bucket's extremes, app.gui.thinning;
+                         # a plot is a few hundred pixels wide)
 EXPORT_POINTS = 1200     # samples per series in a saved plot (PNG / SVG)
 Columns = tuple[np.ndarray, list[np.ndarray], str]      # x, one array per series, a note for the title
 _PAIR = ("rgb(31,119,180)", "rgb(255,127,14)")
@@ -44,17 +46,32 @@ def _subsystems(M: int) -> list[uplot.Series]:
     return [uplot.Series(label=lb, stroke=c, width=2) for lb, c in zip(("heading", "lateral"), _PAIR, strict=True)]
 
 
+# The time the scene shows (the time slider), drawn in every plot while it is not now: a vertical line on the
+# 'changes' scale (timeline_edits.vertical_lines), the last series of every plot.
+CURSOR_SERIES = uplot.Series(label="shown time", stroke="rgb(150,40,200)", width=2, scale="changes",
+                             points={"show": False})
+PREDICTED_STROKE, GHOST_STROKE = "rgb(31,119,180)", "rgb(160,160,160)"
+
+
 def _compared(label: str) -> list[uplot.Series]:
     return [uplot.Series(label=label, stroke="rgb(30,30,30)", width=2),
-            uplot.Series(label="ghost (kept run)", stroke="rgb(160,160,160)", width=2, dash=(4.0, 3.0))]
+            uplot.Series(label="this design, predicted", stroke=PREDICTED_STROKE, width=2),
+            uplot.Series(label="ghost (kept run)", stroke=GHOST_STROKE, width=2, dash=(4.0, 3.0))]
 
 
-def _ghost(d: PlotData, which: int) -> np.ndarray:
-    """The kept run's series (1: largest consensus error, 2: shape error) at the plot's times (NaN: none)."""
-    if d.ghost is None:
+def _other(d: PlotData, run: tuple[np.ndarray, np.ndarray, np.ndarray] | None, which: int) -> np.ndarray:
+    """Another run's series (1: largest consensus error, 2: shape error) at the plot's times (NaN: none)."""
+    if run is None:
         return np.full(len(d.t), np.nan)
-    gt, *series = d.ghost
+    gt, *series = run
     return np.interp(d.t, gt, series[which - 1], left=np.nan, right=np.nan)
+
+
+def _compare(d: PlotData, which: int, now: np.ndarray) -> list[np.ndarray]:
+    """The live run's series, this design's predicted run and the kept run (the two only with a ghost kept:
+    comparing the design now with the kept one is what the ghost is for)."""
+    pred = d.predicted if d.ghost is not None else None
+    return [np.asarray(now, np.float64), _other(d, pred, which), _other(d, d.ghost, which)]
 
 
 def _cols(a: np.ndarray) -> list[np.ndarray]:
@@ -118,9 +135,9 @@ PLOTS: tuple[PlotSpec, ...] = (
     PlotSpec("w", "omega (rad/s) with limits", None, _limits("+omega_max", "-omega_max"),
              lambda d, sc: _with_limits(d.tv, d.omega, -sc.omega_max, sc.omega_max, "rad/s")),
     PlotSpec("largest", "Largest consensus error", None, lambda M: _compared("now"),
-             lambda d, sc: (d.t, [np.asarray(d.largest, np.float64), _ghost(d, 1)], ""), 1e-9),
+             lambda d, sc: (d.t, _compare(d, 1, d.largest), ""), 1e-9),
     PlotSpec("shape", "Shape error", "m", lambda M: _compared("shape"),
-             lambda d, sc: (d.t, [np.asarray(d.shape, np.float64), _ghost(d, 2)], ""), 1e-9),
+             lambda d, sc: (d.t, _compare(d, 2, d.shape), ""), 1e-9),
     PlotSpec("iters", "GPNN iterations per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.iterations), ""),
              0.5),
     PlotSpec("rounds", "Exchange rounds per step", None, _subsystems, lambda d, sc: (d.tv, _cols(d.rounds), "")),
@@ -178,12 +195,11 @@ class PlotsPanel:
     def _make(self, spec: PlotSpec, title: str, data: tuple[np.ndarray, ...] | None,
               order: float | None) -> viser.GuiUplotHandle:
         log = self.log and spec.log_floor is not None
-        scales = {"x": uplot.Scale(time=False, auto=True)}
+        scales = {"x": uplot.Scale(time=False, auto=True), **CHANGE_SCALE}
         if log:
             scales["y"] = uplot.Scale(distr=3, log=10, auto=True)
-        if self.changes:
-            scales.update(CHANGE_SCALE)
-        series = [*spec.series(self.M), *([EVENT_SERIES] if self.changes else [])]   # the change times, last
+        # the change times, then the shown time, last
+        series = [*spec.series(self.M), *([EVENT_SERIES] if self.changes else []), CURSOR_SERIES]
         if data is None:
             data = (np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in series))
         with self.container:
@@ -192,16 +208,19 @@ class PlotsPanel:
             return self.gui.add_uplot(data, (uplot.Series(label="t (s)"), *series), title=title, scales=scales,
                                       axes=axes, aspect=self.aspect, order=order)
 
-    def show(self, d: PlotData, sc: Scenario) -> None:
-        """Every plot from the run's data (nothing while the plots are for another robot count)."""
+    def show(self, d: PlotData, sc: Scenario, cursor: float | None = None) -> None:
+        """Every plot from the run's data, each thinned to PLOT_POINTS keeping its extremes, with a vertical
+        line at cursor (s: the time the scene shows; None: now, no line). Nothing while the plots are for
+        another robot count."""
         if (sc.timeline is not None) != self.changes and d.e1.shape[1] == sc.M == self.M:
             self.changes = sc.timeline is not None      # a series for the change times only with a timeline
             self.rebuild(sc.M)
-        if not len(d.t) or d.e1.shape[1] != sc.M or len(self.plots["e1"].data) != sc.M + 1 + self.changes:
+        if not len(d.t) or d.e1.shape[1] != sc.M or len(self.plots["e1"].data) != sc.M + 2 + self.changes:
             return
         changes = event_times(sc)
         for spec in PLOTS:
             x, ys, note = spec.data(d, sc)
+            x, ys = thin(x, ys, PLOT_POINTS)
             log = self.log and spec.log_floor is not None
             pre = ""
             if log:
@@ -214,6 +233,7 @@ class PlotsPanel:
             h = self.plots[spec.key]
             if self.changes:
                 x, ys = vertical_lines(x, ys, changes)
+            x, ys = vertical_lines(x, ys, [] if cursor is None else [cursor])
             data = tuple(np.asarray(a, np.float32) for a in (x, *ys))    # float32: half the bytes, ample for a plot
             if h.title != title:
                 # a new title (units now in mrad, say) re-creates the page's chart, and the re-created chart
