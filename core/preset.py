@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import stat
 import tempfile
 from pathlib import Path
@@ -398,6 +399,15 @@ def _event_errors(events: list[Event], M: int) -> list[str]:
     return errs
 
 
+_BOUND_WORDS = {"greater_than_equal": "greater than or equal to", "greater_than": "greater than",
+                "less_than_equal": "less than or equal to", "less_than": "less than"}
+
+
+def _number(x: float) -> str:
+    """A bound as a person writes it: 1e-9, 1e12, 0.5, 100."""
+    return re.sub(r"e\+?(-?)0*(\d)", r"e\1\2", f"{x:.12g}")
+
+
 def _format_validation_error(err: ValidationError) -> list[str]:
     out = []
     n = err.error_count()
@@ -412,6 +422,11 @@ def _format_validation_error(err: ValidationError) -> list[str]:
             msg = _not_a_number(e.get("input")) or msg
         elif e["type"] == "float_type" and type(e.get("input")) is int:
             msg = "the number is too large (a float reaches about 1.8e308)"
+        elif e["type"] in _BOUND_WORDS and isinstance(e.get("ctx"), dict) and len(e["ctx"]) == 1:
+            # pydantic prints the bound in full decimals (1e-9 as 0.000000001)
+            bound = next(iter(e["ctx"].values()))
+            if isinstance(bound, (int, float)):
+                msg = f"Input should be {_BOUND_WORDS[e['type']]} {_number(bound)}"
         elif e["type"] == "finite_number":
             x = e.get("input")
             word = "NaN" if x != x else ("Infinity" if x > 0 else "-Infinity")

@@ -314,6 +314,11 @@ class SceneView:
             scales = np.where(bad, 1.7 * self.size, 0.0).astype(np.float32)
             if self.warn.batched_scales is None or not np.array_equal(self.warn.batched_scales, scales):
                 self.warn.batched_scales = scales
+            if bad.any() and not self.warn.visible and len(self._sent_xy) == len(bad) + 1:
+                # show_state moves the rings only while they are shown: put them under the bodies first
+                # (they were left where the robots were when last shown, off the screen: no ring was seen)
+                self.warn.batched_positions = np.c_[self._sent_xy[:-1], np.full(len(bad), Z_SLOT + 0.001)].astype(
+                    np.float32)
             if self.warn.visible != bool(bad.any()):
                 self.warn.visible = bool(bad.any())
         for i, r in enumerate(self.robots):

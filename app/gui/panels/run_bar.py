@@ -40,8 +40,8 @@ class RunBar:
                     message: str) -> None:
         """t and duration in s; state in words; speed shown while playing; spanning: the graph's line."""
         lines = [f"**t = {t:.1f} s** / {duration:g} s · {state}" + (f" · speed {speed}" if speed else ""), spanning]
-        if message:
-            lines.append(f"**{md_escape(message)}**")
+        if message.strip():      # '** a **' is not bold in markdown: the page showed the asterisks
+            lines.append(f"**{md_escape(message.strip())}**")
         set_if_changed(self.status, "content", "\n\n".join(lines))
 
     def show_time(self, t: float, duration: float, step: float, scrub_t: float | None) -> None:
