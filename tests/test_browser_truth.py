@@ -13,7 +13,7 @@ import re
 
 import numpy as np
 import pytest
-from browser_util import click_run, goto_tab, project, reset, row, wait_for
+from browser_util import click_run, goto_tab, project, reset, row, wait_for, world_per_px
 
 pytestmark = pytest.mark.browser
 
@@ -281,4 +281,71 @@ def test_peak_drawn_as_recorded(tab):
     assert abs(px[:, 1].max() - y_pt) <= 3.0, (px[:, 1].max(), y_pt)
     page.mouse.move(5, 5)
     goto_tab(page, "Design")
+    reset(page, s)
+
+
+# ------------------------------------------------------------------------------------------ item 8
+
+def test_unreachable_followers_are_ringed_in_red(tab):
+    """The legend promises a red ring around a follower the leader cannot reach. Before, the rings were drawn
+    where the robots had been when the rings were last shown (after the robots moved: off them, unseen)."""
+    from app.gui import intents as it
+    from app.gui.look import Z_SLOT
+    page, s = tab
+    reset(page, s)
+    play_to(page, s, 6.0, speed="4x")
+    s.post(it.TogglePin(0))                                    # the leader talks to nobody: nobody is reached
+    wait_for(lambda: s.wait_idle() and s.views.scene.warn.visible, 30, what="the rings shown")
+    page.wait_for_timeout(2000)
+    img = shot(page)
+    H, W = img.shape[:2]
+    ring = 0.55 * 1.7 * s.views.scene.size                     # the ring's outer radius (look.RING_V), m
+    yy, xx = np.mgrid[0:H, 0:W]
+    red = (img[..., 0] > 170) & (img[..., 1] < 90) & (img[..., 2] < 90)
+    for i, (x, y, _) in enumerate(s.poses):
+        u, v = project(s.client, (x, y, Z_SLOT), W, H)
+        r_px = ring / world_per_px(s.client, (x, y, 0.0), H)
+        d = np.hypot(xx - u, yy - v)
+        on = red & (d >= 0.6 * r_px) & (d <= 1.15 * r_px)         # the annulus of a ring centred on the robot
+        quad = [int((on & (np.sign(xx - u) == sx) & (np.sign(yy - v) == sy)).sum()) for sx in (-1, 1) for sy in (-1, 1)]
+        print(f"\n[ring] R{i + 1} at ({u:.0f}, {v:.0f}) px, ring {r_px:.0f} px: red in its quarters {quad}")
+        assert min(quad) >= 5, f"no red ring around R{i + 1}: {quad}"
+    s.post(it.TogglePin(0))
+    wait_for(lambda: s.wait_idle() and not s.views.scene.warn.visible, 30, what="the rings gone")
+    reset(page, s)
+
+
+# ------------------------------------------------------------------------------------------ item 9
+
+def label_ink(img, u, v, up=24, half=18) -> int:
+    """Dark grey pixels (a label's glyphs: viser draws them black, antialiased, on a white box) in the box above
+    (u, v), where a bottom-centre label anchored at (u, v) is drawn."""
+    u0, v0 = int(round(u)), int(round(v))
+    w = img[max(v0 - up, 0):v0 + 4, max(u0 - half, 0):u0 + half + 1]
+    return int(((w.max(axis=-1) < 80) & (np.ptp(w, axis=-1) < 20)).sum())
+
+
+def test_labels_sit_on_their_robots_after_a_frame(tab):
+    """After a pause and a few frames each name is drawn above its robot (issue 23, item 9: names seen far from
+    their robots while playing on a starved machine; viser's client places a label from its parent's world
+    matrix of the frame before. This checks the paused page; it passed before too: the lag while playing is
+    not reproduced here)."""
+    from app.gui.look import Z_BODY
+    page, s = tab
+    reset(page, s)
+    assert s.view.follow
+    play_to(page, s, 8.0, speed="4x")
+    page.wait_for_timeout(2500)                  # the last frame, and the page's frames after it
+    img = shot(page)
+    H, W = img.shape[:2]
+    sc = s.views.scene
+    root = np.asarray(sc.slot_root.position, float)
+    for i, r in enumerate(sc.robots):
+        p = np.asarray(r.label.position, float) + root
+        u, v = project(s.client, p, W, H)
+        bu, bv = project(s.client, (*s.poses[i, :2], Z_BODY), W, H)
+        ink = label_ink(img, u, v)
+        print(f"\n[label] R{i + 1}: body ({bu:.0f}, {bv:.0f}), label anchored at ({u:.0f}, {v:.0f}): {ink} px of ink")
+        assert np.hypot(u - bu, v - bv) < 0.8 * sc.size / world_per_px(s.client, p, H)   # placed on its robot
+        assert ink >= 8, f"no label drawn above R{i + 1} at ({u:.0f}, {v:.0f})"
     reset(page, s)
