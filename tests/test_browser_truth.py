@@ -349,3 +349,61 @@ def test_labels_sit_on_their_robots_after_a_frame(tab):
         assert np.hypot(u - bu, v - bv) < 0.8 * sc.size / world_per_px(s.client, p, H)   # placed on its robot
         assert ink >= 8, f"no label drawn above R{i + 1} at ({u:.0f}, {v:.0f})"
     reset(page, s)
+
+
+# ------------------------------------------------------------------------------------------ items 17 and 10
+
+# Every visible piece of text in the page (an element with text of its own): [font size px, text, class].
+SMALL_TEXT_JS = """(limit) => {
+  const out = [];
+  for (const e of document.querySelectorAll('body *')) {
+    if (!e.offsetParent && getComputedStyle(e).position !== 'fixed') continue;
+    const own = [...e.childNodes].filter(n => n.nodeType === 3 && n.textContent.trim()).map(n => n.textContent.trim());
+    if (!own.length) continue;
+    const r = e.getBoundingClientRect();
+    if (r.width < 1 || r.height < 1 || r.right < 0 || r.left > innerWidth || r.bottom < 0 || r.top > innerHeight)
+      continue;
+    const f = parseFloat(getComputedStyle(e).fontSize);
+    if (f < limit) out.push([f, own.join(' ').slice(0, 40), String(e.className).slice(0, 60)]);
+  }
+  return out;
+}"""
+
+
+def _open_projector(browser, designer):
+    from browser_util import dismiss_webgl_toast
+    before = set(designer.sessions)
+    ctx = browser.new_context(viewport={"width": 1600, "height": 900})
+    page = ctx.new_page()
+    page.set_default_timeout(60_000)
+    page.goto(f"http://127.0.0.1:{designer.port}/")
+    page.get_by_role("tab", name="Design").wait_for()
+    new = wait_for(lambda: sorted(set(designer.sessions) - before), 60, what="a new session")
+    dismiss_webgl_toast(page)
+    return page, designer.sessions[new[-1]]
+
+
+def test_text_is_readable_from_the_back_row(browser, designer):
+    """At 1600 x 900 no text of the page is under 14 px (before: 12.95 px text, 11 px graph toggles, 8.9 px
+    slider labels), and in presentation mode none under 16 px, on every tab."""
+    from browser_util import clear_notifications
+    page, s = _open_projector(browser, designer)
+    try:
+        clear_notifications(page)
+        for limit in (14.0, 16.0):
+            if limit == 16.0:
+                goto_tab(page, "Design")
+                row(page, "Presentation mode").locator("input[type=checkbox]").click()
+                wait_for(lambda: s.wait_idle() and s.view.presentation, 20, what="presentation mode on")
+                page.wait_for_timeout(1000)
+            small = []
+            for name in ("Design", "Graph", "Timeline", "Parameters", "Analysis", "Plots", "Presets", "Share",
+                         "Help"):
+                goto_tab(page, name)
+                page.wait_for_timeout(300)
+                small += [(name, *x) for x in page.evaluate(SMALL_TEXT_JS, limit)]
+            kinds = sorted({(x[1], x[3], x[0]) for x in small})
+            print(f"\n[text] under {limit:g} px: {len(small)} pieces, {kinds[:30]}")
+            assert not small, small[:12]
+    finally:
+        page.context.close()

@@ -18,6 +18,7 @@ from .design_edits import bundled_presets
 from .live import HISTORY_CAP, LiveRun, decimate
 from .network_look import network_status
 from .network_view import NetworkOverlay
+from .page_css import PRESENTATION_CSS, READABLE_CSS
 from .panels.analysis import AnalysisPanel
 from .panels.design import DesignPanel
 from .panels.graph import GraphPanel, spanning_text
@@ -38,14 +39,6 @@ from .timeline_view import TimelineOverlay
 PRED_POINTS = 800        # points drawn per predicted path
 EMPHASIS = 1.35          # presentation mode: bodies, arrows and lines this much thicker (1.6 made the paper's
                          # pentagon of 0.25 m overlap itself)
-# Presentation mode: Mantine's font sizes up (the whole panel scales with them), for the back of a room.
-PRESENTATION_CSS = """<style>
-:root { --mantine-font-size-xs: 15px; --mantine-font-size-sm: 17px; --mantine-font-size-md: 19px;
-        --mantine-font-size-lg: 22px; --mantine-font-size-xl: 26px; }
-.mantine-Button-label, .mantine-Input-input, .mantine-InputWrapper-label, .mantine-Tabs-tabLabel,
-.mantine-Text-root, .mantine-TypographyStylesProvider-root { font-size: 17px !important; }
-.u-title { font-size: 18px !important; } .u-legend { font-size: 15px !important; }
-</style>"""
 
 
 @dataclass
@@ -117,6 +110,7 @@ class Views:
         self.scene = SceneView(client.scene, on_drag, on_click, wiring.allowed)
         self.network = NetworkOverlay(client.scene)       # faded links down, range circle (imperfect network)
         self.timeline = TimelineOverlay(client.scene)     # the leader's planned path and the changes on it
+        self.readable_css = client.gui.add_html(READABLE_CSS)      # no text under 14 px (a back row at 1600 x 900)
         self.presentation_css = client.gui.add_html(PRESENTATION_CSS, visible=False)
         self.panels = build_panels(client.gui, wiring, p, speed)
         self.fit: camera.CameraFit | None = None

@@ -1,0 +1,22 @@
+"""The page's type sizes (no viser here): readable from a classroom's back row at 1600 x 900 by default
+(no text under 14 px; viser's theme draws 12.95 px text, 11 px buttons and 8.9 px slider labels), larger in
+presentation mode (no text under 16 px). Each is a <style> block in an HTML element of the panel, in force
+while that element is shown."""
+
+# the elements that carry text in viser's panel (Mantine 7) and the uPlot charts' DOM parts
+_TEXT = (".mantine-Button-label, .mantine-Input-input, .mantine-InputWrapper-label, .mantine-Tabs-tabLabel, "
+         ".mantine-Text-root, .mantine-TypographyStylesProvider-root, .mantine-Slider-markLabel, "
+         ".mantine-Slider-label, .mantine-Tooltip-tooltip, .mantine-Notification-title, "
+         ".mantine-Notification-description, .mantine-Accordion-label, .mantine-Combobox-option, "
+         ".mantine-SegmentedControl-label, .mantine-Badge-label, .mantine-Code-root, label, p, li, td, th, "
+         "code, [role=tab], [role=tab] *, .u-legend, .u-legend th, .u-legend td, .u-title")
+
+
+def _css(px: int, title: int, scale: dict[str, int]) -> str:
+    sizes = " ".join(f"--mantine-font-size-{k}: {v}px;" for k, v in scale.items())
+    return (f"<style>\n:root {{ {sizes} }}\n{_TEXT} {{ font-size: {px}px !important; }}\n"
+            f".u-title {{ font-size: {title}px !important; }}\n</style>")
+
+
+READABLE_CSS = _css(14, 15, {"xs": 14, "sm": 14, "md": 16, "lg": 18, "xl": 21})
+PRESENTATION_CSS = _css(17, 18, {"xs": 16, "sm": 17, "md": 19, "lg": 22, "xl": 26})
