@@ -126,7 +126,7 @@ def test_contacts_marked_in_the_scene_status_and_plot(bodies):
     # the gaps plot: the run's smallest distances with the 2r line, against an independent computation
     hit = next(c.t for c in contacts if c.obstacle == 0)
     _wait(lambda: s.views.panels.plots.plots["gaps"].data[0][-1] >= hit, 20)      # drawn past R1's hit
-    t, pair, two_r, clear, zero = s.views.panels.plots.plots["gaps"].data
+    t, pair, two_r, clear, zero, _shown = s.views.panels.plots.plots["gaps"].data    # last: the shown-time line
     P = np.concatenate([s.sim.history("poses")[:, :, :2], s.sim.history("leader")[:, None, :2]], axis=1)
     D = np.linalg.norm(P[:, :, None] - P[:, None], axis=-1) + np.where(np.eye(6, dtype=bool), np.inf, 0)
     ts = s.sim.history("t")                     # the plot's data are float32 on the wire: nearest sample

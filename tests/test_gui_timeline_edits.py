@@ -242,10 +242,10 @@ def test_timeline_edits_in_a_session_undo_and_refusals():
         for _ in range(3):
             s.post(it.Step())
         assert s.wait_idle(60)
-        _wait(lambda: _e1_drawn(s, 6, 0.6), 20)        # drawn by the worker (at most 4 times a second)
+        _wait(lambda: _e1_drawn(s, 7, 0.6), 20)        # drawn by the worker (at most 4 times a second)
         data = s.views.panels.plots.plots["e1"].data
-        assert len(data) == 1 + 4 + 1
-        assert (data[-1] == tl.LOW).all()                  # no change has happened yet at t = 0.6 s: no line
+        assert len(data) == 1 + 4 + 1 + 1                  # t, R1..R4, the changes, the shown-time line
+        assert (data[-2] == tl.LOW).all()                  # no change has happened yet at t = 0.6 s: no line
         assert not s.errors, s.errors
     finally:
         s.close()
@@ -259,8 +259,9 @@ def test_plots_draw_a_line_at_a_change_that_happened():
         for _ in range(5):
             s.post(it.Step())
         assert s.wait_idle(60)
-        _wait(lambda: _e1_drawn(s, 6, 0.5), 20)
-        t, *cols, line = s.views.panels.plots.plots["e1"].data
+        _wait(lambda: _e1_drawn(s, 7, 0.5), 20)
+        t, *cols, line, shown = s.views.panels.plots.plots["e1"].data     # last: the shown-time line
+        assert (shown == tl.LOW).all()                     # the slider shows now: no line
         jumps = np.flatnonzero(np.diff(line) != 0)
         assert np.allclose(t[jumps], [0.2]) and t[jumps + 1][0] == t[jumps][0]   # one vertical line at 0.2 s
         assert line[0] == tl.LOW and line[-1] == tl.HIGH
