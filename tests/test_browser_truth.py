@@ -407,3 +407,33 @@ def test_text_is_readable_from_the_back_row(browser, designer):
             assert not small, small[:12]
     finally:
         page.context.close()
+
+
+# ------------------------------------------------------------------------------------------ item 14
+
+def test_keyboard_space_plays_and_pauses_ctrl_z_undoes(tab):
+    """Space plays and pauses, Ctrl+Z undoes and Ctrl+Shift+Z redoes, and Help lists the keys (before: no
+    keyboard shortcuts)."""
+    import json
+
+    from app.gui import intents as it
+    page, s = tab
+    reset(page, s)
+    page.mouse.click(5, 890 if page.viewport_size["height"] > 890 else page.viewport_size["height"] - 5)
+    page.keyboard.press("Space")
+    wait_for(lambda: s.playing, 20, what="Space to play")
+    page.keyboard.press("Space")
+    wait_for(lambda: s.wait_idle() and not s.playing, 20, what="Space to pause")
+    reset(page, s)
+    before = json.loads(s.preset_json())
+    s.post(it.SetParam("mpc.R", "20"))
+    wait_for(lambda: s.wait_idle() and s.scenario.R == 20.0, 20, what="R = 20")
+    page.keyboard.press("Control+z")
+    wait_for(lambda: s.wait_idle() and json.loads(s.preset_json()) == before, 20, what="Ctrl+Z to undo")
+    page.keyboard.press("Control+Shift+z")
+    wait_for(lambda: s.wait_idle() and s.scenario.R == 20.0, 20, what="Ctrl+Shift+Z to redo")
+    s.post(it.Undo())
+    goto_tab(page, "Help")
+    page.get_by_text("Keyboard", exact=True).first.wait_for()
+    page.get_by_text("Ctrl+Shift+Z (⌘⇧Z)", exact=False).first.wait_for()
+    goto_tab(page, "Design")

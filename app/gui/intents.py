@@ -33,6 +33,11 @@ class Pause:
 
 
 @dataclass(frozen=True)
+class TogglePlay:
+    """Pause a playing run, else play it (the Space key)."""
+
+
+@dataclass(frozen=True)
 class Step:
     """Pause and advance one sampling period."""
 

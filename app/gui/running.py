@@ -18,7 +18,7 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
     """The handler of each run-control intent, bound to the session."""
     table: dict[type, Callable[..., Any]] = {it.Play: play, it.Pause: pause, it.Step: step, it.Reset: reset,
                                              it.SetSpeed: speed, it.TabVisibility: visibility,
-                                             it.SetPauseHidden: pause_hidden}
+                                             it.SetPauseHidden: pause_hidden, it.TogglePlay: toggle_play}
     return {k: partial(fn, s) for k, fn in table.items()}
 
 
@@ -78,6 +78,13 @@ def play(s: Session, _: it.Play) -> None:
 def pause(s: Session, _: it.Pause) -> None:
     s.player.stop()
     designing.show_design(s)
+
+
+def toggle_play(s: Session, _: it.TogglePlay) -> None:
+    if s.player.playing:
+        pause(s, it.Pause())
+    else:
+        play(s, it.Play())
 
 
 def step(s: Session, _: it.Step) -> None:

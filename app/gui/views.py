@@ -23,6 +23,7 @@ from .panels.analysis import AnalysisPanel
 from .panels.design import DesignPanel
 from .panels.graph import GraphPanel, spanning_text
 from .panels.help import HelpPanel
+from .panels.keys import KeyMap
 from .panels.params import ParamsPanel
 from .panels.plots import PlotsPanel
 from .panels.presets import PresetsPanel
@@ -62,6 +63,7 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
     gui.set_panel_label("Formation Designer")
     run = RunBar(gui, wiring, speed)
     VisibilityProbe(gui, wiring)
+    KeyMap(gui, wiring)
     tabs = gui.add_tab_group()
     M = len(p.followers)
     with tabs.add_tab("Design", viser.Icon.PENCIL):

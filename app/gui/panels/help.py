@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import viser
 
+from .keys import keys_markdown
+
 TOUR = """#### A tour
 1. **Run** (top): Play, Pause, Step, Reset; the speed. The status line says where the run is and
    whether the leader reaches every follower.
@@ -60,4 +62,5 @@ class HelpPanel:
 
     def __init__(self, gui: viser.GuiApi):
         self.tour = gui.add_markdown(TOUR)
+        self.keys = gui.add_markdown(keys_markdown())
         self.glossary = gui.add_markdown(GLOSSARY)
