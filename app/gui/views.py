@@ -15,15 +15,17 @@ from core.analysis import Analysis
 
 from . import camera
 from .design_edits import bundled_presets
-from .live import LiveRun, decimate
+from .live import HISTORY_CAP, LiveRun, decimate
 from .network_look import network_status
 from .network_view import NetworkOverlay
+from .page_css import PRESENTATION_CSS, READABLE_CSS
 from .panels.analysis import AnalysisPanel
 from .panels.design import DesignPanel
 from .panels.graph import GraphPanel, spanning_text
 from .panels.help import HelpPanel
+from .panels.keys import KeyMap
 from .panels.params import ParamsPanel
-from .panels.plots import PLOT_POINTS, PlotsPanel
+from .panels.plots import PlotsPanel
 from .panels.presets import PresetsPanel
 from .panels.run_bar import RunBar
 from .panels.share import SharePanel
@@ -38,14 +40,6 @@ from .timeline_view import TimelineOverlay
 PRED_POINTS = 800        # points drawn per predicted path
 EMPHASIS = 1.35          # presentation mode: bodies, arrows and lines this much thicker (1.6 made the paper's
                          # pentagon of 0.25 m overlap itself)
-# Presentation mode: Mantine's font sizes up (the whole panel scales with them), for the back of a room.
-PRESENTATION_CSS = """<style>
-:root { --mantine-font-size-xs: 15px; --mantine-font-size-sm: 17px; --mantine-font-size-md: 19px;
-        --mantine-font-size-lg: 22px; --mantine-font-size-xl: 26px; }
-.mantine-Button-label, .mantine-Input-input, .mantine-InputWrapper-label, .mantine-Tabs-tabLabel,
-.mantine-Text-root, .mantine-TypographyStylesProvider-root { font-size: 17px !important; }
-.u-title { font-size: 18px !important; } .u-legend { font-size: 15px !important; }
-</style>"""
 
 
 @dataclass
@@ -69,6 +63,7 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
     gui.set_panel_label("Formation Designer")
     run = RunBar(gui, wiring, speed)
     VisibilityProbe(gui, wiring)
+    KeyMap(gui, wiring)
     tabs = gui.add_tab_group()
     M = len(p.followers)
     with tabs.add_tab("Design", viser.Icon.PENCIL):
@@ -101,6 +96,13 @@ def prediction_paths(res: Result) -> list[np.ndarray]:
     return [q[np.abs(q).max(axis=1) < 1e5] for q in paths]
 
 
+def compared(res: Result | None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """What the plots compare of a whole run: (t (n,) s, largest consensus error (n,), shape error (n,) m)."""
+    if res is None:
+        return None
+    return res.t, metrics.consensus_error(res), metrics.shape_error(res.poses, res.scenario.offsets)
+
+
 class Views:
     """The scene (``scene``) and the panels (``panels``) of one client."""
 
@@ -110,6 +112,7 @@ class Views:
         self.scene = SceneView(client.scene, on_drag, on_click, wiring.allowed)
         self.network = NetworkOverlay(client.scene)       # faded links down, range circle (imperfect network)
         self.timeline = TimelineOverlay(client.scene)     # the leader's planned path and the changes on it
+        self.readable_css = client.gui.add_html(READABLE_CSS)      # no text under 14 px (a back row at 1600 x 900)
         self.presentation_css = client.gui.add_html(PRESENTATION_CSS, visible=False)
         self.panels = build_panels(client.gui, wiring, p, speed)
         self.fit: camera.CameraFit | None = None
@@ -175,7 +178,7 @@ class Views:
             if view.follow and view.follow_offsets is not None:
                 # absolute pose every frame: relative updates would be lost to the client's camera echoes
                 look_off, cam_off = view.follow_offsets
-                look = np.r_[np.asarray(sim.leader[:2], float), 0.0] + look_off
+                look = np.r_[np.asarray(leader[:2], float), 0.0] + look_off     # the leader shown (scrubbed)
                 self._camera(look + cam_off, look)
             if trails:
                 self.scene.trails.show(live.trail_window(upto) if view.show["trails"] else None, live)
@@ -184,12 +187,12 @@ class Views:
                 self._marks = (len(marks), id(live.contacts))
                 self.scene.show_contacts(np.array([c.xy for c in marks]).reshape(-1, 2))
 
-    def show_plots(self, live: LiveRun, ghost: Result | None) -> None:
-        """Every plot from the live run's record (and the kept run's, if any)."""
-        g = None
-        if ghost is not None:
-            g = (ghost.t, metrics.consensus_error(ghost), metrics.shape_error(ghost.poses, ghost.scenario.offsets))
-        self.panels.plots.show(live.plot_data(PLOT_POINTS, g), live.scenario)
+    def show_plots(self, live: LiveRun, ghost: Result | None, predicted: Result | None = None,
+                   cursor: float | None = None) -> None:
+        """Every plot from the live run's whole record (each plot thins it), the kept run's and the current
+        design's predicted run (compared with the kept one), and a line at cursor (s; None: none)."""
+        self.panels.plots.show(live.plot_data(HISTORY_CAP + 1, compared(ghost), compared(predicted)),
+                               live.scenario, cursor)
 
     def show_ghost(self, ghost: Result | None) -> None:
         self.scene.show_ghost(None if ghost is None else prediction_paths(ghost))
