@@ -141,7 +141,7 @@ SLOW = ("test_classroom.py", "test_orphans.py", "test_packaging.py", "test_soak.
         "test_malformed.py::test_cli_runs_the_1000_follower_benchmark_preset",
         "test_security.py::test_cli_other_host_only_when_asked_and_warns",
         "test_cli.py::test_paper_run_summary_is_strict_json", "test_cli.py::test_unknown_command_and_missing_argument",
-        "test_cli.py::test_serve_validates_preset_first", "test_cli.py::test_writers_are_fast_at_1000_followers",
+        "test_cli.py::test_serve_validates_preset_first", "test_cli.py::test_writers_handle_1000_followers",
         "test_sweep.py::test_scheduler_that_does_not_answer")
 # timing-sensitive (their budgets assume the machine is not also running other tests) or heavy on it
 SERIAL = ("test_classroom.py", "test_orphans.py", "test_load.py", "test_soak.py",
