@@ -3,13 +3,12 @@ results and DAQP on the full QP of every follower, infeasible clusters named, th
 100-follower crowd counted on trajectory.csv."""
 from __future__ import annotations
 
-import csv
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from csv_util import csv_contacts
 
 import core.safety as safety
 from core import load_preset, scenario_from_dict, simulate
@@ -181,17 +180,6 @@ def test_the_exact_solver_gives_the_same_run():
 
 # ---------------------------------------------------------------- the crowd, on trajectory.csv
 
-def csv_contacts(text: str, r: float) -> dict:
-    """{(name, name): first sample} of every pair of robots closer than 2 r in trajectory.csv's rows."""
-    rows = list(csv.DictReader(io.StringIO(text)))
-    names = list(dict.fromkeys(row["robot"] for row in rows))
-    P = np.array([[float(row["x"]), float(row["y"])] for row in rows]).reshape(-1, len(names), 2)
-    out: dict = {}
-    for k in range(len(P)):
-        D = np.linalg.norm(P[k][:, None] - P[k][None], axis=-1)
-        for a, b in zip(*np.nonzero(np.triu(D < 2 * r, 1)), strict=True):
-            out.setdefault((names[a], names[b]), k)
-    return out
 
 
 def test_tree_100_no_contact_begins_after_the_start_and_it_settles_in_time(monkeypatch):

@@ -3,8 +3,6 @@ begin during the run, in summary.json, the CLI's summary line and the analysis, 
 checked by moving the robot; counted from the rows of trajectory.csv."""
 from __future__ import annotations
 
-import csv
-import io
 import json
 import subprocess
 import sys
@@ -12,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from csv_util import csv_contacts
 
 from core import scenario_from_dict, simulate
 from core.analysis import analyze
@@ -33,24 +32,13 @@ def crowded(d_start: float = 0.07, **safety) -> dict:
     return d
 
 
-def csv_pairs(text: str) -> dict:
-    """{(name, name): first sample} of every pair closer than 2 R in trajectory.csv's rows."""
-    rows = list(csv.DictReader(io.StringIO(text)))
-    names = list(dict.fromkeys(row["robot"] for row in rows))
-    P = np.array([[float(row["x"]), float(row["y"])] for row in rows]).reshape(-1, len(names), 2)
-    out: dict = {}
-    for k in range(len(P)):
-        D = np.linalg.norm(P[k][:, None] - P[k][None], axis=-1)
-        for a, b in zip(*np.nonzero(np.triu(D < 2 * R, 1)), strict=True):
-            out.setdefault((names[a], names[b]), k)
-    return out
 
 
 @pytest.mark.parametrize("avoid", [True, False])
 def test_a_start_overlap_is_reported_apart_and_matches_trajectory_csv(avoid):
     from app.outputs import trajectory_csv
     r = simulate(scenario_from_dict(crowded(avoid=avoid)))
-    found = csv_pairs(trajectory_csv(r))
+    found = csv_contacts(trajectory_csv(r), R)
     s = summarize(r)["safety"]
     at_start = sorted(p for p, k in found.items() if k == 0)
     later = sorted(p for p, k in found.items() if k > 0)
@@ -110,5 +98,5 @@ def test_the_cli_summary_line_tells_the_start_apart(tmp_path):
     line = next(ln for ln in p.stdout.splitlines() if ln.strip().startswith("bodies:") and "contact" in ln)
     assert "in contact at the start: R3 and the leader (move R3's start at least 0.030 m away" in line
     assert "no contact begins during the run" in line
-    found = csv_pairs((tmp_path / "o" / "trajectory.csv").read_text())
+    found = csv_contacts((tmp_path / "o" / "trajectory.csv").read_text(), R)
     assert found == {("L", "R3"): 0}
