@@ -296,6 +296,11 @@ class Simulation:
         """The run's core.network.Network (read only: links src/dst, last_delivered, spanning_tree), or None."""
         return self.controller.net
 
+    @property
+    def cut_off_now(self) -> np.ndarray:
+        """(M,) bool: the followers cut off from the leader in the last period (core.cutoff; all False at t = 0)."""
+        return self.controller.cutoff.cut
+
     def cut_off_status(self) -> dict | None:
         """The followers cut off from the leader now and since when, over the record kept
         (core.living.cut_off_status: {"followers", "since", "steps", "text"}), or None: nobody ever was."""

@@ -86,14 +86,26 @@ class LiveRun:
 
     @property
     def consensus_now(self) -> float:
-        """The largest consensus error now (rad or m)."""
-        return float(metrics.largest_error(*self.sim.errors))
+        """The largest consensus error now over the followers alive (rad or m; core.metrics.consensus_error)."""
+        e1, e2 = self.sim.errors
+        failed = self.sim.scenario.failed
+        if failed is not None:
+            e1, e2 = e1[~failed], e2[~failed]
+        return float(metrics.largest_error(e1, e2))
+
+    @property
+    def cut_off_now(self) -> bool:
+        """Whether a follower alive now is cut off from the leader (core.cutoff): its errors say nothing."""
+        cut = self.sim.cut_off_now
+        failed = self.sim.scenario.failed
+        return bool((cut if failed is None else cut & ~failed).any())
 
     def _note_error(self) -> None:
         e, t = self.consensus_now, self.sim.t
         self._cons_t.append(t)
         self._cons.append(e)
-        if not e < metrics.CONVERGED_TOL:       # metrics.settling_time's rule, one sample at a time
+        # metrics.settling_time's rule, one sample at a time; a sample with a cut-off follower never settles
+        if not e < metrics.CONVERGED_TOL or self.cut_off_now:
             self._settled_at, self._after_bad = None, True
         elif self._after_bad:
             self._settled_at, self._after_bad = t, False

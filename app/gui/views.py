@@ -217,6 +217,10 @@ class Views:
             more = len(live.contacts) - 1
             message = (message + " " if message else "") + (f"CONTACT: {first.words} at {first.t:.1f} s"
                                                              + (f" ({more} more since)" if more else "") + ".")
+        if live.cut_off_now:           # core.cutoff: named, as in the summary
+            cut = sim.cut_off_status()
+            if cut is not None:
+                message = (message + " " if message else "") + cut["text"] + "."
         dev, last = live.deviations()
         if last[3]:
             message = (message + " " if message else "") + "QPs NOT SOLVED this step: inputs from unconverged iterates"
