@@ -754,10 +754,11 @@ def test_ghost_compares_two_designs(session):
     s.post(it.Step())
     s.wait_idle()
     plots = s.views.panels.plots.plots
-    _wait(lambda: len(plots["largest"].data[0]) == 2 and np.isfinite(plots["largest"].data[2]).all(), 5)
+    # the compared plot's series: t, the live run, this design's prediction, the ghost, the shown time
+    _wait(lambda: len(plots["largest"].data[0]) == 2 and np.isfinite(plots["largest"].data[3]).all(), 5)
     from core import metrics
     g = metrics.consensus_error(kept)
-    np.testing.assert_allclose(plots["largest"].data[2], g[:2])            # the kept run's trace, same times
+    np.testing.assert_allclose(plots["largest"].data[3], g[:2])            # the kept run's trace, same times
     s.post(it.ClearGhost())
     s.wait_idle()
     assert s.ghost is None and not s.views.scene.ghost.visible
