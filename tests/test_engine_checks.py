@@ -457,7 +457,7 @@ def test_residual_and_unsolved_cover_every_round(paper, monkeypatch):
 
 
 def test_hold_r10_account(paper):
-    """README, 'the paper's hold case': GPNN and DAQP meet the first unreachable bound at the same step
+    """docs/METHOD.md, 'the hold, R = 10 case': GPNN and DAQP meet the first unreachable bound at the same step
     (45) and widen the same rows at the same steps; they differ by the solver tolerance, amplified by
     the unstable loop (2e-6 m at step 60, 1e-5 m at step 70, then about x1.2 per step)."""
     hold = core.load_preset(core.preset.Path(__file__).resolve().parents[1] / "presets" / "paper-hold.json")
@@ -519,7 +519,7 @@ def test_summary_reports_the_last_sample_under_its_names(paper):
 
 
 def test_summary_keys_and_values_as_documented(paper):
-    """summary.json's top-level and solver keys (README, 'summary.json'), each with the run's own value."""
+    """summary.json's top-level and solver keys (docs/CLI.md, docs/METHOD.md), each with the run's own value."""
     r = core.simulate(paper.with_preset_changes(duration=1.0))
     an = analyze(paper)
     s = metrics.summarize(r, an)

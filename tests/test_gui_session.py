@@ -710,7 +710,7 @@ def test_presentation_mode_and_log_scale(session):
 
 
 def test_the_run_so_far_counts_the_qps_not_posed(session):
-    # paper-hold (R = 10) meets unreachable input bounds from step 45 (README, 'When a bound cannot be met')
+    # paper-hold (R = 10) meets unreachable input bounds from step 45 (docs/METHOD.md, 'When a bound cannot be met')
     s = session
     s.post(it.LoadBundled(next(lb for lb, p in gd.bundled_presets() if p.name == "paper-hold.json")))
     s.wait_idle()
