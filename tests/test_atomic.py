@@ -274,7 +274,8 @@ def test_write_failure_is_reported_not_called_a_bug(tmp_path, monkeypatch, capsy
     """A disk-full error while writing results names the folder and the error, exit 1, no 'bug' claim."""
     import errno
 
-    from app import cli, outputs
+    from app import cli
+    from app.outputs import files as outputs
 
     def full(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "out" / "trajectory.csv"))

@@ -196,7 +196,7 @@ def test_save_then_load_round_trips(tab, tmp_path):
 
 def test_download_run_csv(tab, tmp_path):
     """The 'Download run (CSV)' button hands the browser the run so far in trajectory.csv format."""
-    from app.outputs import CSV_HEADER
+    from app.outputs.files import CSV_HEADER
     page, s = tab
     reset(page, s)
     for _ in range(4):

@@ -234,7 +234,7 @@ CURSOR_PTS_JS = """(title) => {
 def test_peak_drawn_as_recorded(tab):
     """e1's transient minimum is R4's -0.847 mrad at t = 0.1 s (the run's CSV). Before, the plot took every
     1.5th sample of the 301 and drew the spike through t = 0.2 s: -0.48 mrad."""
-    from app import outputs
+    from app.outputs import files as outputs
     page, s = tab
     reset(page, s)
     play_to(page, s, 60.0, speed="max")                         # the whole 30 s: 301 samples, more than drawn

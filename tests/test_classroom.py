@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 import zstandard
 
-from app import classroom as cr
-from app import page_client as pc
+from app.classroom import load as cr
+from app.classroom import page_client as pc
 
 ROOT = Path(__file__).resolve().parents[1]
 WAIT = 180.0        # s: generous, the CI machine is loaded

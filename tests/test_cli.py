@@ -238,7 +238,8 @@ def _fake_result(K=300, M=1000, seed=0):
 def test_writers_handle_1000_followers():
     """The CSV and the figures of a 1000-follower run are whole (their speed is the bench's to measure: a
     timed test fails on a loaded machine)."""
-    from app import figures, outputs
+    from app.outputs import figures
+    from app.outputs import files as outputs
     r = _fake_result()
     text = outputs.trajectory_csv(r)
     lines = text.splitlines()
@@ -254,7 +255,7 @@ def test_writers_handle_1000_followers():
 def test_csv_blanks_non_finite_cells():
     import numpy as np
 
-    from app import outputs
+    from app.outputs import files as outputs
     r = _fake_result(K=3, M=1000)
     r.poses[2, 4, 1] = np.nan
     r.e2[1, 0, :] = np.inf
@@ -266,7 +267,7 @@ def test_csv_blanks_non_finite_cells():
 
 
 def test_summary_json_nan_becomes_null():
-    from app import outputs
+    from app.outputs import files as outputs
     text = outputs.summary_text({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": -float("inf")}})
     assert json.loads(text) == {"a": None, "b": [1.0, None], "c": {"d": None}}
 
@@ -466,7 +467,7 @@ def fake_modules(monkeypatch):
     import types
 
     import app
-    import app.animation  # noqa: F401  (the parser's --gif options import it, and it imports app.gui.look:
+    import app.outputs.animation  # noqa: F401  (the parser's --gif options import it, and it imports app.gui.look:
     #                                   loaded now, before app.gui is faked, whatever ran before this test)
     calls = {}
 
@@ -494,7 +495,7 @@ def test_bare_command_serves(fake_modules):
     from app.cli import main
     assert main([]) == 0
     assert fake_modules["serve"] == (None, "127.0.0.1", 8080)
-    from app.cli import default_processes
+    from app.cli.parser import default_processes
     assert fake_modules["processes"] == default_processes() >= 1
 
 

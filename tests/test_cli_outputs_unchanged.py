@@ -93,12 +93,13 @@ def differences(expected: str, got: str) -> list[str]:
     if len(el) != len(gl):
         return [f"{len(gl)} lines, expected {len(el)}"]
     out = []
-    for i, (e, g) in enumerate(zip(el, gl)):
+    for i, (e, g) in enumerate(zip(el, gl, strict=True)):
         if e == g:
             continue
         (et, en), (gt, gn) = _split(e), _split(g)
         if et != gt or len(en) != len(gn) or not all(
-                a == b or math.isclose(float(a), float(b), rel_tol=REL, abs_tol=0.0) for a, b in zip(en, gn)):
+                a == b or math.isclose(float(a), float(b), rel_tol=REL, abs_tol=0.0)
+                for a, b in zip(en, gn, strict=True)):
             out.append(f"line {i + 1}: expected {e!r}, got {g!r}")
     return out
 

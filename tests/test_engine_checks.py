@@ -249,7 +249,7 @@ def test_divergence_rule_known_cases():
 # ---------------------------------------------------------------- figures plot the run's data
 
 def _figures(monkeypatch, result):
-    from app import figures
+    from app.outputs import figures
     figs = []
     monkeypatch.setattr(figures, "save_figure", lambda fig, fmt="png": figs.append(fig) or b"")
     figures.all_figures(result)

@@ -80,7 +80,7 @@ def presets(draw, max_followers=8, scheme=None):
 def check_result(sc, result) -> dict:
     """The properties every run has, whatever the design: a summary, and divergence reported as such."""
     summary = summarize(result, analyze(sc))
-    from app.outputs import summary_text
+    from app.outputs.files import summary_text
     json.loads(summary_text(summary))                   # complete, strict JSON (no NaN)
     states = np.concatenate([result.poses.ravel(), result.leader.ravel(), result.v.ravel(), result.omega.ravel()])
     nonfinite = not np.isfinite(states).all()

@@ -280,7 +280,7 @@ def test_session_downloads_the_run_as_csv(session):
     import csv
     import io
 
-    from app.outputs import CSV_HEADER
+    from app.outputs.files import CSV_HEADER
     s = session
     s.post(it.DownloadCsv())
     s.wait_idle()

@@ -1,7 +1,8 @@
 """The layering, read from the source with ast (the same rules as the import-linter contracts in
 pyproject.toml, without needing import-linter):
 
-- core/ is the pure engine: nothing under core/ imports viser or app, nor leaves core by a relative import;
+- core/ is the pure engine: nothing under core/ imports viser, app, dask, distributed, pandas or pyarrow, nor
+  leaves core by a relative import;
 - app/gui/live.py, app/gui/predictor.py and any module under app/gui/ whose docstring says "no viser"
   do not import viser;
 - the GUI's panels (app/gui/panels.py or app/gui/panels/) do not import app.gui.session.
@@ -71,6 +72,15 @@ def offending(files, root: Path, forbidden: tuple[str, ...], allowed_root: str |
     return bad
 
 
+CORE_FORBIDDEN = ("viser", "app", "dask", "distributed", "pandas", "pyarrow")
+MAX_LOOSE_APP_MODULES = 4       # issue 24: app/ is packages by job, with at most a handful of loose modules
+
+
+def loose_app_modules(root: Path) -> list[str]:
+    """The modules at app/'s top level other than its __init__."""
+    return sorted(p.name for p in (root / "app").glob("*.py") if p.name != "__init__.py")
+
+
 def core_files(root: Path) -> list[Path]:
     return sorted((root / "core").rglob("*.py"))
 
@@ -92,7 +102,7 @@ def panel_files(root: Path) -> list[Path]:
 
 
 def check_core(root: Path) -> list[str]:
-    return offending(core_files(root), root, ("viser", "app"), allowed_root="core")
+    return offending(core_files(root), root, CORE_FORBIDDEN, allowed_root="core")
 
 
 def check_viser_free(root: Path) -> list[str]:
@@ -109,7 +119,17 @@ def check_panels(root: Path) -> list[str]:
 def test_core_imports_neither_viser_nor_app():
     assert core_files(ROOT), "no files under core/"
     bad = check_core(ROOT)
-    assert not bad, "core/ must stay the pure engine (no viser, no app):\n" + "\n".join(bad)
+    assert not bad, f"core/ must stay the pure engine (none of {', '.join(CORE_FORBIDDEN)}):\n" + "\n".join(bad)
+
+
+def test_app_is_packages_by_job_with_few_loose_modules():
+    loose = loose_app_modules(ROOT)
+    assert len(loose) <= MAX_LOOSE_APP_MODULES, f"app/ has {len(loose)} loose modules: {', '.join(loose)}"
+    for pkg in ("cli", "gui", "outputs", "sweeps", "bench", "classroom"):
+        init = ROOT / "app" / pkg / "__init__.py"
+        assert init.is_file(), f"app/{pkg}/ is not a package"
+        doc = ast.get_docstring(ast.parse(init.read_text(encoding="utf-8")))
+        assert doc, f"app/{pkg}/__init__.py does not say what the package holds"
 
 
 def test_viser_free_gui_modules_do_not_import_viser():
@@ -137,6 +157,8 @@ def test_checks_find_bad_imports(tmp_path):
                                      "    import viser.transforms\n    from app.gui import session\n")
     write(tmp_path, "core/sub/__init__.py", "from .. import graph\nfrom ... import app\n")
     write(tmp_path, "core/bad.py", "from ..app import cli\nimport app\n")
+    write(tmp_path, "core/sweepy.py", "import numpy\nfrom distributed import Client\nimport pandas as pd\n"
+                                      "import pyarrow.parquet\nimport dask.array\n")
     write(tmp_path, "app/gui/__init__.py", "import viser\n")
     write(tmp_path, "app/gui/live.py", "from viser import ViserServer\n")
     write(tmp_path, "app/gui/predictor.py", "import numpy\n")
@@ -149,7 +171,9 @@ def test_checks_find_bad_imports(tmp_path):
     assert [b.split("  (")[0] for b in core] == [
         "core/bad.py:1: from ..app import cli", "core/bad.py:2: import app",
         "core/graph.py:7: import viser.transforms", "core/graph.py:8: from app.gui import session",
-        "core/sub/__init__.py:2: from ... import app"], core
+        "core/sub/__init__.py:2: from ... import app", "core/sweepy.py:2: from distributed import Client",
+        "core/sweepy.py:3: import pandas", "core/sweepy.py:4: import pyarrow.parquet",
+        "core/sweepy.py:5: import dask.array"], core
     viser = check_viser_free(tmp_path)
     assert [b.split("  (")[0] for b in viser] == [
         "app/gui/live.py:1: from viser import ViserServer", "app/gui/plots.py:2: import viser"], viser
@@ -158,6 +182,13 @@ def test_checks_find_bad_imports(tmp_path):
         "app/gui/panels/__init__.py:1: from .. import session",
         "app/gui/panels/graph.py:1: from ..session import Session",
         "app/gui/panels/tabs.py:1: import app.gui.session"], panels
+
+
+def test_loose_modules_are_counted(tmp_path):
+    for name in ("__init__.py", "paths.py", "cli.py", "bench.py"):
+        write(tmp_path, f"app/{name}", "")
+    write(tmp_path, "app/gui/__init__.py", "")
+    assert loose_app_modules(tmp_path) == ["bench.py", "cli.py", "paths.py"]
 
 
 def test_panels_module_relative_session_import(tmp_path):

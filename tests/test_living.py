@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.outputs import trajectory_csv
+from app.outputs.files import trajectory_csv
 from core.cutoff import CutOff, brake, reached
 from core.living import cut_off_status
 from core.metrics import summarize

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import pytest
 
-from app import page_client as pc
+from app.classroom import page_client as pc
 from browser_util import ARGS, CHROMIUM, percentile, row
 
 N_SESSIONS = int(os.environ.get("LOAD_SESSIONS", "20"))

@@ -282,7 +282,7 @@ def test_cli_runs_the_1000_follower_benchmark_preset(tmp_path):
     assert s["followers"] == 1000 and s["steps"] == 5 and s["diverged"] is False
     assert time.perf_counter() - t0 < 120
     # and the whole preset (30 s) is within the command line's limits
-    from app.cli import MAX_ROBOT_STEPS
+    from app.cli.run import MAX_ROBOT_STEPS
     from core import load_preset
     for name in ("swarm-tree-1000.json", "swarm-chain-1000.json"):
         sc = load_preset(ROOT / "presets" / name)
@@ -306,7 +306,7 @@ def test_cli_step_limit_on_the_duration_option(tmp_path):
     rc, so, se = run_main(["run", f, "--duration", "900000", "--out", tmp_path / "out"])
     assert rc == 2 and "--duration" in se and f"the limit is {MAX_STEPS} steps" in se, se
     # within MAX_STEPS but beyond the command line's robot-steps limit: refused before simulating
-    from app.cli import MAX_ROBOT_STEPS
+    from app.cli.run import MAX_ROBOT_STEPS
     f.write_bytes(malformed.dump(malformed._with_followers(50)))
     duration = 0.1 * (MAX_ROBOT_STEPS // 50 + 1000)
     assert duration / 0.1 < MAX_STEPS

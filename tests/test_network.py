@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from app import cli
-from app.outputs import links_csv, trajectory_csv
+from app.outputs.files import links_csv, trajectory_csv
 from core.analysis import analyze
 from core.controller import Controller
 from core.metrics import summarize

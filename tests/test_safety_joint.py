@@ -183,7 +183,7 @@ def test_the_exact_solver_gives_the_same_run():
 
 
 def test_tree_100_no_contact_begins_after_the_start_and_it_settles_in_time(monkeypatch):
-    from app.outputs import trajectory_csv
+    from app.outputs.files import trajectory_csv
     base = load_preset(PRESETS / "swarm-tree-100.json")
     seen = spy_filter(monkeypatch)
     on = simulate(base.with_preset_changes(safety={"radius": 0.1, "avoid": True}))

@@ -36,7 +36,7 @@ def crowded(d_start: float = 0.07, **safety) -> dict:
 
 @pytest.mark.parametrize("avoid", [True, False])
 def test_a_start_overlap_is_reported_apart_and_matches_trajectory_csv(avoid):
-    from app.outputs import trajectory_csv
+    from app.outputs.files import trajectory_csv
     r = simulate(scenario_from_dict(crowded(avoid=avoid)))
     found = csv_contacts(trajectory_csv(r), R)
     s = summarize(r)["safety"]

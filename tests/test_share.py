@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import core
-from app import animation, figures, outputs, paper_figures
+from app.outputs import animation, figures, paper_figures
+from app.outputs import files as outputs
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "presets" / "paper-section-vi.json"

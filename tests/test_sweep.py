@@ -17,7 +17,7 @@ import pytest
 from pty_util import cli_on_a_terminal
 
 from app import cli
-from core import sweeps
+from app import sweeps
 from core.preset import read_preset
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,7 +139,7 @@ def test_sweep_on_a_dask_cluster_equals_direct_runs(cluster, tmp_path):
     assert info["spec"] == plan.spec and info["where"] == address and info["versions"]["distributed"]
     assert not (out / "runs").exists()                   # only with --keep-runs
     # every worker warmed the engine (import + compiled kernels) once, when it joined, and not again
-    assert set(client.run(lambda: sweeps._WARM["count"]).values()) == {1}
+    assert set(client.run(lambda: sweeps.execution._WARM["count"]).values()) == {1}
 
 
 def test_scheduler_that_does_not_answer(tmp_path):
@@ -255,7 +255,7 @@ def test_a_failing_run_is_a_row_with_its_error(tmp_path, monkeypatch):
         if json.loads(preset_json)["mpc"]["R"] == 1000 and backend == "auto":
             raise np.linalg.LinAlgError("singular matrix in the test")
         return real(preset_json, backend)
-    monkeypatch.setattr(sweeps, "simulate_preset", flaky)
+    monkeypatch.setattr(sweeps.runs, "simulate_preset", flaky)
     out = tmp_path / "out"
     assert _serial(tmp_path, _spec(), out) == 0
     df = pd.read_csv(out / "results.csv")
@@ -277,7 +277,7 @@ def test_interrupted_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
                 raise KeyboardInterrupt
             calls.append(json.loads(preset_json)["mpc"]["R"])
         return real(preset_json, backend)
-    monkeypatch.setattr(sweeps, "simulate_preset", interrupted)
+    monkeypatch.setattr(sweeps.runs, "simulate_preset", interrupted)
     out = tmp_path / "out"
     assert _serial(tmp_path, spec, out, "--keep-runs") == 130
     assert len(sweeps.read_journal(out / "runs.jsonl")) == 3 and not (out / "results.csv").exists()
@@ -288,7 +288,7 @@ def test_interrupted_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
         if backend == "auto":
             again.append(json.loads(preset_json)["mpc"]["R"])
         return real(preset_json, backend)
-    monkeypatch.setattr(sweeps, "simulate_preset", counting)
+    monkeypatch.setattr(sweeps.runs, "simulate_preset", counting)
     assert _serial(tmp_path, spec, out, "--keep-runs") == 0
     assert len(again) == 3                                # only the three runs not done before
     resumed = pd.read_csv(out / "results.csv")
@@ -349,7 +349,7 @@ def test_plot_lines_keep_the_other_varied_values_apart():
     assert t["line"].tolist() == ["coordination.scheme = hold, duration = 30.0"] * 2 + [
         "coordination.scheme = hold, duration = 120.0"] * 2
     assert t["mean"].tolist() == [1.0, 2.0, 10.0, 20.0]          # not averaged over the durations
-    from app.sweep_cli import sweep_figure
+    from app.sweeps.figure import sweep_figure
     assert sweep_figure(t, {"x": "mpc.R", "y": "y", "color": "coordination.scheme", "logy": True}, 1,
                         "t").startswith(PNG_MAGIC)
 
@@ -367,7 +367,7 @@ def test_progress_bar_with_time_left_on_a_terminal(tmp_path):
 def test_every_run_failing_still_gives_the_table(tmp_path, monkeypatch, capsys):
     def broken(preset_json, backend="auto"):
         raise RuntimeError("engine broken in the test")
-    monkeypatch.setattr(sweeps, "simulate_preset", broken)
+    monkeypatch.setattr(sweeps.runs, "simulate_preset", broken)
     out = tmp_path / "out"
     spec = _spec(plot={"x": "mpc.R", "y": "converged"})
     assert _serial(tmp_path, spec, out) == 0

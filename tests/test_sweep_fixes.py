@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from core import sweeps
+from app import sweeps
 
 ROOT = Path(__file__).resolve().parents[1]
 LOSSY = ROOT / "presets" / "paper-lossy.json"
@@ -28,7 +28,7 @@ def _strict(line: str):
 # ---------------------------------------------------------------- a null vary value
 
 def test_a_null_vary_value_is_a_line_of_its_own_in_the_table_and_the_figure(tmp_path):
-    from app.sweep_cli import sweep_figure
+    from app.sweeps.figure import sweep_figure
     plot = {"x": "network.loss", "y": "final.shape_error", "color": "network.range"}
     spec = {"base": str(LOSSY), "vary": {"network.range": [None, 1.2], "network.loss": [0.0, 0.3],
                                          "duration": [1.0]}, "plot": plot}
@@ -63,8 +63,8 @@ ROW = {"error": None, "final.shape_error": math.nan, "settling_time.1e-2": math.
 def test_the_journal_is_strict_json_and_gives_the_non_finite_numbers_back(tmp_path):
     path = tmp_path / "runs.jsonl"
     with open(path, "w", encoding="utf-8") as f:
-        sweeps._append(f, "abc", ROW)
-        sweeps._append(f, "def", {"error": None, "z": 2.0})
+        sweeps.journal._append(f, "abc", ROW)
+        sweeps.journal._append(f, "def", {"error": None, "z": 2.0})
     lines = path.read_text(encoding="utf-8").splitlines()
     assert len(lines) == 2
     for ln in lines:
@@ -83,8 +83,8 @@ def test_run_plan_journals_a_runs_non_finite_values_as_strict_json(tmp_path, mon
     # a row with non-finite values (as a summary field that flatten does not reach would give) through run_plan
     spec = {"base": str(ROOT / "presets" / "paper-hold.json"), "vary": {"mpc.R": [10, 1000], "duration": [0.2]}}
     plan = sweeps.parse_spec(spec)
-    monkeypatch.setattr(sweeps, "run_variant", lambda preset_json, keep=False: {"row": dict(ROW), "summary": {},
-                                                                                 "result": None})
+    monkeypatch.setattr(sweeps.execution, "run_variant",
+                        lambda preset_json, keep=False: {"row": dict(ROW), "summary": {}, "result": None})
     journal = tmp_path / "runs.jsonl"
     sweeps.run_plan(plan, workers=0, journal=journal)
     lines = journal.read_text(encoding="utf-8").splitlines()
@@ -122,7 +122,7 @@ def flaky_run(preset_json: str, keep: bool = False):
 def _flaky(monkeypatch, fails: int) -> dict[str, int]:
     CALLS.clear()
     FAILS["n"] = fails
-    monkeypatch.setattr(sweeps, "run_variant", flaky_run)
+    monkeypatch.setattr(sweeps.execution, "run_variant", flaky_run)
     return CALLS
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app import cli
-from app.outputs import trajectory_csv
+from app.outputs.files import trajectory_csv
 from core import PresetError, Simulation, parse_preset, scenario_from_dict, simulate
 from core.analysis import analyze
 from core.graph import unreachable_followers
@@ -302,7 +302,7 @@ def test_phases_of_a_windowed_record_use_the_samples_it_has():
     assert pw[0]["peak_error"] is None and pw[0]["end"] == pf[0]["end"] == 4.0
     assert pw[2] == pf[2]                                    # the last phase lies inside the window
     assert pw[1]["final_error"] == pf[1]["final_error"]
-    from app.outputs import trajectory_table
+    from app.outputs.files import trajectory_table
     vals, _ = trajectory_table(win)
     np.testing.assert_array_equal(vals[:-1, 0, 5], full.scenario.omega_L)   # no schedule: constant
     sched = scenario_from_dict(paper(duration=12.0, schedule=[{"t": 9.0, "v": 0.4, "omega": -0.2}]))

@@ -18,7 +18,7 @@ from core.analysis import analyze, loop_known, remember
 from core.limits import GUI_MAX_FOLLOWERS
 from core.simulate import reset_reason
 
-from .. import outputs
+from ..outputs import files as outputs
 from . import design_edits as de
 from . import intents as it
 from . import timeline_edits as tl

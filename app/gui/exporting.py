@@ -18,7 +18,7 @@ import numpy as np
 from core import Result
 from core.timeline import event_times
 
-from .. import animation, figures
+from ..outputs import animation, figures
 from . import intents as it
 from .live import HISTORY_CAP
 from .panels.plots import EXPORT_POINTS, PLOTS, title_of

@@ -12,6 +12,7 @@ viser 1.1.1 opens its listening socket with ``websockets.asyncio.server.serve(ha
 from __future__ import annotations
 
 import contextlib
+import logging
 import multiprocessing as mp
 import os
 import signal
@@ -22,6 +23,8 @@ import time
 from collections.abc import Iterator
 
 from . import orphans
+
+log = logging.getLogger(__name__)
 
 START_TIMEOUT = 180.0     # s for one process to listen (a fresh machine compiles the kernels: ~10 s)
 STOP_TIMEOUT = 1.2        # s for a process to close its sessions after Ctrl-C, then it is killed (issue 25: all
@@ -65,7 +68,10 @@ def _child(preset_path: str | None, host: str, port: int, k: int, ready, parent:
     its parent (pid parent, started at parent_started) however that one ends: PDEATHSIG when the parent
     started us from its main thread, else (and also) a thread that watches it (app.gui.orphans). Not a daemon
     process: it has prediction workers of its own."""
+    from app.logs import setup_like_parent
+
     from . import server
+    setup_like_parent()
     if from_main_thread:
         orphans.die_with_parent(signal.SIGKILL)
     orphans.watch_owner(parent, parent_started)    # also covers a parent gone before PDEATHSIG was set
@@ -164,7 +170,7 @@ def serve_processes(preset_path: str | None, host: str, port: int, k: int, name:
     from .server import is_local
     ps = Processes(preset_path, host, port, k)
     if port not in (0, ps.port):
-        print(f"Port {port} is busy; the designer uses port {ps.port} instead.")
+        log.warning("port %d is busy; the designer uses port %d instead.", port, ps.port)
     if not is_local(host):
         print(f"WARNING: the designer listens on {host}: it is open to the network. Anyone who can reach "
               f"this machine can use it. Use --host 127.0.0.1 to keep it local.")
@@ -179,9 +185,9 @@ def serve_processes(preset_path: str | None, host: str, port: int, k: int, name:
         try:
             while ps.alive():
                 time.sleep(0.5)
-            print("A designer process ended; stopping the others.", file=sys.stderr)
+            log.error("A designer process ended; stopping the others.")
         except KeyboardInterrupt:
-            print("Stopping.")
+            log.info("Stopping.")
         finally:
             ps.stop()
     return ps

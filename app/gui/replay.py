@@ -31,7 +31,7 @@ import zstandard
 from core import metrics
 from core.simulate import Result
 
-from .. import outputs
+from ..outputs import files as outputs
 from . import camera, look
 from .look import LABELS_UP_TO, LEADER_COLOR
 from .scene import SceneView

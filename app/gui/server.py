@@ -1,11 +1,11 @@
 """The designer's server: one viser server, one Session per connected tab, and ``serve``."""
 from __future__ import annotations
 
+import logging
 import signal
 import sys
 import threading
 import time
-import traceback
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -20,6 +20,8 @@ from . import design_edits as de
 from .lecture import Lecture
 from .predictor import PredictionPool
 from .session import Session
+
+log = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     from .processes import Processes
@@ -82,7 +84,7 @@ class Designer:
         try:
             s = Session(self, client, self._start_from() if self._start_from is not None else self.preset)
         except Exception:
-            traceback.print_exc()
+            log.exception("tab %s: the session could not be built", client.client_id)
             return
         with self._lock:
             self.sessions[client.client_id] = s
@@ -110,8 +112,8 @@ class Designer:
     def log_memory(self, why: str) -> None:
         """One line in the server's log: the tabs and what their runs hold."""
         total, largest = self.memory()
-        print(f"[formation-designer] {why}: {len(self.sessions)} tab(s), runs hold {total / 1e6:.1f} MB "
-              f"(largest {largest / 1e6:.1f} MB)", file=sys.stderr, flush=True)
+        log.info("%s: %d tab(s), runs hold %.1f MB (largest %.1f MB)", why, len(self.sessions), total / 1e6,
+                 largest / 1e6)
 
     def stop(self) -> None:
         """Close every session and stop the server."""
@@ -134,7 +136,7 @@ def _warm_up(preset: Preset, pool: PredictionPool | None) -> None:
         if pool is not None:
             pool.warm(sc)
     except Exception:
-        traceback.print_exc()
+        log.exception("warming up the engine on %s failed", preset.name)
 
 
 def is_local(host: str) -> bool:
@@ -164,9 +166,10 @@ def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8
     if processes > 1 and not lecture:
         from .processes import serve_processes
         return serve_processes(preset_path, host, port, processes, p.name, open_browser, block)
+    log.debug("starting the designer on %s:%d (preset %s, lecture %s)", host, port, p.name, lecture)
     d = Designer(p, host=host, port=port, lecture=lecture)
     if port not in (0, d.port):
-        print(f"Port {port} is busy; the designer uses port {d.port} instead.")
+        log.warning("port %d is busy; the designer uses port %d instead.", port, d.port)
     if not is_local(host):
         print(f"WARNING: the designer listens on {host}: it is open to the network. Anyone who can reach "
               f"this machine can use it. Use --host 127.0.0.1 to keep it local.")
@@ -190,7 +193,7 @@ def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8
             while True:
                 time.sleep(3600)
         except KeyboardInterrupt:
-            print("Stopping.")
+            log.info("Stopping.")
             signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C does not cut the cleanup short
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
             d.stop()

@@ -11,11 +11,10 @@ the state ``preset``, ``scenario``, ``live`` / ``sim``, ``view``, ``playing``, `
 """
 from __future__ import annotations
 
+import logging
 import queue
-import sys
 import threading
 import time
-import traceback
 from collections.abc import Callable
 from functools import partial
 from typing import Any, Literal
@@ -33,6 +32,8 @@ from .player import Player
 from .predictor import Predictor
 from .state import TypingBuffer, UndoHistory, ViewState
 from .views import Views
+
+log = logging.getLogger(__name__)
 
 # Drawing rates while a run plays (Hz). What a playing tab sends is what these allow (issue 11): the scene
 # at SCENE_HZ while the process serves few tabs, falling to CROWD_SCENE_HZ as more share it; the trails'
@@ -198,8 +199,7 @@ class Session:
         """An internal error: logged, told to the user; the session keeps running."""
         msg = f"{where}: {type(e).__name__}: {e}"
         self.errors.append(msg)
-        print(f"[formation-designer] session {self.client_id}: {msg}", file=sys.stderr)
-        traceback.print_exception(e)
+        log.error("session %s: %s", self.client_id, msg, exc_info=e)
         self.notify("Internal error", f"Something went wrong while {where}. The session keeps running. ({e})",
                     color="red")
 

@@ -1,4 +1,4 @@
-"""A classroom without browsers: protocol clients (app.page_client.Student) that each drive their own
+"""A classroom without browsers: protocol clients (app.classroom.page_client.Student) that each drive their own
 designer session.
 
 ``measure`` runs a classroom against a server that is already listening: every student plays (histories
@@ -15,6 +15,7 @@ No viser import here (app.gui alone knows viser): the wire format is read with m
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
 import os
 import random
@@ -30,6 +31,8 @@ from pathlib import Path
 from typing import Any
 
 from .page_client import SCHEME_LABEL, SPEED_LABEL, Status, Student
+
+_log = logging.getLogger(__name__)
 
 # The edit a student makes: the coordination scheme, live and shown in the title. The paper's case runs
 # on under both (with 'hold' it diverges and the designer stops the run).
@@ -183,7 +186,7 @@ async def measure(url: str, n: int, seconds: float, server_pids: list[int] | Non
     """A classroom of n students on the server at url (ws://host:port): connect, warm up, then measure
     for seconds s. Every drag_every-th student also drags. Returns the figures (s, kB/s, messages/s,
     cores; see the module docstring)."""
-    log = log or (lambda msg: None)
+    log = log or _log.info
     students = [Student(url, i) for i in range(n)]
     t_open = time.perf_counter()
     for s in students:            # one after another, as students come into the room
@@ -289,7 +292,7 @@ async def watch(url: str, lecturer_ws: str, n: int, seconds: float, server_pids:
     """A lecture (serve --lecture) watched by n viewers: the lecturer's tab plays the run (warmed up to warm_t
     s first), the viewers only watch; measured for seconds s. Returns the server's CPU, what a viewer
     receives and how far behind the lecturer's status a viewer's is."""
-    log = log or (lambda msg: None)
+    log = log or _log.info
     lecturer = Student(lecturer_ws, 0)
     await lecturer.connect(timeout)
     viewers = [Student(url, i + 1) for i in range(n)]

@@ -1,9 +1,9 @@
 """`formation-designer sweep SPEC.json --out DIR`: many runs on a local Dask cluster or an existing one.
 
-The method (spec, variants, one run -> one row, the cluster) is core.sweeps; this module reads the
+The method (spec, variants, one run -> one row, the cluster) is app.sweeps; this module reads the
 spec, checks the folder, shows the progress and writes the files of DIR:
 
-- results.csv, results.parquet: one row per run (core.sweeps: varied values, sample and seed, every
+- results.csv, results.parquet: one row per run (app.sweeps: varied values, sample and seed, every
   scalar of summary.json, run_wall_s, worker, error);
 - sweep.json: the spec as run, the versions of the programs, where it ran and how long it took;
 - sweep.png: the spec's ``plot`` (mean and 95 % interval over the samples when samples > 1);
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import io
 import json
+import logging
 import os
 import shutil
 import sys
@@ -22,9 +23,14 @@ import time
 from importlib import metadata
 from pathlib import Path
 
+from app.arg_types import whole
+from app.paths import presets_dir
 from core.preset import atomic_write
 
-from .arg_types import whole
+from .common import EXIT_INTERRUPTED, EXIT_OK, PROG, BadInput
+from .progress import progress_bar
+
+log = logging.getLogger(__name__)
 
 RESULTS_CSV = "results.csv"
 RESULTS_PARQUET = "results.parquet"
@@ -38,7 +44,7 @@ VERSIONED = ("formation-designer", "numpy", "scipy", "numba", "pydantic", "dask"
 
 
 def add_parser(sub) -> None:
-    """Register the `sweep` subcommand on app.cli's subparsers."""
+    """Register the `sweep` subcommand on the command line's subparsers."""
     w = sub.add_parser("sweep", help="run a sweep or Monte Carlo study of a preset (Dask: here or on a cluster)",
                        description="Run every variant of a sweep spec (README, 'Sweeps and Monte Carlo'); write "
                        "results.csv, results.parquet, sweep.json and the plot to --out. An interrupted sweep "
@@ -68,25 +74,25 @@ def versions() -> dict[str, str | None]:
     return out
 
 
-def _read_spec(path: str, bad):
+def _read_spec(path: str):
     p = Path(path)
     try:
         if not p.is_file():
-            raise bad(f"{path}: " + ("is a folder, not a sweep spec" if p.is_dir() else "does not exist"))
+            raise BadInput(f"{path}: " + ("is a folder, not a sweep spec" if p.is_dir() else "does not exist"))
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
-        raise bad(f"{path}: cannot be read ({getattr(e, 'strerror', None) or e})") from None
+        raise BadInput(f"{path}: cannot be read ({getattr(e, 'strerror', None) or e})") from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as e:
-        raise bad(f"{path}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
+        raise BadInput(f"{path}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
 
 
-def _check_folder(out: Path, spec: dict, force: bool, bad) -> tuple[bool, list[Path]]:
+def _check_folder(out: Path, spec: dict, force: bool) -> tuple[bool, list[Path]]:
     """(whether out holds an earlier, unfinished or finished, run of this same spec: resume; the files
-    --force is to remove). Raises bad for a folder of another sweep's results without --force."""
+    --force is to remove). Raises BadInput for a folder of another sweep's results without --force."""
     if out.exists() and not out.is_dir():
-        raise bad(f"--out: {out} exists and is not a folder")
+        raise BadInput(f"--out: {out} exists and is not a folder")
     if not out.is_dir():
         return False, []
     ours = [n for n in OUR_FILES if (out / n).exists()]
@@ -101,50 +107,13 @@ def _check_folder(out: Path, spec: dict, force: bool, bad) -> tuple[bool, list[P
         return True, []
     if not force:
         what = "another sweep" if earlier is not None else "files of a sweep"
-        raise bad(f"--out: the folder {out} holds {what} ({', '.join(ours)}); nothing was overwritten. Use --force "
-                  "to start over there, or choose another folder with --out.")
+        raise BadInput(f"--out: the folder {out} holds {what} ({', '.join(ours)}); nothing was overwritten. Use "
+                       "--force to start over there, or choose another folder with --out.")
     return False, [out / n for n in ours] + ([out / RUNS] if (out / RUNS).is_dir() else [])
 
 
-def sweep_figure(table, plot: dict, samples: int, title: str) -> bytes:
-    """The plot request as PNG bytes: y against x, one line per combination of the other varied values
-    (the color path's value sets the colour, the rest the line style), with the 95 % interval (shaded)
-    when samples > 1. table: core.sweeps.plot_table."""
-    from .figures import plt, save_figure
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
-    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in table["x"])
-    cats = list(dict.fromkeys(table["x"])) if not numeric else []
-    colors = {c: f"C{i % 10}" for i, c in enumerate(dict.fromkeys(table["color"]))}
-    styles = ("-", "--", ":", "-.")
-    seen: dict = {}
-    for label, g in table.groupby("line", sort=False, dropna=False):
-        xs = g["x"].astype(float) if numeric else [cats.index(v) for v in g["x"]]
-        c = colors[g["color"].iloc[0]]
-        ls = styles[seen.setdefault(c, []).__len__() % len(styles)]
-        seen[c].append(label)
-        mean = g["mean"].where(g["mean"] > 0) if plot.get("logy") else g["mean"]   # 0 has no place on a log axis
-        ax.plot(xs, mean, marker="o", color=c, ls=ls, label=label or None)
-        if samples > 1:
-            ax.fill_between(xs, g["lo"], g["hi"], color=c, alpha=0.2, lw=0)
-    if not numeric:
-        ax.set_xticks(range(len(cats)), [str(c) for c in cats])
-    if plot.get("logx") and numeric:
-        ax.set_xscale("log")
-    if plot.get("logy"):
-        ax.set_yscale("log")
-    ax.set_xlabel(plot["x"])
-    ax.set_ylabel(plot["y"] + (" (mean, 95 % interval)" if samples > 1 else "")
-                  + (" (values <= 0 not drawn)" if plot.get("logy") and (table["mean"] <= 0).any() else ""))
-    ax.set_title(title, fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    if table["line"].ne("").any():
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    return save_figure(fig, "png")
-
-
 def _write_run(folder: Path, variant, out: dict) -> None:
-    from . import outputs
+    from app.outputs import files as outputs
     folder.mkdir(parents=True, exist_ok=True)
     outputs.write_file(folder / "preset.json", variant.preset_json)
     if out.get("summary") is not None:
@@ -153,69 +122,86 @@ def _write_run(folder: Path, variant, out: dict) -> None:
         outputs.write_trajectory(folder / outputs.TRAJECTORY_NAME, out["result"])
 
 
-def cmd_sweep(args, bad) -> int:
+def cmd_sweep(args) -> int:
     """`sweep SPEC.json --out DIR`: validate every variant, run them, write DIR's files; the exit code.
-
-    bad: app.cli.BadInput (raised for bad input: exit 2, nothing written)."""
-    from core import sweeps
-
-    from .paths import presets_dir
-    spec = _read_spec(args.spec, bad)
+    Bad input raises BadInput (exit 2, nothing written)."""
+    from app.sweeps import SweepError, parse_spec, read_journal
+    spec = _read_spec(args.spec)
     try:
-        plan = sweeps.parse_spec(spec, search=[Path(args.spec).resolve().parent, presets_dir()])
-    except sweeps.SweepError as e:
-        raise bad(f"{args.spec}: invalid sweep", *(f"  {ln}" for ln in e.errors)) from None
+        plan = parse_spec(spec, search=[Path(args.spec).resolve().parent, presets_dir()])
+    except SweepError as e:
+        raise BadInput(f"{args.spec}: invalid sweep", *(f"  {ln}" for ln in e.errors)) from None
     if args.scheduler and args.workers is not None:
-        raise bad("--workers: is for the local cluster; with --scheduler the cluster's own workers run the sweep")
+        raise BadInput("--workers: is for the local cluster; with --scheduler the cluster's own workers run the "
+                       "sweep")
     out = Path(args.out)
-    resume, stale = _check_folder(out, plan.spec, args.force, bad)
-    recorded = sweeps.read_journal(out / JOURNAL) if resume else {}
-    nothing_to_run = all(v.run_id in recorded for v in plan.variants)
-    try:
-        client, cluster = (None, None) if nothing_to_run or args.workers == 0 and not args.scheduler else \
-            sweeps.connect(args.scheduler, args.workers)
-    except (OSError, TimeoutError, ValueError) as e:
-        raise bad(f"--scheduler: cannot connect to {args.scheduler} ({e})") from None
+    resume, stale = _check_folder(out, plan.spec, args.force)
+    recorded = read_journal(out / JOURNAL) if resume else {}
+    client, cluster = _cluster(args, all(v.run_id in recorded for v in plan.variants))
     try:
         for p in stale:                     # --force: the earlier sweep's files go
             shutil.rmtree(p) if p.is_dir() else p.unlink()
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as e:
-            raise bad(f"--out: cannot create the folder {out} ({e.strerror or e})") from None
+            raise BadInput(f"--out: cannot create the folder {out} ({e.strerror or e})") from None
         where = args.scheduler or ("this process" if client is None else
                                    f"local cluster of {len(client.scheduler_info()['workers'])} workers")
         info = {"spec": plan.spec, "runs": len(plan.variants), "where": where, "versions": versions(),
                 "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "finished": None}
         atomic_write(out / SWEEP_JSON, json.dumps(info, indent=2) + "\n")
         if resume:
-            print(f"Resuming the sweep in {out}: {len(recorded)} runs recorded there are not run again.",
-                  file=sys.stderr)
-        keep = bool(args.keep_runs)
-
-        def on_result(v, res):
-            if keep:
-                _write_run(out / RUNS / v.run_id, v, res)
-        from .cli import _progress  # the run command's bar (terminals that report no size too)
-        bar, cb = _progress(len({v.run_id for v in plan.variants}), "sweep", unit="run")
+            log.info("Resuming the sweep in %s: %d runs recorded there are not run again.", out, len(recorded))
         t0 = time.perf_counter()
-        try:
-            rows = sweeps.run_plan(plan, workers=0 if client is None else None, client=client,
-                                   journal=out / JOURNAL, keep=keep, progress=cb, on_result=on_result)
-        except KeyboardInterrupt:
-            bar.close()
-            print(f"\nformation-designer: sweep interrupted; the finished runs are recorded in {out / JOURNAL}. "
-                  "Run the same command again to resume.", file=sys.stderr)
-            return 130
-        finally:
-            bar.close()
+        rows = _run(plan, client, out, bool(args.keep_runs))
+        if rows is None:
+            return EXIT_INTERRUPTED
         wall = time.perf_counter() - t0
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
-    df = sweeps.to_frame(rows, plan.columns)
+    return _write_results(plan, rows, out, info, wall, bool(args.keep_runs))
+
+
+def _cluster(args, nothing_to_run: bool):
+    """(client, cluster): None, None when the runs are done in this process (or there are none to do)."""
+    from app.sweeps import connect
+    if nothing_to_run or args.workers == 0 and not args.scheduler:
+        return None, None
+    try:
+        return connect(args.scheduler, args.workers)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise BadInput(f"--scheduler: cannot connect to {args.scheduler} ({e})") from None
+
+
+def _run(plan, client, out: Path, keep: bool) -> list[dict] | None:
+    """The plan's rows, with the progress bar on a terminal; None when interrupted (the journal keeps
+    the finished runs)."""
+    from app.sweeps import run_plan
+
+    def on_result(v, res):
+        if keep:
+            _write_run(out / RUNS / v.run_id, v, res)
+    bar, cb = progress_bar(len({v.run_id for v in plan.variants}), "sweep", unit="run")
+    try:
+        return run_plan(plan, workers=0 if client is None else None, client=client,
+                        journal=out / JOURNAL, keep=keep, progress=cb, on_result=on_result)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"\n{PROG}: sweep interrupted; the finished runs are recorded in {out / JOURNAL}. "
+              "Run the same command again to resume.", file=sys.stderr)
+        return None
+    finally:
+        bar.close()
+
+
+def _write_results(plan, rows: list[dict], out: Path, info: dict, wall: float, keep: bool) -> int:
+    """Write results.csv, results.parquet, the figure and the finished sweep.json; print what was done."""
+    from app.sweeps import SweepError, plot_table, resolve_column, to_frame
+    from app.sweeps.figure import sweep_figure
+    df = to_frame(rows, plan.columns)
     buf = io.StringIO()
     df.to_csv(buf, index=False)
     atomic_write(out / RESULTS_CSV, buf.getvalue())
@@ -226,26 +212,23 @@ def cmd_sweep(args, bad) -> int:
     plot = plan.plot
     if plot is not None:
         try:
-            plot = {**plot, "y": sweeps.resolve_column(plot["y"], list(df.columns), "plot.y")}
-        except sweeps.SweepError as e:      # columns unknown before the runs (they all failed): no figure
-            print(f"formation-designer: no {FIGURE}: {e}", file=sys.stderr)
+            plot = {**plot, "y": resolve_column(plot["y"], list(df.columns), "plot.y")}
+        except SweepError as e:      # columns unknown before the runs (they all failed): no figure
+            log.warning("no %s: %s", FIGURE, e)
             plot = None
     if plot is not None:
-        table = sweeps.plot_table(df, plot, plan.paths)
-        atomic_write(out / FIGURE, sweep_figure(table, plot, plan.samples,
-                                                f"{plan.base.name}: {len(df)} runs"))
+        table = plot_table(df, plot, plan.paths)
+        atomic_write(out / FIGURE, sweep_figure(table, plot, plan.samples, f"{plan.base.name}: {len(df)} runs"))
         written.append(FIGURE)
     if keep:
         written.append(f"{RUNS}{os.sep}")
-    info["finished"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    info["wall_s"] = wall
     failed = int(df["error"].notna().sum())
-    info["failed"] = failed
+    info.update(finished=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), wall_s=wall, failed=failed)
     atomic_write(out / SWEEP_JSON, json.dumps(info, indent=2) + "\n")
     conv = int(df["converged"].fillna(False).astype(bool).sum()) if "converged" in df else 0
-    print(f"{len(df)} runs ({where}, {wall:.1f} s): {conv} converged, {failed} failed.\n"
+    print(f"{len(df)} runs ({info['where']}, {wall:.1f} s): {conv} converged, {failed} failed.\n"
           f"Wrote {out}{os.sep}: {', '.join(written)}")
-    return 0
+    return EXIT_OK
 
 
 def _parquet_safe(df):

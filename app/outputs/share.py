@@ -2,11 +2,11 @@
 until a replay is asked for).
 
     --html             replay.html: the run in one self-contained page (app.gui.replay)
-    --gif / --mp4      animation.gif / animation.mp4: the top-down scene with a time stamp (app.animation)
+    --gif / --mp4      animation.gif / animation.mp4: the top-down scene with a time stamp (animation)
     --fps F            frames per second of simulated time (default 10)
     --size WxH         animation size in pixels (default 800x600)
     --format FMT       png (default), svg or pdf for the figures
-    --paper-figures    the paper's figure set, one column wide, as separate files and combined (app.paper_figures)
+    --paper-figures    the paper's figure set, one column wide, as separate files and combined (paper_figures)
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import math
 import time
 from pathlib import Path
 
-from .arg_types import number
+from app.arg_types import number
 
 REPLAY_NAME = "replay.html"
 GIF_NAME = "animation.gif"
@@ -82,7 +82,7 @@ def frame_problem(args: argparse.Namespace, duration: float) -> str | None:
 
 def write(args: argparse.Namespace, result, out: Path) -> dict[str, float]:
     """Write the files these options ask for into out; returns {file name: seconds it took}."""
-    from .outputs import write_file
+    from .files import write_file
     took: dict[str, float] = {}
     if getattr(args, "paper_figures", False):
         from .paper_figures import paper_figures
@@ -92,7 +92,7 @@ def write(args: argparse.Namespace, result, out: Path) -> dict[str, float]:
             write_file(out / name, data)
             took[name] = (time.perf_counter() - t0) / len(figs)
     if getattr(args, "html", False):
-        from .gui import replay
+        from app.gui import replay
         t0 = time.perf_counter()
         replay.write(out / REPLAY_NAME, result)
         took[REPLAY_NAME] = time.perf_counter() - t0

@@ -25,9 +25,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 
+from app.gui.look import ARROW_V, LABELS_UP_TO, LEADER_COLOR, PALETTE, body_size, edge_arrows  # noqa: E402
 from core.simulate import Result  # noqa: E402
-
-from .gui.look import ARROW_V, LABELS_UP_TO, LEADER_COLOR, PALETTE, body_size, edge_arrows  # noqa: E402
 
 DEFAULT_FPS = 10.0
 DEFAULT_SIZE = (800, 600)
@@ -139,7 +138,7 @@ class _Scene:
                 bbox=dict(boxstyle="round,pad=0.3", fc="white", ec="0.7", alpha=0.9))
 
     def _grid(self, ax, c, half_w, half_h) -> None:
-        from .gui.camera import nice
+        from app.gui.camera import nice
         cell = nice(2 * max(half_w, half_h) / 16)
         for step, col, lw in ((cell, "0.88", 0.6), (2 * cell, "0.72", 0.9)):
             xs = np.arange(math.floor((c[0] - half_w) / step), math.ceil((c[0] + half_w) / step) + 1) * step

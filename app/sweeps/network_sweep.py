@@ -1,7 +1,7 @@
 """The paper's case over imperfect networks: a Markdown table of final shape error, settling time and
 divergence at each loss (independent and bursty at the same mean) and delay (docs/NETWORK.md).
 
-    python -m app.network_sweep [PRESET] [--seed S] [--duration S]
+    python -m app.sweeps.network_sweep [PRESET] [--seed S] [--duration S]
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def rows(sc, seed: int, cases=CASES):
 
 def main(argv=None) -> int:
     """Print the table (one row per case) on stdout; returns the exit code."""
-    ap = argparse.ArgumentParser(prog="python -m app.network_sweep", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m app.sweeps.network_sweep", description=__doc__)
     ap.add_argument("preset", nargs="?", default=DEFAULT)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--duration", type=float, default=None)

@@ -1,0 +1,119 @@
+"""formation-designer bench: everything measured in one run, so that ratios hold on a shared machine.
+main prints the sections; engine, qp, sweep, avoidance and classroom measure them; tables formats them.
+
+Each figure is the median of several repeats. Sections:
+ 1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel), and over
+    an imperfect network (whose coordination rounds run in the numpy loop: docs/NETWORK.md);
+ 2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step;
+ 3. one step's QP batch from a real run, solved by our GPNN (warm, cold), our batched exact
+    enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance;
+ 4. a sweep of 32 paper-case runs (16 values of R x hold/exchange, 30 s each; 8 with --quick), one
+    after another in this process versus on a local Dask cluster of one worker process per core.
+ 5. what avoiding contacts costs (core.safety): the paper's run with bodies and an obstacle, and the
+    binary tree of M followers (slots 0.3 m apart, radius 0.1 m), per step, against the same run without.
+
+`bench --classroom N[,N...] [--processes K] [--seconds S]` instead measures a classroom (app.classroom):
+a server with K processes and N browserless protocol clients, each its own session, playing, clicking,
+editing and some dragging, histories filled first; one table, the issue's targets beside the figures.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from typing import Any
+
+import numpy as np
+
+from app.logs import add_arguments as add_log_arguments
+from app.logs import setup as setup_logging
+
+from .avoidance import AVOIDANCE_COLUMNS, avoidance, avoidance_main
+from .classroom import PROCESSES, SECONDS, SESSIONS, classroom_main
+from .engine import paper_runs, scaling
+from .qp import OSQP_MISSING, qp_batch
+from .sweep import sweep_speedup
+from .tables import table
+
+__all__ = ["main", "paper_runs", "scaling", "qp_batch", "OSQP_MISSING", "sweep_speedup", "avoidance", "table"]
+
+
+def main(argv=None) -> int:
+    """`formation-designer bench [--json FILE] [--quick] [--repeats N]`: print the sections; returns 0.
+    With --classroom: the classroom measures instead."""
+    ap = argparse.ArgumentParser(prog="formation-designer bench", description=__doc__.split("\n")[0])
+    ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")
+    ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--avoidance", action="store_true", help="section 5 alone: what avoiding contacts costs")
+    ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
+                    help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
+    ap.add_argument("--processes", type=PROCESSES, default=[1], metavar="K[,K...]",
+                    help="--classroom: server processes on the one port (default 1; a list: each, side by side)")
+    ap.add_argument("--seconds", type=SECONDS, default=60.0, metavar="S",
+                    help="--classroom: measured wall seconds per classroom (default 60)")
+    ap.add_argument("--warm-up", type=float, default=150.0, metavar="T",
+                    help="--classroom: play each run at the fastest speed to T simulated s first, so that trails "
+                         "and plots are full (default 150 s: full trails)")
+    ap.add_argument("--lecture", action="store_true",
+                    help="--classroom N: a lecture (serve --lecture) watched by N viewers instead of N sessions")
+    ap.add_argument("--drag-every", type=int, default=4, metavar="J",
+                    help="--classroom: every J-th student also drags a slot (default 4; 0: nobody drags)")
+    add_log_arguments(ap)
+    a = ap.parse_args(argv)
+    setup_logging(verbose=a.verbose, quiet=a.quiet)
+    if a.classroom:
+        if not all(1 <= k <= 64 for k in a.processes) or a.warm_up < 0 or a.drag_every < 0:
+            ap.error("--processes must be 1 to 64, --warm-up and --drag-every >= 0")
+        return classroom_main(a)
+    if a.avoidance:
+        return avoidance_main(a)
+    repeats = a.repeats or (2 if a.quick else 5)
+    sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
+    out: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
+    out["paper"] = paper_runs(repeats)
+    print(table(out["paper"], [("case", "case"), ("solver", "solver"), ("wall_s", "30 s run [s]"),
+                               ("per_step_ms", "per step [ms]"), ("gpnn_iterations_per_step", "GPNN it/step"),
+                               ("rounds_per_step", "rounds/step (hdg/lat)"), ("shape_error_m", "shape err [m]")],
+                "1. Paper preset, whole 30 s run (median of repeats)"), flush=True)
+    out["scaling"] = scaling(10 if a.quick else 20, sizes)
+    print("\n" + table(out["scaling"], [("graph", "graph"), ("M", "M"), ("step_ms", "step [ms]"),
+                                        ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),
+                                        ("consistent", "plans consistent"),
+                                        ("steps_timed", "steps timed")],
+                       "2. Scaling, exchange scheme, time per closed-loop step (T = 0.1 s)"), flush=True)
+    out["qp_batch"] = []
+    for step in (1, 50):    # step 1: start-up, increment limits active; step 50: typical, none active
+        rows, meta = qp_batch(repeats, step)
+        out["qp_batch"].append({"rows": rows, **meta})
+        print("\n" + table(rows, [("solver", "solver"), ("us_per_qp", "us per QP"),
+                                  ("max_error", "max error vs exact")],
+                           f"3. One step's lateral QP batch (paper run, step {meta['step']}: {meta['qps']} QPs in "
+                           f"{meta['rounds']} exchange rounds, {meta['active_fraction']:.0%} with an active "
+                           "constraint), median of repeats"), flush=True)
+        if meta.get("note"):
+            print(meta["note"], flush=True)
+    out["sweep"] = sweep_speedup(4 if a.quick else 16, max(1, min(repeats, 3)))
+    print("\n" + table(out["sweep"], [("mode", "mode"), ("workers", "workers"), ("runs", "runs"),
+                                      ("wall_s", "sweep [s]"), ("per_run_ms", "per run [ms]"),
+                                      ("speedup", "speed-up"), ("busy", "workers busy"),
+                                      ("slower", "run time vs serial"), ("startup_s", "start-up + warm-up [s]"),
+                                      ("rows_equal", "rows equal serial")],
+                       "4. Sweep of paper-case runs (R x hold/exchange, 30 s each), serial vs local Dask cluster "
+                       "(median of repeats; start-up not in the sweep time; 1-min load average "
+                       f"{out['sweep'][0]['load_before']:.2f} before, {out['sweep'][0]['load_after']:.2f} after, "
+                       f"{os.cpu_count()} cores)"), flush=True)
+    out["avoidance"] = avoidance(repeats, (100,) if a.quick else (100, 1000))
+    print("\n" + table(out["avoidance"], AVOIDANCE_COLUMNS,
+                        "5. Avoiding contacts (core.safety): the same design with and without, per step"),
+          flush=True)
+    if a.json:
+        from core.preset import atomic_write
+        atomic_write(a.json, json.dumps(out, indent=2, default=float))
+        print(f"\nwrote {a.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

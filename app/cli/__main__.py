@@ -1,0 +1,6 @@
+"""`python -m app.cli ...`: the formation-designer command."""
+import sys
+
+from . import main
+
+sys.exit(main())

@@ -1,0 +1,172 @@
+"""Running a plan: in this process or on a Dask cluster (local or remote), each worker warmed up once,
+runs lost by the cluster submitted again, finished rows journaled as they arrive."""
+from __future__ import annotations
+
+import json
+import os
+import uuid
+from collections.abc import Callable
+
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from .journal import _append, read_journal
+from .plan import Plan, Variant
+from .runs import full_row, run_variant, simulate_preset
+from .spec import parse_spec
+from .table import to_frame
+
+
+class EngineWarmup(WorkerPlugin):
+    """A Dask worker plugin: import the engine and load (or compile) its numba kernels once per worker,
+    when the worker starts, by a 1-step run of the paper-sized case, so no run pays for it."""
+    name = "formation-designer-engine"
+    idempotent = True
+
+    def setup(self, worker=None) -> None:
+        """Called by each worker once (also by workers that join later)."""
+        warm_up()
+
+    def teardown(self, worker=None) -> None:
+        """Nothing to release."""
+
+
+_WARM = {"count": 0}
+
+
+def warm_up() -> int:
+    """Import the engine and run one step of a small case with the compiled backend; returns how many
+    times this process has done so (1 after the first call: it is done once)."""
+    if _WARM["count"] == 0:
+        from core.simulate import Simulation  # noqa: F401 - the import is the point
+        data = {"schema_version": 1, "name": "warm-up", "duration": 0.1,
+                "leader": {"pose": [0, 0, 0], "v": 0.4, "omega": 0.2},
+                "followers": [{"pose": [0.3, 0, 0], "offset": [0.25, 0]}, {"pose": [0, 0.3, 0], "offset": [0, 0.25]}],
+                "graph": {"A": [[0, 1], [0, 0]], "B": [0, 1]}}
+        for scheme in ("exchange", "hold"):
+            data["coordination"] = {"scheme": scheme}
+            simulate_preset(json.dumps(data))
+        _WARM["count"] += 1
+    return _WARM["count"]
+
+
+def connect(scheduler: str | None, workers: int | None):
+    """(client, cluster or None): connected to scheduler, or a new local cluster of processes."""
+    from distributed import Client, LocalCluster
+    if scheduler:
+        return Client(scheduler, timeout="10s"), None
+    n = workers or os.cpu_count() or 1
+    # its HTTP server (health, and the dashboard if bokeh is installed) on a free port of 127.0.0.1: the
+    # default :8787 of all interfaces may be taken, and nothing here should listen beyond this machine
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
+                           host="127.0.0.1", silence_logs=40)
+    return Client(cluster), cluster
+
+
+def run_plan(plan: Plan, *, scheduler: str | None = None, workers: int | None = None, client=None,
+             journal=None, keep: bool = False, progress: Callable[[int, int], None] | None = None,
+             on_result: Callable[[Variant, dict], None] | None = None) -> list[dict]:
+    """Run a plan's variants; their full rows, in the plan's order.
+
+    Where: ``client`` (a distributed.Client), else the cluster at ``scheduler``, else ``workers`` = 0:
+    this process, one run after another, else a local cluster of ``workers`` processes (None: one per
+    core), stopped at the end. ``journal``: a file of finished rows, read first (those runs are not run
+    again) and appended to as runs finish. ``progress(done, total)`` after each run; ``on_result(variant,
+    run_variant's dict)`` for each run done now (e.g. to keep its files). Identical variants run once.
+    """
+    done: dict[str, dict] = read_journal(journal) if journal is not None else {}
+    todo: dict[str, Variant] = {}
+    for v in plan.variants:
+        if v.run_id not in done and v.run_id not in todo:
+            todo[v.run_id] = v
+    total = len({v.run_id for v in plan.variants})
+    n_done = total - len(todo)
+    if progress:
+        progress(n_done, total)
+    f = open(journal, "a", encoding="utf-8") if journal is not None else None   # noqa: SIM115 - closed below
+
+    def finish(v: Variant, out: dict) -> None:
+        nonlocal n_done
+        done[v.run_id] = out["row"]
+        if f is not None and not _transient(out["row"]):
+            _append(f, v.run_id, out["row"])
+        if on_result:
+            on_result(v, out)
+        n_done += 1
+        if progress:
+            progress(n_done, total)
+
+    try:
+        if todo and client is None and workers == 0 and not scheduler:
+            for v in todo.values():
+                finish(v, run_variant(v.preset_json, keep))
+        elif todo:
+            own = None
+            if client is None:
+                client, own = connect(scheduler, workers)
+            try:
+                _run_dask(client, todo, keep, finish)
+            finally:
+                if own is not None:
+                    client.close()
+                    own.close()
+    finally:
+        if f is not None:
+            f.close()
+    return [full_row(v, done[v.run_id]) for v in plan.variants]
+
+
+def _transient(row: dict) -> bool:
+    """A row whose error came from the cluster (a lost worker), not from the run: not journaled, so retried."""
+    return bool(row.get("error")) and str(row["error"]).startswith("cluster: ")
+
+
+RETRIES = 2     # times a run whose task failed on the cluster (a worker lost) is submitted again
+
+
+def _run_dask(client, todo: dict[str, Variant], keep: bool, finish) -> None:
+    """Run todo's variants on the cluster, finish(variant, run_variant's dict) each as it ends. run_variant
+    never raises, so a task that fails was lost by the cluster (a worker died, the task was killed): it is
+    submitted again up to RETRIES times, then its row says why (and, not journaled, a resume retries it)."""
+    from distributed import as_completed
+    client.register_plugin(EngineWarmup())
+    token = uuid.uuid4().hex[:8]    # keys unique to this call: a key the scheduler still holds is not re-run
+    tries = dict.fromkeys(todo, 0)
+
+    def submit(rid: str, v: Variant):
+        key = f"formation-run-{rid}-{token}" + (f"-retry{tries[rid]}" if tries[rid] else "")
+        return client.submit(run_variant, v.preset_json, keep, key=key, pure=False)
+    futures = {submit(rid, v): v for rid, v in todo.items()}
+    try:
+        pending = as_completed(list(futures))
+        for fut in pending:
+            v = futures.pop(fut)
+            try:
+                out = fut.result()
+            except Exception as e:  # noqa: BLE001 - a worker lost, the task killed: again, then the row says so
+                if tries[v.run_id] < RETRIES:
+                    tries[v.run_id] += 1
+                    again = submit(v.run_id, v)
+                    futures[again] = v
+                    pending.add(again)
+                    fut.release()
+                    continue
+                out = {"row": {"error": f"cluster: {type(e).__name__}: {e}", "run_wall_s": None, "worker": None},
+                       "summary": None, "result": None}
+            finish(v, out)
+            fut.release()
+    except BaseException:
+        client.cancel(list(futures))
+        raise
+
+
+def sweep(spec, *, scheduler: str | None = None, workers: int | None = None, client=None, journal=None,
+          search=(), progress: Callable[[int, int], None] | None = None):
+    """Run a sweep spec (dict or JSON text; see the module docstring) -> pandas.DataFrame, one row per run.
+
+    Default: a local Dask cluster, one worker process per core (``workers`` to choose; 0: in this
+    process); ``scheduler='tcp://host:8786'`` or ``client``: an existing cluster. Raises SweepError
+    (nothing run) for a bad spec or variant.
+    """
+    plan = parse_spec(spec, search)
+    rows = run_plan(plan, scheduler=scheduler, workers=workers, client=client, journal=journal, progress=progress)
+    return to_frame(rows, plan.columns)
