@@ -42,25 +42,7 @@ __all__ = ["main", "paper_runs", "scaling", "qp_batch", "OSQP_MISSING", "sweep_s
 def main(argv=None) -> int:
     """`formation-designer bench [--json FILE] [--quick] [--repeats N]`: print the sections; returns 0.
     With --classroom: the classroom measures instead."""
-    ap = argparse.ArgumentParser(prog="formation-designer bench", description=__doc__.split("\n")[0])
-    ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
-    ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")
-    ap.add_argument("--repeats", type=int, default=None)
-    ap.add_argument("--avoidance", action="store_true", help="section 5 alone: what avoiding contacts costs")
-    ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
-                    help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
-    ap.add_argument("--processes", type=PROCESSES, default=[1], metavar="K[,K...]",
-                    help="--classroom: server processes on the one port (default 1; a list: each, side by side)")
-    ap.add_argument("--seconds", type=SECONDS, default=60.0, metavar="S",
-                    help="--classroom: measured wall seconds per classroom (default 60)")
-    ap.add_argument("--warm-up", type=float, default=150.0, metavar="T",
-                    help="--classroom: play each run at the fastest speed to T simulated s first, so that trails "
-                         "and plots are full (default 150 s: full trails)")
-    ap.add_argument("--lecture", action="store_true",
-                    help="--classroom N: a lecture (serve --lecture) watched by N viewers instead of N sessions")
-    ap.add_argument("--drag-every", type=int, default=4, metavar="J",
-                    help="--classroom: every J-th student also drags a slot (default 4; 0: nobody drags)")
-    add_log_arguments(ap)
+    ap = _parser()
     a = ap.parse_args(argv)
     setup_logging(verbose=a.verbose, quiet=a.quiet)
     if a.classroom:
@@ -115,5 +97,26 @@ def main(argv=None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def _parser() -> argparse.ArgumentParser:
+    """bench's own parser (the arguments after `formation-designer bench`)."""
+    ap = argparse.ArgumentParser(prog="formation-designer bench", description=__doc__.split("\n")[0])
+    ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")
+    ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--avoidance", action="store_true", help="section 5 alone: what avoiding contacts costs")
+    ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
+                    help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
+    ap.add_argument("--processes", type=PROCESSES, default=[1], metavar="K[,K...]",
+                    help="--classroom: server processes on the one port (default 1; a list: each, side by side)")
+    ap.add_argument("--seconds", type=SECONDS, default=60.0, metavar="S",
+                    help="--classroom: measured wall seconds per classroom (default 60)")
+    ap.add_argument("--warm-up", type=float, default=150.0, metavar="T",
+                    help="--classroom: play each run at the fastest speed to T simulated s first, so that trails "
+                         "and plots are full (default 150 s: full trails)")
+    ap.add_argument("--lecture", action="store_true",
+                    help="--classroom N: a lecture (serve --lecture) watched by N viewers instead of N sessions")
+    ap.add_argument("--drag-every", type=int, default=4, metavar="J",
+                    help="--classroom: every J-th student also drags a slot (default 4; 0: nobody drags)")
+    add_log_arguments(ap)
+    return ap
+

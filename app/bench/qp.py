@@ -14,8 +14,6 @@ OSQP_MISSING = "(OSQP rows skipped: osqp is not installed; pip install -e '.[ben
 
 def qp_batch(repeats, step):
     """Section 3: one step's lateral QP batch by each solver; (rows with us per QP and max error, meta)."""
-    import daqp
-    import scipy.sparse as sp
     try:
         import osqp
     except ImportError:        # an optional solver (the 'bench' extra): its rows are left out, with a note
@@ -57,43 +55,50 @@ def qp_batch(repeats, step):
     stacked = type(qps[0])(*(np.concatenate([getattr(q, k) for q in qps]) for k in ("H", "r", "A", "l", "h")))
     record("exact batched (enumeration, all rounds in one batch)", lambda: [solve_enumerate(stacked).x])
 
-    def daqp_each():
-        out = []
-        sense = np.zeros(qps[0].A.shape[1], dtype=np.int32)
-        for q in qps:
-            x = np.empty_like(q.r)
-            for b in range(q.batch):
-                x[b] = daqp.solve(q.H[b], q.r[b], q.A[b], np.minimum(q.h[b], 1e30), np.maximum(q.l[b], -1e30),
-                                  sense.copy())[0]
-            out.append(x)
-        return out
-    record("DAQP, once per QP", daqp_each)
-
-    def osqp_solver(eps):
-        # one OSQP object per robot, set up once; each QP is an update of q, l, u (and P, A values)
-        M = qps[0].batch
-        solvers = []
-        for b in range(M):
-            s = osqp.OSQP()
-            s.setup(P=sp.csc_matrix(np.triu(qps[0].H[b])), q=qps[0].r[b], A=sp.csc_matrix(qps[0].A[b]),
-                    l=np.maximum(qps[0].l[b], -1e30), u=np.minimum(qps[0].h[b], 1e30), verbose=False,
-                    eps_abs=eps or 1e-3, eps_rel=eps or 1e-3, polishing=False)
-            solvers.append(s)
-
-        def run():
-            out = []
-            for q in qps:
-                x = np.empty_like(q.r)
-                for b, s in enumerate(solvers):
-                    s.update(q=q.r[b], l=np.maximum(q.l[b], -1e30), u=np.minimum(q.h[b], 1e30))
-                    x[b] = s.solve().x
-                out.append(x)
-            return out
-        return run
+    record("DAQP, once per QP", lambda: _daqp_each(qps))
     meta = {"qps": n_qp, "rounds": len(qps), "active_fraction": active, "step": step}
     if osqp is None:
         meta["note"] = OSQP_MISSING
         return rows, meta
-    record("OSQP default (set up once, updated)", osqp_solver(None))
-    record("OSQP eps 1e-6 (set up once, updated)", osqp_solver(1e-6))
+    record("OSQP default (set up once, updated)", _osqp_solver(osqp, qps, None))
+    record("OSQP eps 1e-6 (set up once, updated)", _osqp_solver(osqp, qps, 1e-6))
     return rows, meta
+
+
+def _daqp_each(qps):
+    """The x of every QP of the batches qps, by DAQP one QP at a time."""
+    import daqp
+    out = []
+    sense = np.zeros(qps[0].A.shape[1], dtype=np.int32)
+    for q in qps:
+        x = np.empty_like(q.r)
+        for b in range(q.batch):
+            x[b] = daqp.solve(q.H[b], q.r[b], q.A[b], np.minimum(q.h[b], 1e30), np.maximum(q.l[b], -1e30),
+                              sense.copy())[0]
+        out.append(x)
+    return out
+
+
+def _osqp_solver(osqp, qps, eps):
+    """A function solving the batches qps by OSQP (the module osqp) at tolerance eps (None: OSQP's default):
+    one OSQP object per robot, set up once; each QP is an update of q, l, u."""
+    import scipy.sparse as sp
+    M = qps[0].batch
+    solvers = []
+    for b in range(M):
+        s = osqp.OSQP()
+        s.setup(P=sp.csc_matrix(np.triu(qps[0].H[b])), q=qps[0].r[b], A=sp.csc_matrix(qps[0].A[b]),
+                l=np.maximum(qps[0].l[b], -1e30), u=np.minimum(qps[0].h[b], 1e30), verbose=False,
+                eps_abs=eps or 1e-3, eps_rel=eps or 1e-3, polishing=False)
+        solvers.append(s)
+
+    def run():
+        out = []
+        for q in qps:
+            x = np.empty_like(q.r)
+            for b, s in enumerate(solvers):
+                s.update(q=q.r[b], l=np.maximum(q.l[b], -1e30), u=np.minimum(q.h[b], 1e30))
+                x[b] = s.solve().x
+            out.append(x)
+        return out
+    return run
