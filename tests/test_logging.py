@@ -3,6 +3,7 @@ the debug lines; what the user must read (a run's result, the URL to open) stays
 from __future__ import annotations
 
 import logging
+import os
 import signal
 import subprocess
 import sys
@@ -16,6 +17,16 @@ from app.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "presets" / "paper-section-vi.json"
+
+
+@pytest.fixture(autouse=True)
+def _default_log(monkeypatch):
+    """Each test's set-up undone after it: the default level again, nothing verbose handed to later
+    subprocesses through the environment."""
+    monkeypatch.delenv(logs.ENV, raising=False)
+    yield
+    logs.setup()
+    os.environ.pop(logs.ENV, None)
 
 
 def test_levels_of_the_flags():
