@@ -27,8 +27,9 @@ from typing import Any
 import numpy as np
 
 import core
-from core import Result, Scenario
-from core.analysis import Analysis, analyze, radius_sweep
+from core import Result, Scenario, Simulation
+from core.analysis import Analysis, _loop_key, analyze, radius_sweep
+from core.present import from_present, run_on
 
 from . import orphans
 
@@ -37,6 +38,7 @@ PREVIEW_S = 30.0                    # s of a long run predicted first (and drawn
 WORKER_NICE, PREVIEW_NICE = 10, 5   # the workers give way to the server process that draws the pages
 SWEEP_MAX_FOLLOWERS = 30            # beyond, one curve costs seconds: not drawn
 POOL_SLOTS = 4096                   # sessions a pool tells apart (a slot per live session, reused)
+FIRST_S = 1.0                       # s of a prediction from the present computed and sent first (issue 25)
 
 Prediction = tuple[Result, "np.ndarray | None", "np.ndarray | None"]
 
@@ -45,14 +47,20 @@ class _Cancelled(Exception):
     pass
 
 
-def predict(sc: Scenario, stale: Callable[[], bool], sweeps: bool = True) -> Prediction | None:
+def predict(sc: Scenario, stale: Callable[[], bool], sweeps: bool = True, present: Simulation | None = None,
+            steps: int | None = None) -> Prediction | None:
     """The whole run of sc and (sweeps) its stability curves (radius at each SWEEP_R and at each N_u in 1..N;
-    None with more than SWEEP_MAX_FOLLOWERS followers); None if stale() turned true on the way."""
+    None with more than SWEEP_MAX_FOLLOWERS followers); None if stale() turned true on the way.
+    present: the live run now (its scenario is sc): the run is predicted from its time and state on, at most
+    steps periods of it (None: to the end); the record before it is the past (core.present)."""
     def progress(k: int, n: int) -> None:
         if stale():
             raise _Cancelled()
     try:
-        res = core.simulate(sc, progress=progress)
+        if present is None:
+            res = core.simulate(sc, progress=progress)
+        else:
+            res = run_on(from_present(present), steps, progress)
         radii = radii_nu = None
         if sweeps and sc.M <= SWEEP_MAX_FOLLOWERS:
             radii = radius_sweep(sc, SWEEP_R, cancelled=stale)
@@ -84,8 +92,9 @@ def _init_worker(latest: Any, owner: int, owner_started: float | None, forked: b
     orphans.watch_owner(owner, owner_started)
 
 
-def _predict_in_worker(slot: int, gen: int, sc: Scenario, sweeps: bool = True) -> Prediction | None:
-    return predict(sc, lambda: _LATEST[slot] != gen, sweeps)
+def _predict_in_worker(slot: int, gen: int, sc: Scenario, sweeps: bool = True, present: Simulation | None = None,
+                       steps: int | None = None) -> Prediction | None:
+    return predict(sc, lambda: _LATEST[slot] != gen, sweeps, present, steps)
 
 
 def preview_of(sc: Scenario) -> Scenario | None:
@@ -130,13 +139,17 @@ class PredictionPool:
         """gen is the slot's newest request: any older one still running stops at its next period."""
         self._latest[slot] = gen
 
-    def run(self, slot: int, gen: int, sc: Scenario) -> Prediction | None:
-        """Compute gen's prediction in a worker process and wait for it (None: a newer request came)."""
-        return self._ex.submit(_predict_in_worker, slot, gen, sc).result()
+    def run(self, slot: int, gen: int, sc: Scenario, sweeps: bool = True,
+            present: Simulation | None = None) -> Prediction | None:
+        """Compute gen's prediction in a worker process and wait for it (None: a newer request came); sweeps,
+        present: as predict's."""
+        return self._ex.submit(_predict_in_worker, slot, gen, sc, sweeps, present).result()
 
-    def preview(self, slot: int, gen: int, sc: Scenario) -> Prediction | None:
-        """Predict sc (a preview_of: short, no stability curves) in the previews' worker and wait for it."""
-        return self._quick.submit(_predict_in_worker, slot, gen, sc, False).result()
+    def preview(self, slot: int, gen: int, sc: Scenario, present: Simulation | None = None,
+                steps: int | None = None) -> Prediction | None:
+        """Predict sc (a preview_of: short, no stability curves; or steps periods from the present) in the
+        previews' worker and wait for it."""
+        return self._quick.submit(_predict_in_worker, slot, gen, sc, False, present, steps).result()
 
     def analyze(self, sc: Scenario, done: Callable[[Analysis | None, BaseException | None], None]) -> None:
         """core.analysis.analyze(sc) in a worker process; done(analysis, None) or done(None, error) is called
@@ -174,18 +187,21 @@ class Predictor:
                  fail: Callable[[int, BaseException], None],
                  name: str = "predict", pool: PredictionPool | None = None):
         """deliver(gen, result, radii, radii_nu, partial) a finished run, the radius at each SWEEP_R and at each
-        N_u in 1..N (None: too many robots); partial: the first PREVIEW_S s of a long run (in a pool: its
-        preview comes first, the whole run after);
+        N_u in 1..N (None: too many robots); partial: the first PREVIEW_S s of a long run, or the first FIRST_S
+        s from the present (the preview comes first, the whole run after);
         fail(gen, error) a run that raised (both called from this thread);
         pool: worker processes to compute in (None: this thread)."""
         self._deliver = deliver
         self._fail = fail
         self._cv = threading.Condition()
-        self._pending: tuple[int, Scenario] | None = None
+        self._pending: tuple[int, Scenario, Simulation | None] | None = None
         self._gen = 0
         self._closed = False
         self._pool = pool
         self._slot = pool.slot() if pool is not None else None
+        # the stability curves last computed and what they depend on (core.analysis._loop_key): a slot or a
+        # start-pose drag reuses them
+        self._curves: tuple[tuple, np.ndarray | None, np.ndarray | None] | None = None
         self.thread = threading.Thread(target=self._run, name=name, daemon=True)
         self.thread.start()
 
@@ -194,11 +210,13 @@ class Predictor:
         """The worker processes this predictor computes in (None: its own thread)."""
         return self._pool
 
-    def request(self, scenario: Scenario) -> int:
-        """Predict this scenario's run; cancels any older request."""
+    def request(self, scenario: Scenario, present: Simulation | None = None) -> int:
+        """Predict this scenario's run; cancels any older request. present: the live run now, whose scenario is
+        this one (its state is copied at once): predicted from its time and state on (core.present)."""
+        snap = None if present is None else from_present(present)
         with self._cv:
             self._gen += 1
-            self._pending = (self._gen, scenario)
+            self._pending = (self._gen, scenario, snap)
             if self._pool is not None and self._slot is not None:
                 self._pool.mark(self._slot, self._gen)
             self._cv.notify()
@@ -224,25 +242,51 @@ class Predictor:
                     self._cv.wait()
                 if self._closed or self._pending is None:
                     return
-                gen, sc = self._pending
+                gen, sc, present = self._pending
                 self._pending = None
                 slot = self._slot
+            key = _loop_key(sc)
+            known = self._curves is not None and self._curves[0] == key
             try:
-                out = None
-                if self._pool is not None and slot is not None:
-                    try:
-                        short = preview_of(sc)
-                        first = None if short is None else self._pool.preview(slot, gen, short)
-                        if first is not None and not self._stale(gen):
-                            self._deliver(gen, first[0], None, None, True)
-                        out = self._pool.run(slot, gen, sc)
-                    except BrokenProcessPool:      # a worker died (killed, out of memory): go on in this thread
-                        self._pool = None
-                if self._pool is None or slot is None:
-                    out = predict(sc, partial(self._stale, gen))
+                out = self._compute(gen, sc, present, slot, not known)
             except Exception as e:   # a failed prediction never ends the session
                 if not self._stale(gen):
                     self._fail(gen, e)
                 continue
-            if out is not None and not self._stale(gen):
-                self._deliver(gen, *out, False)
+            if out is None or self._stale(gen):
+                continue
+            if known and self._curves is not None:
+                out = (out[0], self._curves[1], self._curves[2])
+            else:
+                self._curves = (key, out[1], out[2])
+            self._deliver(gen, *out, False)
+
+    def _first(self, gen: int, sc: Scenario, present: Simulation | None, slot: int | None) -> Prediction | None:
+        """The part of gen's run drawn first: FIRST_S s from the present, or a long run's first PREVIEW_S s."""
+        if present is not None:
+            steps = max(1, round(FIRST_S / sc.T))
+            if present.k + steps >= sc.steps:
+                return None
+            if self._pool is not None and slot is not None:
+                return self._pool.preview(slot, gen, sc, present, steps)
+            return predict(sc, partial(self._stale, gen), False, present, steps)
+        short = preview_of(sc)
+        if short is None or self._pool is None or slot is None:
+            return None
+        return self._pool.preview(slot, gen, short)
+
+    def _compute(self, gen: int, sc: Scenario, present: Simulation | None, slot: int | None,
+                 sweeps: bool) -> Prediction | None:
+        """gen's preview (delivered here) then its whole prediction (returned; None: stale)."""
+        if self._pool is not None and slot is not None:
+            try:
+                first = self._first(gen, sc, present, slot)
+                if first is not None and not self._stale(gen):
+                    self._deliver(gen, first[0], None, None, True)
+                return self._pool.run(slot, gen, sc, sweeps, present)
+            except BrokenProcessPool:      # a worker died (killed, out of memory): go on in this thread
+                self._pool = None
+        first = self._first(gen, sc, present, None)
+        if first is not None and not self._stale(gen):
+            self._deliver(gen, first[0], None, None, True)
+        return predict(sc, partial(self._stale, gen), sweeps, present)

@@ -30,6 +30,14 @@ def new_run(s: Session) -> None:
     s._dirty |= {"scene", "plots", "status"}
 
 
+def restart(s: Session) -> None:
+    """A fresh run at t = 0 (Reset, or Play / Step after the end): the prediction drawn was from an old run's
+    present, so the design is predicted again from t = 0."""
+    s.new_run()
+    if s.pred_from_present:
+        s.request_prediction()
+
+
 def changed_live(s: Session) -> None:
     """The design changed under a running run: what was said about the old design no longer holds."""
     if s.message:
@@ -65,7 +73,7 @@ def play(s: Session, _: it.Play) -> None:
         if s.live.sim.stopped:
             s.notify("Run stopped", "This run diverged; press Reset to start again.", color="orange")
             return
-        s.new_run()
+        restart(s)
     if s._diverging:        # the user asked to watch: the run goes on until the engine stops it
         s.live.watching = True
     else:
@@ -91,7 +99,7 @@ def step(s: Session, _: it.Step) -> None:
     s.player.stop()
     sim = s.live.sim
     if sim.done and not sim.stopped:
-        s.new_run()
+        restart(s)
     s.view.scrub_t = None
     if s.live.sim.done:
         return
@@ -107,7 +115,7 @@ def step(s: Session, _: it.Step) -> None:
 def reset(s: Session, _: it.Reset) -> None:
     s.player.stop()
     s.view.scrub_t = None
-    s.new_run()
+    restart(s)
     designing.show_design(s)
 
 

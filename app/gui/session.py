@@ -73,6 +73,7 @@ class Session:
         self.ghost: Result | None = None                   # a kept predicted run, compared with
         self._drag_end: tuple[int, float] | None = None     # (generation, perf_counter at the drag's end)
         self._last_pred = 0.0
+        self.pred_from_present = False          # the last prediction asked for starts at the live run's present
         self._observers: list[Callable[[it.Intent], None]] = []
         self._dirty = {"scene", "plots", "status"}
         self._q: queue.Queue[it.Intent] = queue.Queue()
@@ -313,7 +314,9 @@ class Session:
     def request_prediction(self) -> int:
         """Re-simulate the current design in the background; returns the request's generation."""
         self._last_pred = time.perf_counter()
-        self.pred_gen_requested = self.predictor.request(self.scenario)
+        sim = self.live.sim
+        self.pred_from_present = 0 < sim.k and not sim.done      # the record is the past (issue 25)
+        self.pred_gen_requested = self.predictor.request(self.scenario, sim if self.pred_from_present else None)
         self.views.panels.analysis.show_computing()
         return self.pred_gen_requested
 

@@ -95,7 +95,7 @@ class AnalysisPanel:
         """The predicted run's verdict and key figures (partial: of its first part, the whole run follows)."""
         if partial:
             set_if_changed(self.prediction, "content", f"#### Predicted run (thin lines)\n*The first "
-                           f"{res.scenario.duration:g} s are drawn; the whole run is being computed…*")
+                           f"{res.t[-1] - res.t[0]:g} s are drawn; the whole run is being computed…*")
             return
         try:
             summ = metrics.summarize(res)
