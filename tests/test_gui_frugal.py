@@ -187,11 +187,11 @@ def test_prediction_pool_runs_only_the_newest_request(paper):
         runs_in_flight = []
         real_run = pool.run
 
-        def counted(slot, gen, sc):
+        def counted(slot, gen, sc, *more):           # more: sweeps, present (issue 25)
             runs_in_flight.append(1)
             assert len(runs_in_flight) == 1            # never two of one session at once
             try:
-                return real_run(slot, gen, sc)
+                return real_run(slot, gen, sc, *more)
             finally:
                 runs_in_flight.pop()
         pool.run = counted                             # type: ignore[method-assign]
