@@ -144,7 +144,8 @@ SLOW = ("test_classroom.py", "test_orphans.py", "test_packaging.py", "test_soak.
         "test_cli.py::test_serve_validates_preset_first", "test_cli.py::test_writers_handle_1000_followers",
         "test_sweep.py::test_scheduler_that_does_not_answer")
 # timing-sensitive (their budgets assume the machine is not also running other tests) or heavy on it
-SERIAL = ("test_classroom.py", "test_orphans.py", "test_load.py", "test_soak.py",
+# (test_classroom.py asserts behaviour only, with generous waits: it runs beside the others, issue 25)
+SERIAL = ("test_orphans.py", "test_load.py", "test_soak.py",
           "test_gui_session.py::test_prediction_generation_drops_stale")     # failed once beside other tests
 BROWSER_FIXTURES = {"browser", "tab"}
 
