@@ -504,7 +504,13 @@ def main(argv=None) -> int:
                     help="--classroom N: a lecture (serve --lecture) watched by N viewers instead of N sessions")
     ap.add_argument("--drag-every", type=int, default=4, metavar="J",
                     help="--classroom: every J-th student also drags a slot (default 4; 0: nobody drags)")
+    ap.add_argument("--redraw", type=SESSIONS, metavar="N[,N...]",
+                    help="measure drag -> redraw server-side on N sessions instead (app.redraw_bench; with "
+                         "--seconds, --warm-up, --drag-every)")
     a = ap.parse_args(argv)
+    if a.redraw:
+        from app.redraw_bench import redraw_main
+        return redraw_main(a.redraw, a.seconds, a.warm_up, max(1, a.drag_every))
     if a.classroom:
         if not all(1 <= k <= 64 for k in a.processes) or a.warm_up < 0 or a.drag_every < 0:
             ap.error("--processes must be 1 to 64, --warm-up and --drag-every >= 0")

@@ -191,8 +191,10 @@ def _drag(s: Session, key: tuple[str, int | None], i: it.SlotDrag | it.StartDrag
         return
     if i.phase == "end":
         s._drag_end = (s.request_prediction(), i.t_event)
+        s._redraw_wait.append((s.pred_gen_requested, i.t_event))
     elif time.perf_counter() - s._last_pred >= PRED_DRAG_INTERVAL:
-        s.request_prediction()
+        s._redraw_wait.append((s.request_prediction(), i.t_event))
+    del s._redraw_wait[:-100]                                     # bounded, should predictions keep failing
 
 
 def _slot_drag(s: Session, i: it.SlotDrag) -> None:

@@ -16,6 +16,7 @@ import sys
 import threading
 import time
 import traceback
+from collections import deque
 from collections.abc import Callable
 from functools import partial
 from typing import Any, Literal
@@ -74,6 +75,10 @@ class Session:
         self._drag_end: tuple[int, float] | None = None     # (generation, perf_counter at the drag's end)
         self._last_pred = 0.0
         self.pred_from_present = False          # the last prediction asked for starts at the live run's present
+        # drag -> redraw (issue 25): (gen, perf_counter() when the drag message came) of drags waiting for a
+        # prediction update, and the s from such a message to the first update drawn after it
+        self._redraw_wait: list[tuple[int, float]] = []
+        self.redraws: deque[float] = deque(maxlen=10_000)
         self._observers: list[Callable[[it.Intent], None]] = []
         self._dirty = {"scene", "plots", "status"}
         self._q: queue.Queue[it.Intent] = queue.Queue()
@@ -325,6 +330,10 @@ class Session:
             return
         self.views.show_prediction(i.result, self.view.show["prediction"], i.partial)
         self.pred_gen_drawn = i.gen
+        if self._redraw_wait:
+            now = time.perf_counter()
+            self.redraws.extend(now - t for g, t in self._redraw_wait if g <= i.gen)
+            self._redraw_wait = [(g, t) for g, t in self._redraw_wait if g > i.gen]
         if not i.partial:                 # a preview draws the lines; the curve and the kept run wait for all
             self.views.panels.analysis.show_stability(i.radii, i.radii_nu, self.scenario)
             self.pred_result = i.result
