@@ -5,11 +5,11 @@ import time
 import types
 
 import pytest
+from conftest import PRESETS
 
 import core
 from app.gui import intents as it
 from app.redraw_bench import CORES_TARGET, KBS_TARGET, redraw_table
-from conftest import PRESETS
 
 
 def test_a_drag_end_is_timed_from_its_message_to_the_first_prediction_drawn_after_it(monkeypatch):
