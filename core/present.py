@@ -20,7 +20,7 @@ def from_present(sim: Simulation) -> Simulation:
     new.safety = copy.deepcopy(sim.safety)
     new.poses, new.leader = sim.poses.copy(), sim.leader.copy()
     left = max(sim.scenario.steps - sim.k, 0) + 1
-    new._rec = {k: Ring(left, True) for k in sim._rec}
+    new._rec = {k: Ring(min(left, 64), True) for k in sim._rec}      # grows: small to send to a worker
     new._whole = False                 # the network's per-period log is the live run's, not a prediction's
     new._keep_network_log()
     new.wall_time = 0.0
