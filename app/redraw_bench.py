@@ -23,13 +23,17 @@ CORES_TARGET, KBS_TARGET = 0.03, 150.0   # per active session
 
 
 def _serve_child(preset: str, conn: Any) -> None:
-    """In the designer's process: serve, send the port, and on 'stop' send every session's redraws (s)."""
+    """In the designer's process: serve, send the port; on 'report' send every session's redraws (s) once none
+    waits (at most 120 s); on 'stop' stop."""
     from app.gui import serve
     from app.gui.server import Designer
     d = serve(preset, port=0, block=False)
     assert isinstance(d, Designer)          # one process (processes=1)
     conn.send(d.port)
     conn.recv()
+    end = time.monotonic() + 120.0          # the drags still waiting for their redraw are counted too
+    while any(s._redraw_wait for s in list(d.sessions.values())) and time.monotonic() < end:
+        time.sleep(0.05)
     conn.send([x for s in list(d.sessions.values()) for x in s.redraws])
     conn.recv()
     d.stop()
@@ -92,7 +96,7 @@ def measure(n: int, seconds: float = 30.0, warm_t: float = 150.0, drag_every: in
 
             def collect() -> list[float]:
                 here.send("report")
-                return here.recv() if here.poll(timeout) else []
+                return here.recv() if here.poll(timeout + 120.0) else []
             row = asyncio.run(_classroom(f"ws://127.0.0.1:{port}", n, seconds, warm_t, proc.pid, drag_every, timeout,
                                          collect))
             lat = row.pop("lat")
