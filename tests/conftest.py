@@ -142,7 +142,9 @@ SLOW = ("test_classroom.py", "test_orphans.py", "test_packaging.py", "test_soak.
         "test_security.py::test_cli_other_host_only_when_asked_and_warns",
         "test_cli.py::test_paper_run_summary_is_strict_json", "test_cli.py::test_unknown_command_and_missing_argument",
         "test_cli.py::test_serve_validates_preset_first", "test_cli.py::test_writers_handle_1000_followers",
-        "test_sweep.py::test_scheduler_that_does_not_answer")
+        "test_sweep.py::test_scheduler_that_does_not_answer",
+        # issue 25: a session plays a whole run, out of the developer's loop
+        "test_present.py::test_session_predicts_from_the_present_then_from_zero_after_reset")
 # timing-sensitive (their budgets assume the machine is not also running other tests) or heavy on it
 # (test_classroom.py asserts behaviour only, with generous waits: it runs beside the others, issue 25)
 SERIAL = ("test_orphans.py", "test_load.py", "test_soak.py",
