@@ -11,32 +11,17 @@ per session.
 from __future__ import annotations
 
 import asyncio
+import json
 import math
-import multiprocessing as mp
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from typing import Any
 
 REDRAW_TARGETS = {1: 0.05, 15: 0.1}      # s: drag -> redraw p95 on one session, and with 15 (issue 25)
 CORES_TARGET, KBS_TARGET = 0.03, 150.0   # per active session
-
-
-def _serve_child(preset: str, conn: Any) -> None:
-    """In the designer's process: serve, send the port; on 'report' send every session's redraws (s) once none
-    waits (at most 120 s); on 'stop' stop."""
-    from app.gui import serve
-    from app.gui.server import Designer
-    d = serve(preset, port=0, block=False)
-    assert isinstance(d, Designer)          # one process (processes=1)
-    conn.send(d.port)
-    conn.recv()
-    end = time.monotonic() + 120.0          # the drags still waiting for their redraw are counted too
-    while any(s._redraw_wait for s in list(d.sessions.values())) and time.monotonic() < end:
-        time.sleep(0.05)
-    conn.send([x for s in list(d.sessions.values()) for x in s.redraws])
-    conn.recv()
-    d.stop()
 
 
 async def _drags(s: Any, until: float) -> None:
@@ -83,27 +68,34 @@ def measure(n: int, seconds: float = 30.0, warm_t: float = 150.0, drag_every: in
     from .classroom import classroom_preset, percentile
     with tempfile.TemporaryDirectory() as tmp:
         preset = classroom_preset(warm_t + 3 * seconds + 120.0, tmp)
-        ctx = mp.get_context("spawn")
-        here, there = ctx.Pipe()
-        proc = ctx.Process(target=_serve_child, args=(preset, there), name="redraw-bench-designer")
-        proc.start()
+        proc = subprocess.Popen([sys.executable, "-m", "app.gui.redraw_probe", preset], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, text=True, bufsize=1)
+        assert proc.stdin is not None and proc.stdout is not None
         try:
-            if not here.poll(timeout):
+            line = proc.stdout.readline()
+            while line and not line.startswith("port "):
+                line = proc.stdout.readline()
+            if not line:
                 raise RuntimeError("the designer did not start")
-            port = here.recv()
-            assert proc.pid is not None
+            port = int(line.split()[1])
             load0 = os.getloadavg()[0]
 
             def collect() -> list[float]:
-                here.send("report")
-                return here.recv() if here.poll(timeout + 120.0) else []
+                assert proc.stdin is not None and proc.stdout is not None
+                proc.stdin.write("report\n")
+                out = proc.stdout.readline()
+                while out and not out.startswith("["):
+                    out = proc.stdout.readline()
+                return json.loads(out) if out else []
             row = asyncio.run(_classroom(f"ws://127.0.0.1:{port}", n, seconds, warm_t, proc.pid, drag_every, timeout,
                                          collect))
             lat = row.pop("lat")
         finally:
-            here.send("stop")
-            proc.join(30)
-            if proc.is_alive():
+            try:
+                proc.stdin.write("stop\n")
+                proc.stdin.close()
+                proc.wait(30)
+            except Exception:
                 proc.kill()
     return {**row, "redraws": len(lat), "redraw_p50_s": percentile(lat, 50), "redraw_p95_s": percentile(lat, 95),
             "redraw_target_s": REDRAW_TARGETS.get(n), "load_1min": [load0, os.getloadavg()[0]]}
