@@ -45,6 +45,9 @@ def main(argv=None) -> int:
     ap = _parser()
     a = ap.parse_args(argv)
     setup_logging(verbose=a.verbose, quiet=a.quiet)
+    if a.redraw:
+        from .redraw import redraw_main
+        return redraw_main(a.redraw, a.seconds, a.warm_up, max(1, a.drag_every))
     if a.classroom:
         if not all(1 <= k <= 64 for k in a.processes) or a.warm_up < 0 or a.drag_every < 0:
             ap.error("--processes must be 1 to 64, --warm-up and --drag-every >= 0")
@@ -117,6 +120,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="--classroom N: a lecture (serve --lecture) watched by N viewers instead of N sessions")
     ap.add_argument("--drag-every", type=int, default=4, metavar="J",
                     help="--classroom: every J-th student also drags a slot (default 4; 0: nobody drags)")
+    ap.add_argument("--redraw", type=SESSIONS, metavar="N[,N...]",
+                    help="measure drag -> redraw server-side on N sessions instead (with --seconds, --warm-up, "
+                         "--drag-every)")
     add_log_arguments(ap)
     return ap
 

@@ -15,6 +15,11 @@ import logging
 import queue
 import threading
 import time
+<<<<<<< HEAD
+=======
+import traceback
+from collections import deque
+>>>>>>> h25
 from collections.abc import Callable
 from functools import partial
 from typing import Any, Literal
@@ -74,6 +79,11 @@ class Session:
         self.ghost: Result | None = None                   # a kept predicted run, compared with
         self._drag_end: tuple[int, float] | None = None     # (generation, perf_counter at the drag's end)
         self._last_pred = 0.0
+        self.pred_from_present = False          # the last prediction asked for starts at the live run's present
+        # drag -> redraw (issue 25): (gen, perf_counter() when the drag message came) of drags waiting for a
+        # prediction update, and the s from such a message to the first update drawn after it
+        self._redraw_wait: list[tuple[int, float]] = []
+        self.redraws: deque[float] = deque(maxlen=10_000)
         self._observers: list[Callable[[it.Intent], None]] = []
         self._dirty = {"scene", "plots", "status"}
         self._q: queue.Queue[it.Intent] = queue.Queue()
@@ -313,7 +323,9 @@ class Session:
     def request_prediction(self) -> int:
         """Re-simulate the current design in the background; returns the request's generation."""
         self._last_pred = time.perf_counter()
-        self.pred_gen_requested = self.predictor.request(self.scenario)
+        sim = self.live.sim
+        self.pred_from_present = 0 < sim.k and not sim.done      # the record is the past (issue 25)
+        self.pred_gen_requested = self.predictor.request(self.scenario, sim if self.pred_from_present else None)
         self.views.panels.analysis.show_computing()
         return self.pred_gen_requested
 
@@ -322,6 +334,10 @@ class Session:
             return
         self.views.show_prediction(i.result, self.view.show["prediction"], i.partial)
         self.pred_gen_drawn = i.gen
+        if self._redraw_wait:
+            now = time.perf_counter()
+            self.redraws.extend(now - t for g, t in self._redraw_wait if g <= i.gen)
+            self._redraw_wait = [(g, t) for g, t in self._redraw_wait if g > i.gen]
         if not i.partial:                 # a preview draws the lines; the curve and the kept run wait for all
             self.views.panels.analysis.show_stability(i.radii, i.radii_nu, self.scenario)
             self.pred_result = i.result
