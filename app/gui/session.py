@@ -15,11 +15,7 @@ import logging
 import queue
 import threading
 import time
-<<<<<<< HEAD
-=======
-import traceback
 from collections import deque
->>>>>>> h25
 from collections.abc import Callable
 from functools import partial
 from typing import Any, Literal
