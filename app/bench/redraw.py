@@ -39,8 +39,8 @@ async def _drags(s: Any, until: float) -> None:
 async def _classroom(url: str, n: int, seconds: float, warm_t: float, pid: int, drag_every: int,
                      timeout: float, collect: Any) -> dict[str, Any]:
     """The students' part; collect() returns the sessions' redraws (s), called while they are still open."""
-    from .classroom import _cpu_seconds, warm_up
-    from .page_client import Student
+    from app.classroom.load import _cpu_seconds, warm_up
+    from app.classroom.page_client import Student
     students = [Student(url, i) for i in range(n)]
     for s in students:
         await s.connect(timeout)
@@ -65,7 +65,7 @@ async def _classroom(url: str, n: int, seconds: float, warm_t: float, pid: int, 
 def measure(n: int, seconds: float = 30.0, warm_t: float = 150.0, drag_every: int = 4,
             timeout: float = 180.0) -> dict[str, Any]:
     """One classroom of n sessions (see the module docstring): p50 / p95 drag -> redraw (s), cores, kB/s."""
-    from .classroom import classroom_preset, percentile
+    from app.classroom.load import classroom_preset, percentile
     with tempfile.TemporaryDirectory() as tmp:
         preset = classroom_preset(warm_t + 3 * seconds + 120.0, tmp)
         proc = subprocess.Popen([sys.executable, "-m", "app.gui.redraw_probe", preset], stdin=subprocess.PIPE,
@@ -107,7 +107,7 @@ def _met(v: float | None, target: float | None) -> str:
 
 def redraw_table(rows: list[dict[str, Any]]) -> str:
     """The figures beside their targets, one row per classroom."""
-    from .bench import table
+    from .tables import table
     body = [{**r, "met_redraw": _met(r["redraw_p95_s"], r["redraw_target_s"]),
              "met_cores": _met(r["cores_per_session"], CORES_TARGET),
              "met_kbs": _met(r["kB_s_per_dragging_session"], KBS_TARGET),
