@@ -8,7 +8,8 @@
   no-spanning-tree.json, leader-straight.json;
 - robots with bodies (docs/SAFETY.md): paper-bodies.json and paper-bodies-no-avoid.json (an obstacle on
   R1's slot when the leader passes the top of its circle), swap-four.json (four followers each start in
-  another one's slot), squeeze-two-obstacles.json (the forming pentagon passes between two discs).
+  another one's slot), squeeze-two-obstacles.json (the forming pentagon passes between two discs),
+  crowd-grid-36.json (a 6x6 grid that must pass through itself, real robot limits; issue 21).
 
 Grid presets: slots on a square grid 0.3 m apart centred on the leader, robots started near their
 slots with small deterministic offsets (at most 5 cm, 0.1 rad), the paper's weights, 'exchange'.
@@ -184,6 +185,37 @@ def swap_four() -> dict:
     return p
 
 
+CROWD_LIMITS = {"v_max": 1.0, "v_min": -1.0, "omega_max": 2.0, "dv_max": 0.5, "domega_max": 1.0, "e_max": 10.0}
+
+
+def crowd_grid(n: int = 6, spacing: float = 0.5, turn_deg: float = 45.0) -> dict:
+    """n x n followers whose slots are a square grid (spacing m) around the leader; they start on the same
+    grid turned by turn_deg about the leader, so the paths to the slots cross each other at angles. Not
+    head-on: the filter is speed-only, and two robots driving straight at each other can only stop."""
+    p = paper()
+    L = p["leader"]["pose"]
+    M = n * n
+    slots = grid_offsets(M, spacing)
+    a = math.radians(turn_deg)
+    p["name"] = f"Crowd: a {n}x{n} grid turns through itself"
+    p["description"] = (
+        f"{M} followers with bodies of radius 0.1 m and the limits of a real robot (|v| <= 1 m/s, |omega| <= "
+        f"2 rad/s, speed changes <= 0.5 m/s per period). Their slots are a {n}x{n} grid {spacing:g} m apart "
+        f"around the leader; they start on the same grid turned by {turn_deg:g} degrees, so every robot must "
+        "pass through the crowd, and the paths cross at angles, as in a real crowd (not head-on: the filter "
+        "only changes speeds, and two robots driving straight at each other could only stop). Binary-tree "
+        "graph. Avoidance is on (joint QP, gamma 0.3: gaps close at most 70% per period): no contact begins "
+        "during the run and it settles as fast as without bodies. Turn 'avoid' off to see about 20 pairs touch.")
+    p["followers"] = [{"pose": [_r(L[0] + math.cos(a) * x - math.sin(a) * y),
+                                _r(L[1] + math.sin(a) * x + math.cos(a) * y), 0.0], "offset": [x, y]}
+                      for x, y in slots]
+    p["graph"] = {"edges": tree_edges(M), "B": [1] + [0] * (M - 1)}
+    p["limits"] = dict(CROWD_LIMITS)
+    p["duration"] = 40.0
+    p["safety"] = {"radius": 0.1, "avoid": True, "gamma": 0.3}
+    return p
+
+
 def safety_presets() -> dict[str, dict]:
     bodies = ("Robots as discs of radius 0.05 m (the paper's case). The leader and R2 start 0.3 m apart and "
               "pass within 0.019 m of each other at t = 0.2 s, and an obstacle (radius 0.08 m) sits on R1's slot "
@@ -198,6 +230,7 @@ def safety_presets() -> dict[str, dict]:
             "and the leader touch at the start and R1 drives through the obstacle. Compare with paper-bodies.",
             {"safety": {"radius": BODY, "avoid": False, "obstacles": [R1_OBSTACLE]}}),
         "swap-four.json": swap_four(),
+        "crowd-grid-36.json": crowd_grid(),
         "squeeze-two-obstacles.json": {**variant(
             "Squeeze between two obstacles", "The paper's pentagon, bodies of radius 0.05 m, and two discs "
             "(radius 0.1 m) on either side of the formation's path at t = 5 s, 0.02 m outside the formed "

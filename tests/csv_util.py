@@ -18,3 +18,9 @@ def csv_contacts(text: str, r: float) -> dict:
         for a, b in zip(*np.nonzero(np.triu(D < 2 * r, 1)), strict=True):
             out.setdefault((names[a], names[b]), k)
     return out
+
+
+def csv_speeds(text: str) -> np.ndarray:
+    """The v column of trajectory.csv's follower rows (the leader's row is 'L'; the last sample has no input,
+    its cells are blank), m/s."""
+    return np.array([float(r["v"]) for r in csv.DictReader(io.StringIO(text)) if r["robot"] != "L" and r["v"]])

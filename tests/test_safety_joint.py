@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from csv_util import csv_contacts
+from csv_util import csv_contacts, csv_speeds
 
 import core.safety as safety
 from core import load_preset, scenario_from_dict, simulate
@@ -188,7 +188,9 @@ def test_tree_100_no_contact_begins_after_the_start_and_it_settles_in_time(monke
     seen = spy_filter(monkeypatch)
     on = simulate(base.with_preset_changes(safety={"radius": 0.1, "avoid": True}))
     assert within_limits(seen, base) > 50
-    found = csv_contacts(trajectory_csv(on), 0.1)
+    text = trajectory_csv(on)
+    found = csv_contacts(text, 0.1)
+    assert (np.abs(csv_speeds(text)) <= base.v_max + 1e-9).all()     # the rows the user gets keep the limits
     assert found and set(found.values()) == {0}, found            # every contact is there at t = 0
     assert ("L", "R45") in found
     s = summarize(on)
