@@ -289,16 +289,19 @@ def sweep_speedup(n_r, repeats, workers=None):
 
 
 def _stepped(sc, steps):
-    """Median step time (ms) over `steps` steps after an untimed first one, and the Simulation."""
+    """Median step time (ms) over `steps` steps after an untimed first one, the Simulation, and the median
+    CPU time of this process per step (ms): on a loaded machine a longer step is preempted more often, so
+    wall-clock ratios overstate it; CPU time does not."""
     sim = core.Simulation(sc)
     sim.step()
-    times = []
+    times, cpu = [], []
     for _ in range(steps):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         if sim.step() is None:
             break
         times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times), sim
+        cpu.append(time.process_time() - c0)
+    return 1e3 * statistics.median(times), sim, 1e3 * statistics.median(cpu)
 
 
 def avoidance(repeats, sizes):
@@ -312,6 +315,7 @@ def avoidance(repeats, sizes):
         t, r = _median_time(lambda sc=sc: core.Simulation(sc).run(), repeats)
         sf = summarize(r)["safety"]
         rows.append({"case": label, "M": sc.M, "per_step_ms": 1e3 * t / r.steps, "run_s": t, "start_contacts": 0,
+                     "cpu_ms": None, "target": None,
                      "contacts": sf["collisions"] + sf["obstacle_hits"], "min_gap_m": sf["min_pair_distance"],
                      "avoided_steps": int(r.avoided.any(axis=1).sum()), "max_slack_m": float(r.slack.max())})
     for M in sizes:
@@ -327,11 +331,12 @@ def avoidance(repeats, sizes):
                               safety={"radius": 0.1, "avoid": True})),
                           (f"tree-{M}, radius 0.1, avoid on, each robot alone", plain.with_preset_changes(
                               safety={"radius": 0.1, "avoid": True, "solve": "each"}))):
-            ms, sim = _stepped(sc, steps)
+            ms, sim, cpu = _stepped(sc, steps)
             r = sim.result()
             sf = summarize(r)["safety"]
             start = summarize(core.Simulation(sc).result())["safety"]
-            rows.append({"case": label, "M": M, "per_step_ms": ms, "run_s": None,
+            rows.append({"case": label, "M": M, "per_step_ms": ms, "run_s": None, "cpu_ms": cpu,
+                         "target": "<= 2" if label.endswith("avoid on") else None,
                          "start_contacts": start["collisions"] + start["obstacle_hits"],
                          "contacts": sf["collisions"] + sf["obstacle_hits"], "min_gap_m": sf["min_pair_distance"],
                          "avoided_steps": int(r.avoided.any(axis=1).sum()), "max_slack_m": float(r.slack.max())})
@@ -339,17 +344,20 @@ def avoidance(repeats, sizes):
 
 
 def _with_ratio(rows):
-    """Each row's per-step time over its group's first row (the same design without a safety section)."""
-    base = None
+    """Each row's per-step time (wall clock and CPU) over its group's first row (the same design without a
+    safety section)."""
+    base = cbase = None
     for row in rows:
         if "no safety section" in row["case"]:
-            base = row["per_step_ms"]
+            base, cbase = row["per_step_ms"], row.get("cpu_ms")
         row["ratio"] = row["per_step_ms"] / base if base else None
+        row["cpu_ratio"] = row["cpu_ms"] / cbase if row.get("cpu_ms") is not None and cbase else None
     return rows
 
 
 AVOIDANCE_COLUMNS = [("case", "case"), ("M", "M"), ("per_step_ms", "per step [ms]"),
-                     ("ratio", "vs no section"), ("start_contacts", "in contact at t=0"), ("contacts", "contacts"),
+                     ("ratio", "vs no section"), ("cpu_ms", "CPU per step [ms]"), ("cpu_ratio", "CPU vs no section"),
+                     ("target", "target"), ("start_contacts", "in contact at t=0"), ("contacts", "contacts"),
                      ("min_gap_m", "closest centres [m]"), ("avoided_steps", "steps filtered"),
                      ("max_slack_m", "max slack [m]")]
 

@@ -26,12 +26,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import kernels
+from . import kernels, safety_joint, safety_kernels
 from .model import unicycle_step
 from .qp import QP, kkt_residual
 from .safety_joint import joint_dv
 from .safety_rows import LEADER, OBSTACLE, _Near
-from .solvers import gpnn_factor, gpnn_solve, solve_exact
+from .solvers import STEP, gpnn_factor, gpnn_solve, solve_exact
 
 SLACK_WEIGHT = 100.0  # rho: slack s (m/s) costs rho s^2 against dv^2; larger makes the GPNN crawl (rows turn parallel)
 LINEARISATIONS = 3    # passes of the joint filter, each linearising the rows at the last pass's speeds
@@ -221,9 +221,10 @@ class SafetyFilter:
             vb = max(abs(self.sc.v_L), float(np.abs(v_hat).max(initial=0.0)) + self.sc.dv_max)
         return self.near(poses, leader, omega, vb).rows_at(poses, v_hat)
 
-    def near(self, poses, leader, omega, vb: float) -> _Near:
+    def near(self, poses, leader, omega, vb: float, lazy: bool = False) -> _Near:
         """The part of this period's rows that does not depend on the speeds: the pairs and obstacles
-        within reach (a KD-tree), their bounds D and the arcs g. vb m/s: the fastest any robot can move."""
+        within reach (a KD-tree), their bounds D and the arcs g. vb m/s: the fastest any robot can move.
+        lazy: the pairs' D are left to _Near.within's compiled pass (when numba is there)."""
         sc, spec = self.sc, self.spec
         T, M, r = sc.T, sc.M, spec.radius
         g = _arc(poses, omega, T)
@@ -234,7 +235,8 @@ class SafetyFilter:
         e = np.zeros(0, dtype=np.intp)
         i, j = (pr[:, 0], pr[:, 1]) if len(pr) else (e, e)
         dmin = 2 * r
-        D = dmin + (1 - spec.gamma) * (np.hypot(*(p_now[i] - p_now[j]).T) - dmin)
+        lazy = lazy and safety_kernels.pairs_within is not None
+        D = None if lazy else dmin + (1 - spec.gamma) * (np.hypot(*(p_now[i] - p_now[j]).T) - dmin)
         ii, oo = e, e
         if len(spec.radii):
             gap = np.hypot(*(poses[:, None, :2] - spec.centers[None]).transpose(2, 0, 1)) - spec.radii - r
@@ -242,7 +244,7 @@ class SafetyFilter:
         c = spec.centers[oo]
         touch = spec.radii[oo] + r
         Do = touch + (1 - spec.gamma) * (np.hypot(*(p_now[ii] - c).T) - touch)
-        return _Near(M, g, p_now, lead, i, j, D, ii, c, Do)
+        return _Near(M, g, p_now, lead, i, j, D, ii, c, Do, dmin, 1 - spec.gamma)
 
     def qp(self, slot, a, b, lo, hi, slack: bool) -> QP:
         """The batch of safety QPs (one per robot in lo/hi (n,), dv's bounds) from the separation rows
@@ -282,6 +284,22 @@ class SafetyFilter:
             x, y = sol.x, sol.y
         info.residual = max(info.residual, float(kkt_residual(qp, x, y).max(initial=0.0)))
         return x
+
+    def _compiled(self, info: FilterInfo):
+        """solve_clusters' compiled twin with the GPNN (core.safety_kernels.clusters), counting into info;
+        None (the numpy reference) without numba or with the solver method 'exact'."""
+        sc = self.sc
+        if sc.method != "gpnn" or safety_kernels.clusters is None:
+            return None
+
+        def clusters(M, i, j, ai, aj, b, lo, hi):
+            dv, s, lab, size, it, res = safety_kernels.clusters(
+                M, i, j, ai, aj, b, lo, hi, safety_joint.SLACK_WEIGHT, safety_joint.SLACK_PRICE, STEP, sc.solver_tol,
+                sc.max_iter)
+            info.iterations += int(it)
+            info.residual = max(info.residual, float(res))
+            return dv, s, lab, size
+        return clusters
 
     def filter(self, poses, leader, v_hat, omega, v_prev=None) -> tuple[np.ndarray, FilterInfo]:
         """The applied speeds (M,) m/s for the planned (v_hat, omega), and what the filter did.
@@ -350,7 +368,7 @@ class SafetyFilter:
         # the fastest a robot can move: within dv_max of its plan or of its last speed (the bounds above)
         vb = max(abs(sc.v_L), float(np.maximum(np.abs(v_hat), np.abs(base)).max(initial=0.0)) + sc.dv_max)
         v, out = v_hat, None
-        near = self.near(poses, leader, omega, vb)      # the passes differ only in the speeds
+        near = self.near(poses, leader, omega, vb, lazy=True)     # the passes differ only in the speeds
         info.rows = len(near.i) + len(near.ii)
         near = near.within(poses, v_hat, np.maximum(-lo, hi))   # a pass's speeds stay within lo..hi of the plan
         for k in range(LINEARISATIONS):
@@ -360,7 +378,7 @@ class SafetyFilter:
                     return v_hat, info      # nobody near enough to need more than their plan: exactly the plan
             d = v - v_hat                   # the rows in dv from the plan
             b = b + ai * d[i] + np.where(j >= 0, aj * d[np.maximum(j, 0)], 0.0)
-            step = joint_dv(lambda qp: self._solve(qp, info), sc.M, i, j, ai, aj, b, lo, hi)
+            step = joint_dv(lambda qp: self._solve(qp, info), sc.M, i, j, ai, aj, b, lo, hi, self._compiled(info))
             if out is not None and step.slack > 0 and out.slack == 0:
                 break                       # the last pass met its rows without slack: keep that one
             out, v_new = step, v_hat + step.dv

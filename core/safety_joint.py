@@ -150,16 +150,20 @@ def solve_clusters(solve, M: int, i, j, ai, aj, b, lo, hi):
     return dv, s, lab, size
 
 
-def joint_dv(solve, M: int, i, j, ai, aj, b, lo, hi) -> JointOutcome:
+def joint_dv(solve, M: int, i, j, ai, aj, b, lo, hi, clusters=None) -> JointOutcome:
     """The joint filter's speed changes for all of a period's rows (i, j, ai, aj, b): the working set of
-    the rows that bind, grown by the rows its solution breaks (module docstring)."""
+    the rows that bind, grown by the rows its solution breaks (module docstring). clusters: solve_clusters'
+    compiled twin, (M, i, j, ai, aj, b, lo, hi) -> (dv, s, labels, sizes) (None: solve_clusters with solve)."""
     jj = np.maximum(j, 0)
     aj = np.where(j >= 0, aj, 0.0)
     b = b + MARGIN
     work = b > 0
     for rnd in range(1, ROUNDS + 1):  # noqa: B007 (the round count is reported)
         w = np.flatnonzero(work)
-        dv, s, lab, size = solve_clusters(solve, M, i[w], j[w], ai[w], aj[w], b[w], lo, hi)
+        if clusters is None:
+            dv, s, lab, size = solve_clusters(solve, M, i[w], j[w], ai[w], aj[w], b[w], lo, hi)
+        else:
+            dv, s, lab, size = clusters(M, i[w], j[w], ai[w], aj[w], b[w], lo, hi)
         broken = ~work & (ai * dv[i] + aj * dv[jj] < b - SLACK_TOL)
         if not broken.any():
             break

@@ -19,17 +19,20 @@ CUSHION = 1e-7       # m: room for rounding in SafetyFilter's pruning of rows th
 class _Near:
     """One period's rows that do not depend on the speeds (SafetyFilter.near): followers M, arcs g (M, 2),
     centres now (M + 1, 2) (the leader last), the leader's next centre (2,), robot pairs i < j (n,) with
-    their bounds D (n,) m, and follower ii (k,) against obstacle centres c (k, 2) with bounds Do (k,) m."""
+    their bounds D (n,) m (None until within, see dmin), and follower ii (k,) against obstacle centres c (k, 2)
+    with bounds Do (k,) m."""
     M: int
     g: np.ndarray
     p_now: np.ndarray
     lead: np.ndarray
     i: np.ndarray
     j: np.ndarray
-    D: np.ndarray
+    D: np.ndarray | None
     ii: np.ndarray
     c: np.ndarray
     Do: np.ndarray
+    dmin: float = 0.0     # with D None (SafetyFilter.near, lazy): D = dmin + keep (|p_now_i - p_now_j| - dmin),
+    keep: float = 1.0     # found by within
 
     def within(self, poses, v_hat, width) -> _Near:
         """The rows that can ask for a change at some speeds v_hat + d, |d_i| <= width_i (M,) m/s; the others
@@ -43,13 +46,18 @@ class _Near:
         reach = np.hypot(g[:, 0], g[:, 1]) * width
         ph = np.vstack([ph, self.lead])
         rl = np.r_[reach, 0.0]                      # the leader keeps its course
-        d = ph[i] - ph[j]
-        E = rl[i] + rl[j]
-        keep = d[:, 0] ** 2 + d[:, 1] ** 2 <= (self.D + E + MARGIN + CUSHION) ** 2 + E ** 2
+        if self.D is None:          # near(lazy=True): the bounds D and this check in one compiled pass
+            i, j, D = safety_kernels.pairs_within(i, j, self.p_now, ph, rl, self.dmin, self.keep, MARGIN, CUSHION)
+            keep = slice(None)
+        else:
+            d = ph[i] - ph[j]
+            E = rl[i] + rl[j]
+            keep = d[:, 0] ** 2 + d[:, 1] ** 2 <= (self.D + E + MARGIN + CUSHION) ** 2 + E ** 2
+            D = self.D
         do = ph[ii] - self.c
         Eo = rl[ii]
         keep_o = do[:, 0] ** 2 + do[:, 1] ** 2 <= (self.Do + Eo + MARGIN + CUSHION) ** 2 + Eo ** 2
-        return _Near(M, g, self.p_now, self.lead, i[keep], j[keep], self.D[keep], ii[keep_o], self.c[keep_o],
+        return _Near(M, g, self.p_now, self.lead, i[keep], j[keep], D[keep], ii[keep_o], self.c[keep_o],
                      self.Do[keep_o])
 
     def rows_at(self, poses, v):

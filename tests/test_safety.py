@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core import PresetError, Simulation, load_preset, parse_preset, scenario_from_dict, simulate
+from core import PresetError, Simulation, load_preset, parse_preset, safety_kernels, scenario_from_dict, simulate
 from core.analysis import analyze
 from core.metrics import summarize
 from core.qp import kkt_residual
@@ -118,9 +118,11 @@ def test_head_on_closed_form():
 # ---------------------------------------------------------------- the filter
 
 def captured_qps(d):
-    """Every safety QP of a run (both phases), with the run solved by the GPNN."""
+    """Every safety QP of a run (both phases), with the run solved by the GPNN: the numpy path, whose QPs
+    can be seen (the compiled pass, core.safety_kernels.clusters, is the same to 1e-12: test_safety_compiled)."""
     got = []
     orig = SafetyFilter._solve
+    compiled, safety_kernels.clusters = safety_kernels.clusters, None
 
     def spy(self, qp, info):
         x = orig(self, qp, info)
@@ -131,6 +133,7 @@ def captured_qps(d):
         simulate(scenario_from_dict(d))
     finally:
         SafetyFilter._solve = orig
+        safety_kernels.clusters = compiled
     return got
 
 

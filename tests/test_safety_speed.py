@@ -73,6 +73,7 @@ def test_the_run_is_the_run_without_the_precheck(monkeypatch):
     sc = crowd(2.0)
     fast = simulate(sc)
     monkeypatch.setattr(safety_rows._Near, "within", lambda self, poses, v_hat, width: self)
+    monkeypatch.setattr(safety_kernels, "pairs_within", None)      # near's bounds D in numpy, not deferred
     full = simulate(sc)
     assert fast.avoided.any()
     for name in ("poses", "v", "omega", "avoided", "slack"):
