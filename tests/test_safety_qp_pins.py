@@ -59,3 +59,26 @@ def test_a_robot_past_the_rows_of_the_others_still_gets_its_qp():
     qp = f.qp(np.array([0]), np.array([0.1]), np.array([0.01]), np.zeros(4) - 1, np.ones(4), slack=False)
     assert qp.A.shape == (4, 2, 1)
     assert np.array_equal(qp.l[:, 1], -np.ones(4)) and np.array_equal(qp.h[:, 1], np.ones(4))
+
+
+def test_each_robots_rows_split_the_shortfall_as_documented():
+    """rows(): two followers take half of their pair's shortfall each; a follower takes all of it against
+    the leader and against an obstacle (the conditions of constraints(), whole)."""
+    d = json.loads((PRESETS / "paper-bodies.json").read_text())
+    d["safety"]["solve"] = "each"
+    x, y, _ = d["followers"][0]["pose"]
+    d["safety"]["obstacles"] = [{"center": [x + 0.15, y], "radius": 0.05}]     # within R1's reach
+    sc = scenario_from_dict(d)
+    f = SafetyFilter(sc)
+    poses = sc.poses.copy()
+    rng = np.random.default_rng(5)
+    v, omega = rng.uniform(-1, 1, sc.M), rng.uniform(-1, 1, sc.M)
+    i, j, ai, aj, short = f.constraints(poses, sc.leader_pose, v, omega)      # the reach rows() uses
+    robot, a, b = f.rows(poses, sc.leader_pose, v, omega)
+    pair, lead, obst = j >= 0, j == -1, j == -2
+    assert pair.any() and lead.any() and obst.any()
+    n1 = int((~obst).sum())
+    want_robot = np.concatenate([i[~obst], j[pair], i[obst]])
+    want_b = np.concatenate([np.where(pair[~obst], 0.5, 1.0) * short[~obst], 0.5 * short[pair], short[obst]])
+    assert np.array_equal(robot, want_robot) and np.array_equal(b, want_b)
+    assert np.array_equal(a[:n1], ai[~obst]) and np.array_equal(a[n1:n1 + pair.sum()], aj[pair])
