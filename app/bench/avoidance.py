@@ -21,6 +21,7 @@ def avoidance(repeats, sizes):
         t, r = _median_time(lambda sc=sc: core.Simulation(sc).run(), repeats)
         sf = summarize(r)["safety"]
         rows.append({"case": label, "M": sc.M, "per_step_ms": 1e3 * t / r.steps, "run_s": t, "start_contacts": 0,
+                     "cpu_ms": None, "target": None,
                      "contacts": sf["collisions"] + sf["obstacle_hits"], "min_gap_m": sf["min_pair_distance"],
                      "avoided_steps": int(r.avoided.any(axis=1).sum()), "max_slack_m": float(r.slack.max())})
     for M in sizes:
@@ -36,11 +37,12 @@ def avoidance(repeats, sizes):
                               safety={"radius": 0.1, "avoid": True})),
                           (f"tree-{M}, radius 0.1, avoid on, each robot alone", plain.with_preset_changes(
                               safety={"radius": 0.1, "avoid": True, "solve": "each"}))):
-            ms, sim = _stepped(sc, steps)
+            ms, sim, cpu = _stepped(sc, steps)
             r = sim.result()
             sf = summarize(r)["safety"]
             start = summarize(core.Simulation(sc).result())["safety"]
-            rows.append({"case": label, "M": M, "per_step_ms": ms, "run_s": None,
+            rows.append({"case": label, "M": M, "per_step_ms": ms, "run_s": None, "cpu_ms": cpu,
+                         "target": "<= 2" if label.endswith("avoid on") else None,
                          "start_contacts": start["collisions"] + start["obstacle_hits"],
                          "contacts": sf["collisions"] + sf["obstacle_hits"], "min_gap_m": sf["min_pair_distance"],
                          "avoided_steps": int(r.avoided.any(axis=1).sum()), "max_slack_m": float(r.slack.max())})
@@ -48,7 +50,8 @@ def avoidance(repeats, sizes):
 
 
 AVOIDANCE_COLUMNS = [("case", "case"), ("M", "M"), ("per_step_ms", "per step [ms]"),
-                     ("ratio", "vs no section"), ("start_contacts", "in contact at t=0"), ("contacts", "contacts"),
+                     ("ratio", "vs no section"), ("cpu_ms", "CPU per step [ms]"), ("cpu_ratio", "CPU vs no section"),
+                     ("target", "target"), ("start_contacts", "in contact at t=0"), ("contacts", "contacts"),
                      ("min_gap_m", "closest centres [m]"), ("avoided_steps", "steps filtered"),
                      ("max_slack_m", "max slack [m]")]
 

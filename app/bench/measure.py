@@ -28,13 +28,16 @@ def _run(sc, backend="auto"):
 
 
 def _stepped(sc, steps):
-    """Median step time (ms) over `steps` steps after an untimed first one, and the Simulation."""
+    """Median step time (ms) over `steps` steps after an untimed first one, the Simulation, and the median
+    CPU time of this process per step (ms): on a loaded machine a longer step is preempted more often, so
+    wall-clock ratios overstate it; CPU time does not."""
     sim = core.Simulation(sc)
     sim.step()
-    times = []
+    times, cpu = [], []
     for _ in range(steps):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         if sim.step() is None:
             break
         times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times), sim
+        cpu.append(time.process_time() - c0)
+    return 1e3 * statistics.median(times), sim, 1e3 * statistics.median(cpu)

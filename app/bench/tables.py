@@ -3,12 +3,14 @@ from __future__ import annotations
 
 
 def _with_ratio(rows):
-    """Each row's per-step time over its group's first row (the same design without a safety section)."""
-    base = None
+    """Each row's per-step time (wall clock and CPU) over its group's first row (the same design without a
+    safety section)."""
+    base = cbase = None
     for row in rows:
         if "no safety section" in row["case"]:
-            base = row["per_step_ms"]
+            base, cbase = row["per_step_ms"], row.get("cpu_ms")
         row["ratio"] = row["per_step_ms"] / base if base else None
+        row["cpu_ratio"] = row["cpu_ms"] / cbase if row.get("cpu_ms") is not None and cbase else None
     return rows
 
 
