@@ -2,7 +2,7 @@
 
 Each figure is the median of several repeats. Sections:
  1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel), and over
-    an imperfect network (whose coordination rounds run in the numpy loop: docs/NETWORK.md);
+    1b. the network off and on side by side, against the 2x target (app.bench_network);
  2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step;
  3. one step's QP batch from a real run, solved by our GPNN (warm, cold), our batched exact
     enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance;
@@ -34,6 +34,8 @@ from core.metrics import summarize
 from core.solvers import gpnn_factor, gpnn_solve, solve_enumerate
 
 from .arg_types import number, whole_list
+from .bench_network import COLUMNS as NETWORK_COLUMNS
+from .bench_network import network_pairs
 
 PRESETS = presets_dir()
 
@@ -61,10 +63,7 @@ def paper_runs(repeats):
              ("exchange", {}, "gpnn", "auto"), ("exchange", {}, "gpnn", "numpy"), ("exchange", {}, "exact", "auto"),
              ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "gpnn", "auto"),
              ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "gpnn", "numpy"),
-             ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "exact", "auto"),
-             # an active network section runs the coordination rounds in the numpy loop (docs/NETWORK.md)
-             ("exchange, network: all delivered", {"network": {"range": 1e5}}, "gpnn", "auto"),
-             ("exchange, network: loss 0.3", {"network": {"loss": 0.3, "seed": 7}}, "gpnn", "auto")]
+             ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "exact", "auto")]
     _run(base.with_preset_changes(duration=0.3))          # compile the kernel outside the timings
     for label, ch, method, backend in cases:
         sc = base.with_preset_changes(**ch, solver={"method": method})
@@ -74,7 +73,7 @@ def paper_runs(repeats):
         rows.append({
             "case": label,
             "solver": method if method == "exact" else
-            f"gpnn ({'compiled' if backend == 'auto' and 'network' not in ch else 'numpy'})",
+            f"gpnn ({'compiled' if backend == 'auto' else 'numpy'})",
             "wall_s": t, "per_step_ms": 1e3 * t / r.steps,
             "gpnn_iterations_per_step": (r.iterations.sum() / r.steps) if method == "gpnn" else None,
             "rounds_per_step": [float(x) for x in r.rounds.mean(axis=0)],
@@ -362,6 +361,11 @@ def avoidance_main(a) -> int:
     return 0
 
 
+def _network_table(rows) -> str:
+    return table(rows, NETWORK_COLUMNS, "1b. Paper preset, network off and on, whole 30 s run, in turns (median "
+                 f"of repeats; 1-min load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores)")
+
+
 def _fmt(v, nd=3):
     if v is None:
         return "-"
@@ -491,6 +495,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--avoidance", action="store_true", help="section 5 alone: what avoiding contacts costs")
+    ap.add_argument("--network", action="store_true", help="section 1b alone: the network off and on (2x target)")
     ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
                     help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
     ap.add_argument("--processes", type=PROCESSES, default=[1], metavar="K[,K...]",
@@ -512,6 +517,9 @@ def main(argv=None) -> int:
     if a.avoidance:
         return avoidance_main(a)
     repeats = a.repeats or (2 if a.quick else 5)
+    if a.network:
+        print(_network_table(network_pairs(repeats, _run)), flush=True)
+        return 0
     sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
     out: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
     out["paper"] = paper_runs(repeats)
@@ -519,6 +527,8 @@ def main(argv=None) -> int:
                                ("per_step_ms", "per step [ms]"), ("gpnn_iterations_per_step", "GPNN it/step"),
                                ("rounds_per_step", "rounds/step (hdg/lat)"), ("shape_error_m", "shape err [m]")],
                 "1. Paper preset, whole 30 s run (median of repeats)"), flush=True)
+    out["network"] = network_pairs(repeats, _run)
+    print("\n" + _network_table(out["network"]), flush=True)
     out["scaling"] = scaling(10 if a.quick else 20, sizes)
     print("\n" + table(out["scaling"], [("graph", "graph"), ("M", "M"), ("step_ms", "step [ms]"),
                                         ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kernels
+from . import kernels, network_kernels
 from .cutoff import CutOff, brake, reached
 from .model import propagate_xi_physical, scenario_sign, transform, u2_from_v, v_from_u2, with_leader
 from .network import Network, links
@@ -435,8 +435,10 @@ class Controller:
         predicted trajectory); 'exchange' repeats until no broadcast changes by more than the
         tolerance. Returns du (M, N_u), the last broadcast, rounds, last change. neigh: the neighbour
         sum Y -> (M, q) of an imperfect network (Network.neighbours; numpy loop); None: sum_j a_ij Y_j."""
-        if neigh is None and self.backend == "numba" and solver.gpnn:
-            return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange)
+        if self.backend == "numba" and solver.gpnn:
+            if neigh is None:
+                return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange)
+            return network_kernels.coordinate(solver, neigh, c, G, Y0, Wd, Y, rounds, exchange)
         if neigh is None:
             neigh = self._neigh
         change = 0.0

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order
 
 from .model import unicycle_step
+from .network_kernels import link_csr, spanning_tree
 from .preset import STALE_AFTER
 
 
@@ -128,6 +128,8 @@ class Network:
         self.delay = -1
         self.keep_log = False       # keep the per-period log (message_rows); the owner of a whole run sets it
         self.log: list[tuple] = []
+        self.csr_k = -1             # the period of nb, the compiled rounds' CSR (Neighbours); -1: none
+        self.nb: tuple = ()
         self.configure(spec, sc)
 
     # -- set-up and live changes --------------------------------------------------------------------
@@ -145,6 +147,7 @@ class Network:
             self.known = np.ones(len(src), dtype=bool)    # links whose sender is known (age <= stale_after)
             self.use = None       # this period's weights over the links in use; None: every link (_in_use)
         self.w = w
+        self.csr_k = -1
         E, M = len(src), self.M
         self.gather = csr_matrix((w, (dst, np.arange(E))), shape=(M, E))           # sum over links into i
         self.gather_f = self.gather[:, np.flatnonzero(self.follower)]
@@ -223,10 +226,13 @@ class Network:
         if len(age):
             self.max_age = max(self.max_age, int(age.max()))
         # dead reckoning: the latest pose moved on with the latest inputs held over the age (exact arcs)
-        pose = unicycle_step(self.mem_pose, self.mem_v, self.mem_w, self.T * age)
-        pose[fresh] = P[src[fresh]]
-        idx = np.minimum(age[:, None] + np.arange(self.N), self.N - 1)
-        plan = np.take_along_axis(self.mem_plan, idx, axis=1)
+        if fresh.all():               # every message fresh (the same numbers without the arithmetic)
+            pose, plan = P[src], self.mem_plan.copy()
+        else:
+            pose = unicycle_step(self.mem_pose, self.mem_v, self.mem_w, self.T * age)
+            pose[fresh] = P[src[fresh]]
+            idx = np.minimum(age[:, None] + np.arange(self.N), self.N - 1)
+            plan = np.take_along_axis(self.mem_plan, idx, axis=1)
         # bounded belief: a follower sender silent for more than stale_after periods is unknown (its term
         # leaves the receiver's sums: in_use); the leader's twist is commanded, no transient: never bounded;
         # a sender never heard yet is known from the design (its start pose, at rest)
@@ -275,23 +281,14 @@ class Network:
         g = csr_matrix((w, (self.dst, np.arange(len(w)))), shape=(self.M, len(w)))
         return g, g[:, np.flatnonzero(self.follower)], np.asarray(g.sum(axis=1)).ravel()
 
-    def neighbours(self, stale: np.ndarray):
-        """The neighbour term of the coordination rounds: Y (M, q) -> sum over follower links into i of
-        a_ij * (Y_j if the link's message is fresh, else stale (E_f, q), fixed over the rounds), over the
-        links in use this period (``use``)."""
-        fresh = self.fresh[self.follower][:, None]
-        src = self.src[self.follower]
-        g = self.gather_f if self.use is None else self.use[1]
-
-        def neigh(Y):
-            return g @ np.where(fresh, Y[src], stale)
-        return neigh
+    def neighbours(self, stale: np.ndarray) -> Neighbours:
+        """The neighbour term of the coordination rounds (Neighbours), stale (E_f, q) the follower links'
+        estimates, fixed over the rounds, over the links in use this period (``use``)."""
+        return Neighbours(self, stale)
 
     def _tree(self, up: np.ndarray) -> bool:
         """Whether the links up this period contain a directed spanning tree rooted at the leader."""
-        M = self.M
-        G = csr_matrix((np.ones(int(up.sum())), (self.src[up], self.dst[up])), shape=(M + 1, M + 1))
-        return len(breadth_first_order(G, M, directed=True, return_predecessors=False)) == M + 1
+        return bool(spanning_tree(self.src, self.dst, up, self.M))
 
     # -- reports --------------------------------------------------------------------------------------
     def stats(self) -> dict:
@@ -309,3 +306,25 @@ class Network:
         name = [f"R{i + 1}" for i in range(self.M)] + ["L"]
         return [(name[a], name[b], int(self.sent[a, b]), int(self.delivered[a, b]),
                  int(self.sent[a, b] - self.delivered[a, b])) for a, b in zip(s, r, strict=True)]
+
+
+class Neighbours:
+    """The neighbour term of one period's coordination rounds: Y (M, q) -> sum over the follower links
+    j -> i in use of a_ij * (Y_j if the link's message is fresh, else stale (E_f, q)); ``csr`` the same sum
+    for the compiled rounds (core.network_kernels): column j for a fresh link, M + (its follower index)
+    for a stale one."""
+
+    def __init__(self, net: Network, stale: np.ndarray):
+        fl = net.follower
+        self.g = net.gather_f if net.use is None else net.use[1]
+        self.stale = np.ascontiguousarray(stale, dtype=float)
+        if net.csr_k != net.k:          # once a period, for both subsystems
+            fresh, src = net.fresh[fl], net.src[fl]
+            w = np.where(net.known[fl], net.w[fl], 0.0)
+            col = np.where(fresh, src, net.M + np.arange(len(src)))
+            net.nb = fresh[:, None], src, link_csr(net.dst[fl], col, w, net.M)
+            net.csr_k = net.k
+        self.fresh, self.src, self.csr = net.nb
+
+    def __call__(self, Y: np.ndarray) -> np.ndarray:
+        return self.g @ np.where(self.fresh, Y[self.src], self.stale)

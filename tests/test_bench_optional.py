@@ -38,6 +38,7 @@ def test_bench_main_prints_the_note_where_the_osqp_rows_would_be(monkeypatch, ca
     from app import bench
     monkeypatch.setitem(sys.modules, "osqp", None)
     monkeypatch.setattr(bench, "paper_runs", lambda repeats: [])
+    monkeypatch.setattr(bench, "network_pairs", lambda repeats, run: [])
     monkeypatch.setattr(bench, "scaling", lambda steps, sizes: [])
     monkeypatch.setattr(bench, "sweep_speedup", lambda *a, **k: [{"load_before": 0.0, "load_after": 0.0}])
     monkeypatch.setattr(bench, "avoidance", lambda *a, **k: [])
