@@ -114,8 +114,9 @@ class Network:
     def __init__(self, spec, sc):
         self.k = 0                  # periods since the network began
         self.M, self.N, self.T = sc.M, sc.N, sc.T
-        self.sent = np.zeros((sc.M + 1, sc.M), dtype=np.int64)        # [sender, receiver], over the run
-        self.delivered = np.zeros_like(self.sent)
+        self._sent = np.zeros((sc.M + 1, sc.M), dtype=np.int64)       # [sender, receiver], over the run
+        self._delivered = np.zeros_like(self._sent)
+        self.link_sent = self.link_delivered = np.zeros(0, dtype=np.int64)   # per link, since the last flush
         self.out_of_range = 0
         self.max_age = 0
         self.periods_without_tree = 0
@@ -139,7 +140,9 @@ class Network:
         starts a new Generator; loss and burst go on from the chain's state."""
         src, dst, w = links(sc.A, sc.B)
         if self.delay < 0 or not (np.array_equal(src, self.src) and np.array_equal(dst, self.dst)):
+            self._flush()
             self.src, self.dst = src, dst
+            self.link_sent, self.link_delivered = np.zeros(len(src), dtype=np.int64), np.zeros(len(src), dtype=np.int64)
             self.follower = src < self.M
             self.mem_k = None
             self.channel.n, self.channel.bad = len(src), None
@@ -203,8 +206,8 @@ class Network:
             deliv = ~lost
         self.rec_deliv[slot] = deliv
         self.last_delivered = deliv
-        self.sent[src, dst] += 1
-        self.delivered[src, dst] += deliv
+        self.link_sent += 1
+        self.link_delivered += deliv
         self.spanning_tree = self._tree(deliv)
         self.periods_without_tree += not self.spanning_tree
         if d == 0:
@@ -290,11 +293,31 @@ class Network:
         """Whether the links up this period contain a directed spanning tree rooted at the leader."""
         return bool(spanning_tree(self.src, self.dst, up, self.M))
 
+    def _flush(self) -> None:
+        """Move the per-link counts into the [sender, receiver] matrices (before the links change)."""
+        self._sent[self.src, self.dst] += self.link_sent
+        self._delivered[self.src, self.dst] += self.link_delivered
+        self.link_sent[:] = 0
+        self.link_delivered[:] = 0
+
+    @property
+    def sent(self) -> np.ndarray:
+        """Messages sent (M+1, M) int [sender, receiver] over the run (the leader is sender M)."""
+        self._flush()
+        return self._sent
+
+    @property
+    def delivered(self) -> np.ndarray:
+        """Messages delivered (M+1, M) int [sender, receiver] over the run."""
+        self._flush()
+        return self._delivered
+
     # -- reports --------------------------------------------------------------------------------------
     def stats(self) -> dict:
         """Counts over the run: sent, delivered, lost (channel or range), lost_fraction, out_of_range,
         max_age (periods), time_without_spanning_tree (s), periods."""
-        sent, deliv = int(self.sent.sum()), int(self.delivered.sum())
+        self._flush()
+        sent, deliv = int(self._sent.sum()), int(self._delivered.sum())
         return {"sent": sent, "delivered": deliv, "lost": sent - deliv,
                 "lost_fraction": (sent - deliv) / sent if sent else 0.0,
                 "out_of_range": self.out_of_range, "max_age": self.max_age,
@@ -302,10 +325,11 @@ class Network:
 
     def link_rows(self) -> list[tuple[str, str, int, int, int]]:
         """Per link that carried messages: (sender, receiver, sent, delivered, lost); robots named L, R1..RM."""
-        s, r = np.nonzero(self.sent)
+        sent, deliv = self.sent, self.delivered
+        s, r = np.nonzero(sent)
         name = [f"R{i + 1}" for i in range(self.M)] + ["L"]
-        return [(name[a], name[b], int(self.sent[a, b]), int(self.delivered[a, b]),
-                 int(self.sent[a, b] - self.delivered[a, b])) for a, b in zip(s, r, strict=True)]
+        return [(name[a], name[b], int(sent[a, b]), int(deliv[a, b]), int(sent[a, b] - deliv[a, b]))
+                for a, b in zip(s, r, strict=True)]
 
 
 class Neighbours:
