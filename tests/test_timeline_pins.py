@@ -17,3 +17,12 @@ def test_leader_path_stops_at_the_sample_asked_for(paper):
         part = tl.leader_path(pose0, K)
         assert part.shape == (K + 1, 3)
         np.testing.assert_array_equal(part, whole[:K + 1])
+
+
+def test_leader_path_of_no_step_is_the_start_pose(paper):
+    # K = 0: every schedule entry is empty; the last one still writes the start pose (a change at 2 s, at 0 s)
+    pose0 = np.asarray(paper.preset.leader.pose, float)
+    for sched in ([{"t": 2.0, "v": 0.6, "omega": -0.3}], [{"t": 0.0, "v": 0.6, "omega": -0.3}]):
+        sc = paper.with_preset_changes(leader={"pose": list(paper.preset.leader.pose), "v": 0.4, "omega": 0.2,
+                                               "schedule": sched})
+        np.testing.assert_array_equal(sc.timeline.leader_path(pose0, 0), pose0[None])
