@@ -434,7 +434,8 @@ class Controller:
         robot solves with e_free = c - (sum_j a_ij Y_j) @ G and broadcasts Y0 + Wd du (its plan or
         predicted trajectory); 'exchange' repeats until no broadcast changes by more than the
         tolerance. Returns du (M, N_u), the last broadcast, rounds, last change. neigh: the neighbour
-        sum Y -> (M, q) of an imperfect network (Network.neighbours; numpy loop); None: sum_j a_ij Y_j."""
+        sum Y -> (M, q) of an imperfect network (Network.neighbours; compiled: core.network_kernels); None:
+        sum_j a_ij Y_j."""
         if self.backend == "numba" and solver.gpnn:
             if neigh is None:
                 return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange)
