@@ -478,7 +478,7 @@ class Controller:
         horizon with its latest inputs held ('hold', and 'exchange' for xi) or its last received plan
         ('exchange', heading), fixed over all rounds of the period. The consensus errors are formed from
         these estimates, e_i = sum_j a_ij (z_i - z^_j) + b_i (z_i - z^_L). Coordination rounds run in the
-        numpy loop (the compiled kernel reads A directly)."""
+        compiled kernel over the links (core.network_kernels; the numpy loop with backend 'numpy')."""
         sc, net = self.sc, self.net
         assert net is not None
         z, zL, _, _ = self.measure(poses, leader_pose) if measured is None else measured
