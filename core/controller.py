@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kernels
+from . import kernels, network_kernels
 from .cutoff import CutOff, brake, reached
 from .model import propagate_xi_physical, scenario_sign, transform, u2_from_v, v_from_u2, with_leader
 from .network import Network, links
@@ -434,9 +434,12 @@ class Controller:
         robot solves with e_free = c - (sum_j a_ij Y_j) @ G and broadcasts Y0 + Wd du (its plan or
         predicted trajectory); 'exchange' repeats until no broadcast changes by more than the
         tolerance. Returns du (M, N_u), the last broadcast, rounds, last change. neigh: the neighbour
-        sum Y -> (M, q) of an imperfect network (Network.neighbours; numpy loop); None: sum_j a_ij Y_j."""
-        if neigh is None and self.backend == "numba" and solver.gpnn:
-            return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange)
+        sum Y -> (M, q) of an imperfect network (Network.neighbours; compiled: core.network_kernels); None:
+        sum_j a_ij Y_j."""
+        if self.backend == "numba" and solver.gpnn:
+            if neigh is None:
+                return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange)
+            return network_kernels.coordinate(solver, neigh, c, G, Y0, Wd, Y, rounds, exchange)
         if neigh is None:
             neigh = self._neigh
         change = 0.0
@@ -475,7 +478,7 @@ class Controller:
         horizon with its latest inputs held ('hold', and 'exchange' for xi) or its last received plan
         ('exchange', heading), fixed over all rounds of the period. The consensus errors are formed from
         these estimates, e_i = sum_j a_ij (z_i - z^_j) + b_i (z_i - z^_L). Coordination rounds run in the
-        numpy loop (the compiled kernel reads A directly)."""
+        compiled kernel over the links (core.network_kernels; the numpy loop with backend 'numpy')."""
         sc, net = self.sc, self.net
         assert net is not None
         z, zL, _, _ = self.measure(poses, leader_pose) if measured is None else measured

@@ -2,8 +2,8 @@
 main prints the sections; engine, qp, sweep, avoidance and classroom measure them; tables formats them.
 
 Each figure is the median of several repeats. Sections:
- 1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel), and over
-    an imperfect network (whose coordination rounds run in the numpy loop: docs/NETWORK.md);
+ 1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel);
+    1b. the network off and on side by side, against the 2x target (network);
  2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step;
  3. one step's QP batch from a real run, solved by our GPNN (warm, cold), our batched exact
     enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance;
@@ -32,6 +32,9 @@ from app.logs import setup as setup_logging
 from .avoidance import AVOIDANCE_COLUMNS, avoidance, avoidance_main
 from .classroom import PROCESSES, SECONDS, SESSIONS, classroom_main
 from .engine import paper_runs, scaling
+from .measure import _run
+from .network import COLUMNS as NETWORK_COLUMNS
+from .network import network_pairs
 from .qp import OSQP_MISSING, qp_batch
 from .sweep import sweep_speedup
 from .tables import table
@@ -55,6 +58,9 @@ def main(argv=None) -> int:
     if a.avoidance:
         return avoidance_main(a)
     repeats = a.repeats or (2 if a.quick else 5)
+    if a.network:
+        print(_network_table(network_pairs(repeats, _run)), flush=True)
+        return 0
     sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
     out: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
     out["paper"] = paper_runs(repeats)
@@ -62,6 +68,8 @@ def main(argv=None) -> int:
                                ("per_step_ms", "per step [ms]"), ("gpnn_iterations_per_step", "GPNN it/step"),
                                ("rounds_per_step", "rounds/step (hdg/lat)"), ("shape_error_m", "shape err [m]")],
                 "1. Paper preset, whole 30 s run (median of repeats)"), flush=True)
+    out["network"] = network_pairs(repeats, _run)
+    print("\n" + _network_table(out["network"]), flush=True)
     out["scaling"] = scaling(10 if a.quick else 20, sizes)
     print("\n" + table(out["scaling"], [("graph", "graph"), ("M", "M"), ("step_ms", "step [ms]"),
                                         ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),
@@ -100,6 +108,11 @@ def main(argv=None) -> int:
     return 0
 
 
+def _network_table(rows) -> str:
+    return table(rows, NETWORK_COLUMNS, "1b. Paper preset, network off and on, whole 30 s run, in turns (median "
+                 f"of repeats; 1-min load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores)")
+
+
 def _parser() -> argparse.ArgumentParser:
     """bench's own parser (the arguments after `formation-designer bench`)."""
     ap = argparse.ArgumentParser(prog="formation-designer bench", description=__doc__.split("\n")[0])
@@ -107,6 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1000-follower cases")
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--avoidance", action="store_true", help="section 5 alone: what avoiding contacts costs")
+    ap.add_argument("--network", action="store_true", help="section 1b alone: the network off and on (2x target)")
     ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
                     help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
     ap.add_argument("--processes", type=PROCESSES, default=[1], metavar="K[,K...]",

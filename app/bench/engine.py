@@ -1,4 +1,4 @@
-"""Sections 1 and 2: the paper's whole run (schemes x solvers, and over an imperfect network) and the scaling
+"""Sections 1 and 2: the paper's whole run (schemes x solvers; the network off and on is in .network) and the scaling
 of a closed-loop step with the number of followers; the capture of one step's QP batch for section 3."""
 from __future__ import annotations
 
@@ -24,10 +24,7 @@ def paper_runs(repeats):
              ("exchange", {}, "gpnn", "auto"), ("exchange", {}, "gpnn", "numpy"), ("exchange", {}, "exact", "auto"),
              ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "gpnn", "auto"),
              ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "gpnn", "numpy"),
-             ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "exact", "auto"),
-             # an active network section runs the coordination rounds in the numpy loop (docs/NETWORK.md)
-             ("exchange, network: all delivered", {"network": {"range": 1e5}}, "gpnn", "auto"),
-             ("exchange, network: loss 0.3", {"network": {"loss": 0.3, "seed": 7}}, "gpnn", "auto")]
+             ("hold R=1000", {"coordination": {"scheme": "hold"}, "mpc": {"R": 1000.0}}, "exact", "auto")]
     _run(base.with_preset_changes(duration=0.3))          # compile the kernel outside the timings
     for label, ch, method, backend in cases:
         sc = base.with_preset_changes(**ch, solver={"method": method})
@@ -37,7 +34,7 @@ def paper_runs(repeats):
         rows.append({
             "case": label,
             "solver": method if method == "exact" else
-            f"gpnn ({'compiled' if backend == 'auto' and 'network' not in ch else 'numpy'})",
+            f"gpnn ({'compiled' if backend == 'auto' else 'numpy'})",
             "wall_s": t, "per_step_ms": 1e3 * t / r.steps,
             "gpnn_iterations_per_step": (r.iterations.sum() / r.steps) if method == "gpnn" else None,
             "rounds_per_step": [float(x) for x in r.rounds.mean(axis=0)],
