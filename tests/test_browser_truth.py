@@ -339,9 +339,8 @@ def test_labels_sit_on_their_robots_after_a_frame(tab):
     img = shot(page)
     H, W = img.shape[:2]
     sc = s.views.scene
-    root = np.asarray(sc.slot_root.position, float)
     for i, r in enumerate(sc.robots):
-        p = np.asarray(r.label.position, float) + root
+        p = np.asarray(r.label.position, float)              # names are placed in the world (app.gui.labels)
         u, v = project(s.client, p, W, H)
         bu, bv = project(s.client, (*s.poses[i, :2], Z_BODY), W, H)
         ink = label_ink(img, u, v)

@@ -102,23 +102,26 @@ def test_trail_pieces_leave_from_the_old_end_and_a_new_run_clears_them(server, p
 def test_a_formation_holding_its_shape_moves_with_about_two_messages(server, paper):
     live = live_mod.LiveRun(paper)
     view = _view(server, paper)
-    steps = {"start": [], "settled": []}
+    steps: dict[str, list[int]] = {"start": [], "settled": [], "names": []}
     for k in range(260):
         before = live.sim.poses.copy()
         live.step()
         with sent() as count:
             view.show_state(live.sim.poses, live.sim.leader, move_slots=True)
             view.show_edges(paper.A, paper.B, live.sim.poses, live.sim.leader, True)
-        n = sum(count.values())
+        # the names live in world coordinates under /labels (issue 23, item 9): counted apart
+        names = sum(v for (_, name), v in count.items() if name and name.startswith("/labels/"))
+        n = sum(count.values()) - names
         if k < 5:
             steps["start"].append(n)
         elif k >= 250:
             steps["settled"].append(n)
+            steps["names"].append(names)
         # what is drawn is never further from the truth than the tolerance
         drawn = view.drawn_xy()
         truth = np.vstack([live.sim.poses[:, :2], live.sim.leader[None, :2]])
         assert np.abs(drawn - truth).max() <= scene_mod.MOVE_TOL * view.size + 1e-6, k
-        labels = np.array([r.label.position[:2] for r in view.robots]) + np.asarray(view.slot_root.position)[:2]
+        labels = np.array([r.label.position[:2] for r in view.robots])         # in the world
         labels[:, 1] -= 0.55 * view.size                          # a label sits that far above its body
         assert np.abs(labels - truth[:-1]).max() <= scene_mod.LABEL_TOL * view.size + 1e-6, k
         assert np.abs(before).max() > 0
@@ -127,6 +130,8 @@ def test_a_formation_holding_its_shape_moves_with_about_two_messages(server, pap
     # settled (shape error ~1e-3 m): /slots follows the leader and the headings turn; now and then the
     # slow drift of the shape passes the tolerance and the positions go once more
     assert np.median(steps["settled"]) == 2 and np.mean(steps["settled"]) < 2.5, steps["settled"]
+    # the names travel with the formation: at most one position each (M + 1) and the scale bar's length
+    assert max(steps["names"]) <= paper.M + 2, steps["names"]
 
 
 def test_exact_frames_send_every_pose(server, paper):

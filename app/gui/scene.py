@@ -23,6 +23,7 @@ import viser
 from core import Preset
 
 from . import look
+from .labels import LABEL_SCALE, LABEL_TOL, Names
 from .look import (
     ARROW_F,
     ARROW_V,
@@ -41,26 +42,24 @@ from .look import (
     Z_OBSTACLE,
     Z_SLOT,
     Z_SLOT_GIZMO,
-    Z_START_GIZMO,
     yaw_wxyz,
 )
 from .trails import Trails
+
+__all__ = ["LABEL_TOL", "MOVE_TOL", "DragCallback", "ClickCallback", "SceneView"]
 
 # (which gizmo: 'slot', 'start' or 'obstacle', robot or obstacle (None: the leader's start), phase, xy m,
 # perf_counter time)
 DragCallback = Callable[[str, "int | None", str, tuple[float, float], float], None]
 ClickCallback = Callable[["int | None"], None]      # a robot's body clicked (None: the leader)
-LABEL_SCALE = 1.25
 MOVE_TOL = 0.02          # body sizes a robot or arrow moves before it is sent again (about a pixel)
-LABEL_TOL = 0.15         # body sizes a label moves before it is sent again (a name may trail its body a little;
-                         # in a transient the labels were most of a frame's messages)
 YAW_TOL = 0.005          # rad a heading turns before it is sent again
 
 
 @dataclass
 class RobotNodes:
-    """One follower's handles (its body is an instance of SceneView.bodies): its label, slot and start
-    gizmos."""
+    """One follower's handles (its body is an instance of SceneView.bodies): its name (SceneView.names), slot
+    and start gizmos."""
     label: viser.LabelHandle
     slot: viser.TransformControlsHandle
     slot_ghost: viser.MeshHandle
@@ -114,13 +113,10 @@ class SceneView:
         self.warn: viser.BatchedMeshHandle | None = None       # red rings on the followers the leader cannot reach
         self._sent_xy = np.zeros((0, 2))        # positions relative to /slots last sent (M + 1, 2) m
         self._sent_yaw = np.zeros(0)
-        self._label_xy = np.zeros((0, 2))
-        self.leader_label = sc.add_label("/slots/labels/L", "L", anchor="bottom-center",
-                                         font_screen_scale=LABEL_SCALE, position=(0, 0.3, 0.05))
+        self.names = Names(sc)
+        self.leader_label, self.scale_label = self.names.leader, self.names.scale
         self.scale_bar = sc.add_line_segments("/slots/scale", np.zeros((1, 2, 3), np.float32), (30, 30, 30),
                                               thickness=4.0, thickness_units="screen")
-        self.scale_label = sc.add_label("/slots/scale/label", "", anchor="top-center",
-                                        font_screen_scale=LABEL_SCALE, position=(0, 0, 0.05))
         self.robots: list[RobotNodes] = []
         self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
         self.obstacles: list[ObstacleNodes] = []
@@ -152,13 +148,12 @@ class SceneView:
         self.emphasis = factor
         self.trails.set_emphasis(factor)
         self.prediction.thickness = 2.5 * factor
-        for lab in [self.leader_label, self.scale_label, *(r.label for r in self.robots)]:
-            lab.font_screen_scale = LABEL_SCALE * (1 + (factor - 1) * 1.5)
+        self.names.set_emphasis(factor)
 
     def rebuild(self, p: Preset) -> None:
         """(Re)create every per-follower node (after the robot count changed or a preset was loaded)."""
         for r in self.robots:        # removing a parent removes its children
-            for h in (r.label, r.slot, r.start):
+            for h in (r.slot, r.start):
                 h.remove()
         for old in (self.leader_start, self.bodies, self.warn, self.discs):
             if old is not None:
@@ -166,31 +161,30 @@ class SceneView:
         self.trails.clear()
         sc = self.sc
         s = self.size = look.body_size(p) * self.emphasis
-        label_scale = LABEL_SCALE * (1 + (self.emphasis - 1) * 1.5)
+        gz = look.start_gizmo_z(s)
         M = len(p.followers)
+        self.names.rebuild(M, self.emphasis)
         self.robots = []
         for i, f in enumerate(p.followers):
             c = look.color(i)
             name = f"R{i + 1}"
-            label = sc.add_label(f"/slots/labels/{name}", name, anchor="bottom-center", font_screen_scale=label_scale,
-                                 position=(0, 0.55 * s, 0.05))
+            label = self.names.robots[i]
             slot = _gizmo(sc, f"/slots/{name}", f.offset, Z_SLOT_GIZMO)
             ghost = sc.add_mesh_simple(f"/slots/{name}/ghost", RING_V, RING_F, color=c, side="double", opacity=0.75,
                                        scale=1.3 * s, position=(0, 0, Z_SLOT - Z_SLOT_GIZMO))
-            start = _gizmo(sc, f"/start/{name}", f.pose, Z_START_GIZMO, visible=False)
+            start = _gizmo(sc, f"/start/{name}", f.pose, gz, visible=False)
             sghost = sc.add_mesh_simple(f"/start/{name}/ghost", ARROW_V, ARROW_F, color=c, side="double",
                                         opacity=0.35, scale=s, wxyz=yaw_wxyz(f.pose[2]),
-                                        position=(0, 0, Z_BODY - Z_START_GIZMO))
+                                        position=(0, 0, Z_BODY - gz))
             self._bind(slot, "slot", i)
             self._bind(start, "start", i)
             self.robots.append(RobotNodes(label, slot, ghost, start, sghost))
         Lp = p.leader.pose
-        self.leader_start = _gizmo(sc, "/start/L", Lp, Z_START_GIZMO, visible=False)
+        self.leader_start = _gizmo(sc, "/start/L", Lp, gz, visible=False)
         self.leader_start_ghost = sc.add_mesh_simple("/start/L/ghost", ARROW_V, ARROW_F, color=LEADER_COLOR,
                                                      side="double", opacity=0.35, scale=s, wxyz=yaw_wxyz(Lp[2]),
-                                                     position=(0, 0, Z_BODY - Z_START_GIZMO))
+                                                     position=(0, 0, Z_BODY - gz))
         self._bind(self.leader_start, "start", None)
-        self.leader_label.position = (0, 0.6 * s, 0.05)
         xy = np.array([f.pose[:2] for f in p.followers] + [Lp[:2]], float)
         yaw = np.array([f.pose[2] for f in p.followers] + [Lp[2]], float)
         rel = xy - self._root
@@ -214,20 +208,12 @@ class SceneView:
             batched_colors=look.robot_colors(M), opacity=0.3, side="double", cast_shadow=False,
             receive_shadow=False, visible=p.safety is not None)
         self._sent_xy, self._sent_yaw = rel, yaw
-        self._label_xy = rel.copy()
-        self._place_labels(rel, np.ones(M + 1, bool))
+        self.names.set_layout(np.array([f.offset for f in p.followers], float), s)
+        self.names.place(xy, exact=True)
 
     @staticmethod
     def _body_scales(M: int, s: float) -> np.ndarray:
         return np.r_[np.full(M, s), 1.15 * s].astype(np.float32)
-
-    def _place_labels(self, rel: np.ndarray, which: np.ndarray) -> None:
-        """Labels above the bodies at rel (M + 1, 2) m relative to /slots, for the robots in which."""
-        s = self.size
-        labels = [r.label for r in self.robots] + [self.leader_label]
-        for i in np.flatnonzero(which).tolist():
-            up = 0.6 * s if i == len(self.robots) else 0.55 * s
-            labels[i].position = (float(rel[i, 0]), float(rel[i, 1] + up), 0.05)
 
     # ------------------------------------------------------------------ the design
 
@@ -235,32 +221,35 @@ class SceneView:
         """Slots, start gizmos and body sizes from the design; gizmos the mouse holds are left alone."""
         s = look.body_size(p) * self.emphasis
         resized = abs(s - self.size) > 1e-9
+        gz = look.start_gizmo_z(s)
         show_starts = drag_mode == "Start poses" and not playing
         for i, (f, r) in enumerate(zip(p.followers, self.robots, strict=True)):
             if ("slot", i) not in held:
                 r.slot.position = (f.offset[0], f.offset[1], Z_SLOT_GIZMO)
             if ("start", i) not in held:
-                r.start.position = (f.pose[0], f.pose[1], Z_START_GIZMO)
+                r.start.position = (f.pose[0], f.pose[1], gz)
             r.start_ghost.wxyz = yaw_wxyz(f.pose[2])
             r.slot.visible = drag_mode == "Slots"
             r.start.visible = show_starts
             if resized:
                 r.slot_ghost.scale = 1.3 * s
                 r.start_ghost.scale = s
+                r.start_ghost.position = (0, 0, Z_BODY - gz)
         Lp = p.leader.pose
         assert self.leader_start is not None and self.leader_start_ghost is not None
         if ("start", None) not in held:
-            self.leader_start.position = (Lp[0], Lp[1], Z_START_GIZMO)
+            self.leader_start.position = (Lp[0], Lp[1], gz)
         self.leader_start_ghost.wxyz = yaw_wxyz(Lp[2])
         self.leader_start.visible = show_starts
         if resized and self.bodies is not None and self.warn is not None:
             M = len(self.robots)
             self.leader_start_ghost.scale = s
+            self.leader_start_ghost.position = (0, 0, Z_BODY - gz)
             self.size = s
             self.bodies.batched_scales = self._body_scales(M, s)
             warned = self.warn.batched_scales is not None and np.asarray(self.warn.batched_scales) > 0
             self.warn.batched_scales = np.where(warned, 1.7 * s, 0.0).astype(np.float32)
-            self._place_labels(self._label_xy, np.ones(M + 1, bool))
+        self.names.set_layout(np.array([f.offset for f in p.followers], float), self.size)
         self.show_safety(p, drag_mode == "Obstacles", held)
 
     def show_safety(self, p: Preset, dragging: bool, held: set[tuple[str, int | None]]) -> None:
@@ -321,10 +310,7 @@ class SceneView:
                     np.float32)
             if self.warn.visible != bool(bad.any()):
                 self.warn.visible = bool(bad.any())
-        for i, r in enumerate(self.robots):
-            text = f"R{i + 1} (!)" if bad[i] else f"R{i + 1}"
-            if r.label.text != text:
-                r.label.text = text
+        self.names.mark(bad)
 
     # ------------------------------------------------------------------ the run
 
@@ -353,13 +339,7 @@ class SceneView:
         if turned is None or exact or float(np.nanmax(turned, initial=0.0)) > YAW_TOL or np.isnan(turned).any():
             self.bodies.batched_wxyzs = look.yaw_wxyzs(yaw)
             self._sent_yaw = yaw
-        label_tol = 0.0 if exact else LABEL_TOL * self.size
-        moved = np.abs(xy - self._label_xy).max(axis=1) > max(label_tol, 1e-12) if len(xy) == len(self._label_xy) \
-            else np.ones(len(xy), bool)
-        if exact or moved.any():
-            which = np.ones(len(xy), bool) if exact else moved
-            self._place_labels(xy, which)
-            self._label_xy = np.where(which[:, None], xy, self._label_xy) if len(xy) == len(self._label_xy) else xy
+        self.names.place(xy + self._root, exact)
 
     def drawn_xy(self) -> np.ndarray:
         """Where the bodies are drawn now, followers then the leader: (M + 1, 2) m in the world."""
@@ -418,10 +398,7 @@ class SceneView:
         """A scale bar length m long, below m under the leader (it travels with the formation)."""
         z = look.Z_EDGE
         self.scale_bar.points = np.array([[[-length / 2, -below, z], [length / 2, -below, z]]], np.float32)
-        self.scale_label.position = (0.0, -below - 0.02, 0.05)
-        text = f"{length:g} m"
-        if self.scale_label.text != text:
-            self.scale_label.text = text
+        self.names.show_scale(f"{length:g} m", (0.0, -below - 0.02))
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
         """The ground grid centred at center (m), width m, cells and sections m."""

@@ -1,0 +1,186 @@
+"""What the scene draws is where the run says (issue 23, items 9, 12, 13), in real headless Chromium.
+
+The page's animation frames are gated (an init script holds the page's requestAnimationFrame callbacks until
+the test pumps one frame), so a test can look at the FIRST frame the page draws after a message: where the
+old code drew a name from its parent frame's pose of the frame before. Screenshots stay in memory.
+"""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from browser_util import VIEWPORT, dismiss_webgl_toast, project, wait_for
+
+pytestmark = pytest.mark.browser
+
+sync_api = pytest.importorskip("playwright.sync_api")
+
+# window.__gate.hold: hold the page's animation-frame callbacks; window.__pump(): run those held in one real
+# frame (R3F's loop draws one frame), resolving once it has run.
+GATE_JS = """(() => {
+  const native = window.requestAnimationFrame.bind(window), cancel = window.cancelAnimationFrame.bind(window);
+  const g = window.__gate = {hold: false, queue: [], next: 1};
+  window.requestAnimationFrame = (cb) => {
+    if (!g.hold) return native(cb);
+    const id = -(g.next++); g.queue.push([id, cb]); return id;
+  };
+  window.cancelAnimationFrame = (id) => { if (id < 0) g.queue = g.queue.filter(e => e[0] !== id); else cancel(id); };
+  window.__pump = () => new Promise(done => { const q = g.queue; g.queue = [];
+    native(t => { q.forEach(e => e[1](t)); done(q.length); }); });
+})()"""
+
+
+@pytest.fixture(scope="module")
+def gated(browser, designer):
+    """One page whose animation frames the test can hold and pump, and its session."""
+    before = set(designer.sessions)
+    ctx = browser.new_context(viewport=VIEWPORT)
+    ctx.add_init_script(GATE_JS)
+    page = ctx.new_page()
+    page.set_default_timeout(60_000)
+    page.goto(f"http://127.0.0.1:{designer.port}/")
+    page.get_by_role("tab", name="Design").wait_for()
+    new = wait_for(lambda: sorted(set(designer.sessions) - before), 60, what="a new session")
+    dismiss_webgl_toast(page)
+    yield page, designer.sessions[new[-1]]
+    ctx.close()
+
+
+def shot(page) -> np.ndarray:
+    """The page as an (H, W, 3) int array (kept in memory)."""
+    from PIL import Image
+    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
+
+
+def label_ink(img, u, v, up=24, half=18, down=4) -> int:
+    """Dark grey pixels (a label's glyphs: black, antialiased, on a white box) in the box from up px above (u, v)
+    to down px below it, half px either side: where a bottom-centre label anchored at (u, v) is drawn."""
+    u0, v0 = int(round(u)), int(round(v))
+    w = img[max(v0 - up, 0):max(v0 + down, 0), max(u0 - half, 0):max(u0 + half + 1, 0)]
+    return int(((w.max(axis=-1) < 80) & (np.ptp(w, axis=-1) < 20)).sum()) if w.size else 0
+
+
+def play_to(s, t, speed="max", timeout=120):
+    from app.gui import intents as it
+    s.post(it.SetSpeed(speed))
+    s.post(it.Play())
+    wait_for(lambda: s.sim_t >= t or not s.playing and s.sim_k > 0, timeout, interval=0.01, what=f"t = {t} s")
+    s.post(it.Pause())
+    wait_for(lambda: s.wait_idle() and not s.playing, 20, what="pause")
+
+
+def settle(page, s, ms=2500):
+    wait_for(lambda: s.wait_idle(), 20, what="the worker idle")
+    page.wait_for_timeout(ms)
+
+
+def first_frame_after(page, s, intent, wait_ms=1500):
+    """Hold the page's frames, post intent, let its messages reach the page, draw ONE frame; its screenshot."""
+    page.evaluate("() => { window.__gate.hold = true; }")
+    page.wait_for_timeout(400)                       # frames asked for before the hold have run
+    s.post(intent)
+    wait_for(lambda: s.wait_idle(), 20, what="the worker idle")
+    page.wait_for_timeout(wait_ms)                   # the messages are in the page's queue, not yet drawn
+    page.evaluate("() => window.__pump()")
+    try:
+        return shot(page)
+    finally:
+        page.evaluate("() => { window.__gate.hold = false; window.__pump(); }")
+
+
+# ------------------------------------------------------------------------------------------ item 9
+
+def test_names_move_in_the_same_frame_as_their_bodies(gated):
+    """A settled formation shown 12 s earlier: /slots (the frame at the leader) jumps, and the first frame the page
+    draws must show each name above its robot. Before: viser placed a label from its parent's world matrix of the
+    frame before, so in that frame every name sat where the formation had been (the lag seen while playing)."""
+    from app.gui import intents as it
+    from app.gui.look import Z_BODY
+    page, s = gated
+    s.post(it.Reset())
+    for what in ("trails", "edges", "prediction"):        # dark leader trail and arrows would read as ink
+        s.post(it.ToggleShow(what))
+    play_to(s, 24.0)
+    s.post(it.SetView("run"))
+    settle(page, s)
+    H, W = VIEWPORT["height"], VIEWPORT["width"]
+    sc = s.views.scene
+    t_then = 12.0
+    k = int(np.argmin(np.abs(np.asarray(s.sim.history("t")) - t_then)))
+    then = np.asarray(s.sim.history("poses")[k])[:, :2]
+    now = s.poses[:, :2]
+    img = first_frame_after(page, s, it.Scrub(t_then))
+    up = 0.55 * sc.size
+    jumps = []
+    for i in range(len(then)):
+        bu, bv = project(s.client, (then[i, 0], then[i, 1], Z_BODY), W, H)
+        u, v = project(s.client, (then[i, 0], then[i, 1] + up, 0.05), W, H)
+        ou, ov = project(s.client, (now[i, 0], now[i, 1] + up, 0.05), W, H)
+        here, stale = label_ink(img, u, v), label_ink(img, ou, ov)
+        jumps.append(float(np.hypot(u - ou, v - ov)))
+        print(f"\n[names] R{i + 1}: body at ({bu:.0f}, {bv:.0f}) px; ink above it {here} px, "
+              f"where it was {jumps[-1]:.0f} px away: {stale} px")
+        assert here >= 8, f"R{i + 1}'s name not drawn above it in the first frame ({here} px of ink)"
+        assert stale < 8, f"R{i + 1}'s name still drawn where it was ({stale} px of ink)"
+    assert min(jumps) > 40, jumps                  # the formation did jump on the screen
+    # the scale bar's length: a top-centre label just under the bar, which travels with the leader
+    bar = np.asarray(sc.scale_bar.points, float)[0]
+    leader = np.asarray(s.sim.history("leader")[k])[:2]
+    u, v = project(s.client, (leader[0], leader[1] + bar[0, 1], 0.05), W, H)
+    ink = label_ink(img, u, v + 5, up=0, down=20)         # below the bar itself (dark too)
+    print(f"[names] the scale label under its bar at ({u:.0f}, {v:.0f}) px: {ink} px of ink")
+    assert ink >= 8, f"'{sc.scale_label.text}' not drawn under its bar in the first frame"
+    s.post(it.Scrub(1e9))
+    for what in ("trails", "edges", "prediction"):
+        s.post(it.ToggleShow(what))
+    s.post(it.SetView("follow"))
+    settle(page, s, 500)
+
+
+# ------------------------------------------------------------------------------------------ item 13
+
+HANDLE_RGB = (32, 128, 255)          # drei's PivotControls draws the XY-plane square in its z axis' colour #2080ff
+
+
+def blue_blobs(img, u, v, r=45, tol=45):
+    """The handle-coloured pixels within r px of (u, v): (their count, their centroid (u, v))."""
+    H, W = img.shape[:2]
+    u0, v0 = int(round(u)), int(round(v))
+    ys, xs = np.mgrid[max(v0 - r, 0):min(v0 + r + 1, H), max(u0 - r, 0):min(u0 + r + 1, W)]
+    w = img[ys, xs]
+    on = (np.abs(w - np.asarray(HANDLE_RGB)).max(axis=-1) <= tol)
+    if not on.any():
+        return 0, (np.nan, np.nan)
+    return int(on.sum()), (float(xs[on].mean()), float(ys[on].mean()))
+
+
+def test_start_handles_sit_on_their_robots(gated):
+    """In Start-poses mode each robot's handle (the plane square of its gizmo, drawn GIZMO_PX / 7 * 1.7 px right
+    of and above the gizmo's origin) is drawn where its robot is, also near the screen's edges. Before: the gizmos
+    sat 0.34 m above the ground and, seen in perspective, up to 90 px off their robots."""
+    from app.gui import intents as it
+    from app.gui.look import GIZMO_PX, Z_BODY
+    page, s = gated
+    s.post(it.Reset())
+    s.post(it.SetDragMode("Start poses"))
+    s.post(it.SetView("formation"))
+    settle(page, s, 3000)
+    img = shot(page)
+    H, W = img.shape[:2]
+    h = GIZMO_PX / 7 * 1.7
+    p = s.preset
+    starts = [f.pose[:2] for f in p.followers] + [p.leader.pose[:2]]
+    worst = 0.0
+    for i, (x, y) in enumerate(starts):
+        u, v = project(s.client, (x, y, Z_BODY), W, H)
+        n, (cu, cv) = blue_blobs(img, u + h, v - h)
+        off = float(np.hypot(cu - (u + h), cv - (v - h)))
+        worst = max(worst, off if n else np.inf)
+        print(f"\n[handles] robot {i + 1} at ({u:.0f}, {v:.0f}) px: its handle's square {n} px, centred "
+              f"{off:.1f} px from where it belongs")
+        assert n >= 15, f"no handle drawn at robot {i + 1}"
+        assert off < 8.0, f"robot {i + 1}'s handle drawn {off:.0f} px off it"
+    s.post(it.SetDragMode("Slots"))
+    s.post(it.SetView("follow"))
+    settle(page, s, 500)
