@@ -22,9 +22,18 @@ Z_PRED, Z_TRAIL, Z_SLOT, Z_EDGE, Z_BODY = 0.001, 0.002, 0.004, 0.012, 0.01
 Z_OBSTACLE, Z_DISC, Z_CONTACT = 0.0005, 0.003, 0.016
 OBSTACLE_COLOR: RGB = (110, 110, 120)
 CONTACT_COLOR: RGB = (230, 0, 20)
-Z_SLOT_GIZMO, Z_START_GIZMO = 0.30, 0.34
+Z_SLOT_GIZMO = 0.30
+BODY_THICK = 0.15       # a body's height in body sizes (the arrowhead mesh)
 GIZMO_PX = 60.0
 LABELS_UP_TO = 20       # exported replays and animations name the robots only up to this many followers
+
+
+def start_gizmo_z(size: float) -> float:
+    """Height (m) of the start-pose handles over bodies of size m (the leader's 1.15 times larger): just above the
+    tallest body's top, so that the body does not take the handle's clicks (viser-notes G1), and no higher: seen
+    in perspective a handle 0.34 m up was drawn up to 90 px off its robot near the screen's edges (issue 23,
+    item 13)."""
+    return Z_BODY + BODY_THICK * 1.15 * size + 0.005
 
 
 def color(i: int) -> RGB:
@@ -57,7 +66,7 @@ def yaw_wxyzs(theta: np.ndarray) -> np.ndarray:
 def _arrow_mesh() -> tuple[np.ndarray, np.ndarray]:
     """A flat arrowhead of unit length pointing +x (heading), 0.15 thick."""
     outline = np.array([[0.6, 0.0], [-0.4, 0.42], [-0.18, 0.0], [-0.4, -0.42]])
-    h = 0.15
+    h = BODY_THICK
     v = np.vstack([np.c_[outline, np.zeros(4)], np.c_[outline, np.full(4, h)]]).astype(np.float32)
     faces = [[4, 5, 6], [4, 6, 7], [0, 2, 1], [0, 3, 2]]
     for a in range(4):
