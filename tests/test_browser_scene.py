@@ -10,7 +10,7 @@ import io
 
 import numpy as np
 import pytest
-from browser_util import VIEWPORT, dismiss_webgl_toast, project, wait_for
+from browser_util import VIEWPORT, dismiss_webgl_toast, project, wait_for, world_per_px
 
 pytestmark = pytest.mark.browser
 
@@ -184,3 +184,66 @@ def test_start_handles_sit_on_their_robots(gated):
     s.post(it.SetDragMode("Slots"))
     s.post(it.SetView("follow"))
     settle(page, s, 500)
+
+
+# ------------------------------------------------------------------------------------------ item 12
+
+def _load(s, filename):
+    from app.gui import design_edits as gd
+    from app.gui import intents as it
+    s.post(it.LoadBundled(next(label for label, path in gd.bundled_presets() if path.name == filename)))
+    wait_for(lambda: s.wait_idle() and s.preset.safety is not None, 30, what=f"{filename} loaded")
+
+
+def test_formation_view_frames_the_obstacles(gated):
+    """'Squeeze' at t = 0 in the Formation view: both obstacles drawn inside the scene's visible part (left of the
+    panel). Before: the view framed only the robots and their slots, and the obstacles were off the screen."""
+    from app.gui import intents as it
+    from app.gui.camera import PANEL_PX
+    from app.gui.look import OBSTACLE_COLOR
+    page, s = gated
+    _load(s, "squeeze-two-obstacles.json")
+    s.post(it.Reset())
+    s.post(it.SetView("formation"))
+    settle(page, s, 3000)
+    img = shot(page)
+    H, W = img.shape[:2]
+    for k, ob in enumerate(s.preset.safety.obstacles):
+        u, v = project(s.client, (ob.center[0], ob.center[1], 0.0), W, H)
+        print(f"\n[obstacles] O{k + 1} centred at ({u:.0f}, {v:.0f}) px of {W} x {H}")
+        assert 0 <= u <= W - PANEL_PX and 0 <= v <= H, f"O{k + 1} off the screen at ({u:.0f}, {v:.0f})"
+        r_px = ob.radius * 0.7 / world_per_px(s.client, (ob.center[0], ob.center[1], 0.0), H)
+        ring = img[int(v - r_px):int(v + r_px) + 1, int(u - r_px):int(u + r_px) + 1].reshape(-1, 3)
+        grey = (np.abs(ring - np.asarray(OBSTACLE_COLOR)).max(axis=1) <= 45).mean()
+        print(f"[obstacles] O{k + 1}: {grey:.0%} of its inner square in the obstacles' grey")
+        assert grey > 0.5, f"O{k + 1} not drawn at ({u:.0f}, {v:.0f})"
+
+
+def test_a_contact_leaves_a_mark_with_its_time(gated):
+    """Bodies without avoidance: R2 and the leader touch at 0.1 s. A red dot stays where it began and its time is
+    written beside it on the scene. Before: the time was told only in words (the status line, the Analysis)."""
+    from app.gui import intents as it
+    from app.gui.look import CONTACT_COLOR
+    page, s = gated
+    _load(s, "paper-bodies-no-avoid.json")
+    s.post(it.Reset())
+    s.post(it.SetView("follow"))
+    play_to(s, 1.0, speed="1x")
+    settle(page, s, 3000)
+    first = s.live.contacts[0]
+    assert abs(first.t - 0.1) < 1e-9
+    img = shot(page)
+    H, W = img.shape[:2]
+    u, v = project(s.client, (first.xy[0], first.xy[1], 0.0), W, H)
+    win = img[int(v) - 6:int(v) + 7, int(u) - 6:int(u) + 7].reshape(-1, 3)
+    red = int((np.abs(win - np.asarray(CONTACT_COLOR)).max(axis=1) <= 60).sum())
+    print(f"\n[contact] at ({u:.0f}, {v:.0f}) px: {red} red pixels")
+    assert red >= 10, "no red mark where the contact began"
+    marks = s.views.scene.contact_marks
+    lab = next((m for m in marks.times if m.visible and m.text == "0.1 s"), None)
+    assert lab is not None, "no time written beside the mark"
+    lu, lv = project(s.client, lab.position, W, H)
+    ink = label_ink(img, lu + 18, lv + 8, up=16, half=18)
+    print(f"[contact] its time '{lab.text}' anchored at ({lu:.0f}, {lv:.0f}) px, {lu - u:.0f} px right: {ink} px ink")
+    assert 0 < lu - u < 40 and abs(lv - v) < 3
+    assert ink >= 8, "the contact's time not drawn beside its mark"

@@ -48,15 +48,27 @@ def leader_path(p: Preset, n: int = 240) -> np.ndarray:
     return P[idx, :2]
 
 
+def obstacle_extent(p: Preset) -> np.ndarray:
+    """The corners of every obstacle's bounding square, (4 K, 2) m (none without a safety section)."""
+    obs = [] if p.safety is None else p.safety.obstacles
+    if not obs:
+        return np.zeros((0, 2))
+    c = np.array([o.center for o in obs], float)
+    r = np.array([o.radius for o in obs], float)[:, None]
+    return np.vstack([c - r, c + r, c + r * [1, -1], c + r * [-1, 1]])
+
+
 def fit(p: Preset, kind: str, leader_xy: np.ndarray, poses_xy: np.ndarray, predicted_xy: np.ndarray | None,
         body: float, image_wh: tuple[float, float] = (1280.0, 800.0)) -> CameraFit:
-    """kind 'run': the whole (predicted) run and the start; 'formation': the group now, close;
+    """kind 'run': the whole (predicted) run and the start; 'formation': the group now and the obstacles;
     'follow': the pattern around the leader now. leader_xy (2,), poses_xy (M, 2), predicted_xy (K, 2)
     all in m; body the body size (m); image_wh the page's canvas in pixels."""
     offs = np.array([f.offset for f in p.followers], float).reshape(-1, 2)
     L = np.asarray(leader_xy, float)
     if kind in ("formation", "follow"):
         pts = [L[None, :], L + offs, np.asarray(poses_xy, float)]     # the slots and where the robots are
+        if kind == "formation":
+            pts.append(obstacle_extent(p))                             # what the formation must pass
     else:
         pts = [leader_path(p), np.array([f.pose[:2] for f in p.followers], float),
                np.array(p.leader.pose[:2], float) + offs]

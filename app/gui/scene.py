@@ -1,14 +1,14 @@
 """The 3D scene of one tab: built once per robot count, then only the handles' properties change.
 
 Top-down: grid in metres; under /slots (a frame that sits at the leader) the oriented bodies R1..RM and
-the leader as one batched mesh, their labels, the slot gizmos, the edge arrows j -> i and the scale bar;
-start-pose gizmos; the trails (app.gui.trails), the predicted run as line segments;
-with a safety section the bodies' true extent as discs (one batched mesh), the obstacles (a disc under
-a gizmo each) and the contacts as red marks.
+the leader as one batched mesh, the slot gizmos, the edge arrows j -> i and the scale bar; the names in world
+coordinates (app.gui.labels); start-pose gizmos; the trails (app.gui.trails), the predicted run as line
+segments; with a safety section the bodies' true extent as discs (one batched mesh), the obstacles and the
+contacts with their times (app.gui.marks).
 
 What a frame sends is kept small (issue 11): the robots are drawn relative to the leader, so a formation
-that holds its shape moves with one message for /slots and one for the headings; positions, labels and
-arrows are sent only when they moved by more than MOVE_TOL body sizes.
+that holds its shape moves with one message for /slots and one for the headings (and the names, which must
+be placed in the world); positions and arrows are sent only when they moved by more than MOVE_TOL body sizes.
 """
 from __future__ import annotations
 
@@ -23,27 +23,24 @@ import viser
 from core import Preset
 
 from . import look
-from .labels import LABEL_SCALE, LABEL_TOL, Names
+from .labels import LABEL_TOL, Names
 from .look import (
     ARROW_F,
     ARROW_V,
-    CONTACT_COLOR,
     DISC_F,
     DISC_V,
-    GIZMO_PX,
     LEADER_COLOR,
-    OBSTACLE_COLOR,
     RING_F,
     RING_V,
     WARN_COLOR,
     Z_BODY,
-    Z_CONTACT,
     Z_DISC,
-    Z_OBSTACLE,
     Z_SLOT,
     Z_SLOT_GIZMO,
     yaw_wxyz,
 )
+from .marks import ContactMarks, ObstacleNodes, Obstacles, gizmo
+from .run_paths import RunPaths
 from .trails import Trails
 
 __all__ = ["LABEL_TOL", "MOVE_TOL", "DragCallback", "ClickCallback", "SceneView"]
@@ -67,20 +64,6 @@ class RobotNodes:
     start_ghost: viser.MeshHandle
 
 
-@dataclass
-class ObstacleNodes:
-    """One obstacle's handles: the gizmo that drags it and its disc (a child: it moves on the client)."""
-    gizmo: viser.TransformControlsHandle
-    disc: viser.MeshHandle
-    label: viser.LabelHandle
-
-
-def _gizmo(sc: viser.SceneApi, name: str, xy, z: float, visible: bool = True) -> viser.TransformControlsHandle:
-    return sc.add_transform_controls(name, scale=GIZMO_PX, fixed=True, active_axes=(True, True, False),
-                                     disable_rotations=True, disable_axes=True, depth_test=False, line_width=3.0,
-                                     visible=visible, position=(float(xy[0]), float(xy[1]), z))
-
-
 class SceneView:
     """The scene handles of one client and the drawing the session's worker asks for."""
 
@@ -99,12 +82,10 @@ class SceneView:
         self.grid = sc.add_grid("/ground", width=60.0, height=60.0, cell_size=0.5, section_size=1.0,
                                 cell_color=(215, 215, 215), section_color=(150, 150, 150),
                                 section_thickness=1.5, shadow_opacity=0.0)
-        empty = np.zeros((1, 2, 3), np.float32)
-        self.prediction = sc.add_line_segments("/prediction", empty, (0, 0, 0), thickness=2.5,
-                                               thickness_units="screen", visible=False)
+        self.paths = RunPaths(sc)               # the predicted run and the ghost
+        self.prediction, self.ghost = self.paths.prediction, self.paths.ghost
+        self.show_prediction, self.show_ghost = self.paths.show_prediction, self.paths.show_ghost
         self.trails = Trails(sc)
-        self.ghost = sc.add_line_segments("/ghost", empty, (150, 150, 150), thickness=2.0, thickness_units="screen",
-                                          visible=False)
         self.edges: viser.ArrowsHandle | None = None
         self._edge_size = 0.0
         self.slot_root = sc.add_frame("/slots", show_axes=False, position=(0, 0, 0))
@@ -119,13 +100,11 @@ class SceneView:
                                               thickness=4.0, thickness_units="screen")
         self.robots: list[RobotNodes] = []
         self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
-        self.obstacles: list[ObstacleNodes] = []
-        self.contacts = sc.add_point_cloud("/contacts", np.zeros((1, 3), np.float32), CONTACT_COLOR,
-                                           point_size=0.04, point_shape="circle", precision="float32", visible=False)
+        self.marks = Obstacles(sc, lambda g, k: self._bind(g, "obstacle", k))
+        self.contact_marks = ContactMarks(sc)
         self.leader_start: viser.TransformControlsHandle | None = None
         self.leader_start_ghost: viser.MeshHandle | None = None
         self.size = 0.0
-        self._has_prediction = False
 
     # ------------------------------------------------------------------ building
 
@@ -147,7 +126,7 @@ class SceneView:
         """Bodies, arrows and lines factor times thicker, labels larger (applied by the next show_design)."""
         self.emphasis = factor
         self.trails.set_emphasis(factor)
-        self.prediction.thickness = 2.5 * factor
+        self.paths.set_emphasis(factor)
         self.names.set_emphasis(factor)
 
     def rebuild(self, p: Preset) -> None:
@@ -169,10 +148,10 @@ class SceneView:
             c = look.color(i)
             name = f"R{i + 1}"
             label = self.names.robots[i]
-            slot = _gizmo(sc, f"/slots/{name}", f.offset, Z_SLOT_GIZMO)
+            slot = gizmo(sc, f"/slots/{name}", f.offset, Z_SLOT_GIZMO)
             ghost = sc.add_mesh_simple(f"/slots/{name}/ghost", RING_V, RING_F, color=c, side="double", opacity=0.75,
                                        scale=1.3 * s, position=(0, 0, Z_SLOT - Z_SLOT_GIZMO))
-            start = _gizmo(sc, f"/start/{name}", f.pose, gz, visible=False)
+            start = gizmo(sc, f"/start/{name}", f.pose, gz, visible=False)
             sghost = sc.add_mesh_simple(f"/start/{name}/ghost", ARROW_V, ARROW_F, color=c, side="double",
                                         opacity=0.35, scale=s, wxyz=yaw_wxyz(f.pose[2]),
                                         position=(0, 0, Z_BODY - gz))
@@ -180,7 +159,7 @@ class SceneView:
             self._bind(start, "start", i)
             self.robots.append(RobotNodes(label, slot, ghost, start, sghost))
         Lp = p.leader.pose
-        self.leader_start = _gizmo(sc, "/start/L", Lp, gz, visible=False)
+        self.leader_start = gizmo(sc, "/start/L", Lp, gz, visible=False)
         self.leader_start_ghost = sc.add_mesh_simple("/start/L/ghost", ARROW_V, ARROW_F, color=LEADER_COLOR,
                                                      side="double", opacity=0.35, scale=s, wxyz=yaw_wxyz(Lp[2]),
                                                      position=(0, 0, Z_BODY - gz))
@@ -266,35 +245,21 @@ class SceneView:
                 if not self.discs.visible and len(self._sent_xy) == len(r):
                     self.discs.batched_positions = np.c_[self._sent_xy, np.full(len(r), Z_DISC)].astype(np.float32)
                     self.discs.visible = True
-        obs = [] if spec is None else spec.obstacles
-        if len(obs) != len(self.obstacles):
-            for o in self.obstacles:
-                o.gizmo.remove()
-            self.obstacles = []
-            for k, ob in enumerate(obs):
-                g = _gizmo(self.sc, f"/obstacles/O{k + 1}", ob.center, Z_SLOT_GIZMO, visible=dragging)
-                disc = self.sc.add_mesh_simple(f"/obstacles/O{k + 1}/disc", DISC_V, DISC_F, color=OBSTACLE_COLOR,
-                                               side="double", opacity=0.85, scale=ob.radius,
-                                               position=(0, 0, Z_OBSTACLE - Z_SLOT_GIZMO))
-                label = self.sc.add_label(f"/obstacles/O{k + 1}/label", f"O{k + 1}", anchor="center-center",
-                                          font_screen_scale=LABEL_SCALE * 0.8, position=(0, 0, 0.05 - Z_SLOT_GIZMO))
-                self._bind(g, "obstacle", k)
-                self.obstacles.append(ObstacleNodes(g, disc, label))
-        for k, (ob, nodes) in enumerate(zip(obs, self.obstacles, strict=True)):
-            if ("obstacle", k) not in held:
-                nodes.gizmo.position = (ob.center[0], ob.center[1], Z_SLOT_GIZMO)
-            nodes.disc.scale = ob.radius
-            nodes.gizmo.visible = dragging
+        self.marks.show([] if spec is None else spec.obstacles, dragging, held)
 
-    def show_contacts(self, points: np.ndarray | None) -> None:
-        """Red marks where contacts began, (n, 2) m (None or empty: none)."""
-        if points is None or not len(points):
-            if self.contacts.visible:
-                self.contacts.visible = False
-            return
-        self.contacts.points = np.c_[points, np.full(len(points), Z_CONTACT)].astype(np.float32)
-        self.contacts.point_size = float(max(0.6 * self.size, 0.03))
-        self.contacts.visible = True
+    @property
+    def obstacles(self) -> list[ObstacleNodes]:
+        """The obstacles' nodes (gizmo, disc, label), in the preset's order."""
+        return self.marks.nodes
+
+    @property
+    def contacts(self) -> viser.PointCloudHandle:
+        """The contacts' red dots."""
+        return self.contact_marks.dots
+
+    def show_contacts(self, points: np.ndarray | None, times: np.ndarray | None = None) -> None:
+        """Red marks where contacts began, (n, 2) m, with their times (n,) s beside them (None or empty: none)."""
+        self.contact_marks.show(points, times, self.size)
 
     def mark_unreachable(self, unreachable: set[int]) -> None:
         """Red rings and '(!)' on the followers (1-based numbers) the leader cannot reach."""
@@ -372,27 +337,6 @@ class SceneView:
         self._edge_size = s
         if not self.edges.visible:
             self.edges.visible = True
-
-    def show_prediction(self, paths: list[np.ndarray] | None, visible: bool) -> None:
-        """The predicted run (M + 1 paths (n, 2) m, the leader last) as thin light lines."""
-        if paths is not None:
-            cols = [look.lighten(look.color(i), 0.3) for i in range(len(paths) - 1)]
-            cols.append(look.lighten(LEADER_COLOR, 0.35))
-            seg, cs, ok = look.segments(paths, cols, look.Z_PRED)
-            self.prediction.points = seg
-            self.prediction.colors = cs
-            self._has_prediction = ok
-        self.prediction.visible = visible and self._has_prediction
-
-    def show_ghost(self, paths: list[np.ndarray] | None) -> None:
-        """The kept run's paths (grey, dashed in the plots), or none."""
-        if paths is None:
-            self.ghost.visible = False
-            return
-        seg, cs, ok = look.segments(paths, [(150, 150, 150)] * len(paths), look.Z_PRED)
-        self.ghost.points = seg
-        self.ghost.colors = cs
-        self.ghost.visible = ok
 
     def show_scale(self, length: float, below: float) -> None:
         """A scale bar length m long, below m under the leader (it travels with the formation)."""

@@ -185,7 +185,7 @@ class Views:
             marks = live.contacts_until(None if upto is None else float(sim.history("t")[upto]))
             if (len(marks), id(live.contacts)) != self._marks:
                 self._marks = (len(marks), id(live.contacts))
-                self.scene.show_contacts(np.array([c.xy for c in marks]).reshape(-1, 2))
+                self.scene.show_contacts(np.array([c.xy for c in marks]).reshape(-1, 2), np.array([c.t for c in marks]))
 
     def show_plots(self, live: LiveRun, ghost: Result | None, predicted: Result | None = None,
                    cursor: float | None = None) -> None:
