@@ -109,7 +109,7 @@ def test_a_hundred_followers_replay_without_names_and_at_their_poses():
     assert max(np.hypot(*(last[f"/robots/R{i + 1}"][0][:2] - res.poses[-1, i, :2])) for i in range(100)) < 1e-6
     _, msgs = replay.decode(page)
     hidden = {m["name"] for _, m in msgs if m["type"] == "SetSceneNodeVisibilityMessage" and not m["visible"]}
-    assert {f"/slots/labels/R{i}" for i in range(1, 101)} <= hidden
+    assert {f"/labels/R{i}" for i in range(1, 101)} <= hidden
 
 
 def test_replay_page_names_the_preset_and_key_figures(short_run):
@@ -121,7 +121,7 @@ def test_replay_page_names_the_preset_and_key_figures(short_run):
     _, msgs = replay.decode(rep.html)
     names = {m.get("name") for _, m in msgs}
     assert sum(1 for n in names if n and n.startswith("/trail/")) == 20
-    assert {"/slots/edges", "/slots/bodies", "/slots", "/slots/labels/R1", "/slots/R5/ghost"} <= names
+    assert {"/slots/edges", "/slots/bodies", "/slots", "/labels/R1", "/slots/R5/ghost"} <= names
 
 
 def test_replay_page_shows_a_preset_name_as_text(short_run):
