@@ -145,7 +145,8 @@ SLOW = ("test_classroom.py", "test_orphans.py", "test_packaging.py", "test_soak.
         "test_sweep.py::test_scheduler_that_does_not_answer")
 # timing-sensitive (their budgets assume the machine is not also running other tests) or heavy on it
 SERIAL = ("test_classroom.py", "test_orphans.py", "test_load.py", "test_soak.py",
-          "test_gui_session.py::test_prediction_generation_drops_stale")     # failed once beside other tests
+          "test_gui_session.py::test_prediction_generation_drops_stale",     # failed once beside other tests
+          "test_browser_scene.py")           # holds the page's animation frames: pixels of one exact frame
 BROWSER_FIXTURES = {"browser", "tab"}
 
 
