@@ -148,7 +148,8 @@ SLOW = ("test_classroom.py", "test_orphans.py", "test_packaging.py", "test_soak.
 # timing-sensitive (their budgets assume the machine is not also running other tests) or heavy on it
 # (test_classroom.py asserts behaviour only, with generous waits: it runs beside the others, issue 25)
 SERIAL = ("test_orphans.py", "test_load.py", "test_soak.py",
-          "test_gui_session.py::test_prediction_generation_drops_stale")     # failed once beside other tests
+          "test_gui_session.py::test_prediction_generation_drops_stale",     # failed once beside other tests
+          "test_browser_scene.py")           # holds the page's animation frames: pixels of one exact frame
 BROWSER_FIXTURES = {"browser", "tab"}
 
 

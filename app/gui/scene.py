@@ -1,14 +1,14 @@
 """The 3D scene of one tab: built once per robot count, then only the handles' properties change.
 
 Top-down: grid in metres; under /slots (a frame that sits at the leader) the oriented bodies R1..RM and
-the leader as one batched mesh, their labels, the slot gizmos, the edge arrows j -> i and the scale bar;
-start-pose gizmos; the trails (app.gui.trails), the predicted run as line segments;
-with a safety section the bodies' true extent as discs (one batched mesh), the obstacles (a disc under
-a gizmo each) and the contacts as red marks.
+the leader as one batched mesh, the slot gizmos, the edge arrows j -> i and the scale bar; the names in world
+coordinates (app.gui.labels); start-pose gizmos; the trails (app.gui.trails), the predicted run as line
+segments; with a safety section the bodies' true extent as discs (one batched mesh), the obstacles and the
+contacts with their times (app.gui.marks).
 
 What a frame sends is kept small (issue 11): the robots are drawn relative to the leader, so a formation
-that holds its shape moves with one message for /slots and one for the headings; positions, labels and
-arrows are sent only when they moved by more than MOVE_TOL body sizes.
+that holds its shape moves with one message for /slots and one for the headings (and the names, which must
+be placed in the world); positions and arrows are sent only when they moved by more than MOVE_TOL body sizes.
 """
 from __future__ import annotations
 
@@ -23,63 +23,45 @@ import viser
 from core import Preset
 
 from . import look
+from .labels import LABEL_TOL, Names
 from .look import (
     ARROW_F,
     ARROW_V,
-    CONTACT_COLOR,
     DISC_F,
     DISC_V,
-    GIZMO_PX,
     LEADER_COLOR,
-    OBSTACLE_COLOR,
     RING_F,
     RING_V,
     WARN_COLOR,
     Z_BODY,
-    Z_CONTACT,
     Z_DISC,
-    Z_OBSTACLE,
     Z_SLOT,
     Z_SLOT_GIZMO,
-    Z_START_GIZMO,
     yaw_wxyz,
 )
+from .marks import ContactMarks, ObstacleNodes, Obstacles, gizmo
+from .run_paths import RunPaths
 from .trails import Trails
+
+__all__ = ["LABEL_TOL", "MOVE_TOL", "DragCallback", "ClickCallback", "SceneView"]
 
 # (which gizmo: 'slot', 'start' or 'obstacle', robot or obstacle (None: the leader's start), phase, xy m,
 # perf_counter time)
 DragCallback = Callable[[str, "int | None", str, tuple[float, float], float], None]
 ClickCallback = Callable[["int | None"], None]      # a robot's body clicked (None: the leader)
-LABEL_SCALE = 1.25
 MOVE_TOL = 0.02          # body sizes a robot or arrow moves before it is sent again (about a pixel)
-LABEL_TOL = 0.15         # body sizes a label moves before it is sent again (a name may trail its body a little;
-                         # in a transient the labels were most of a frame's messages)
 YAW_TOL = 0.005          # rad a heading turns before it is sent again
 
 
 @dataclass
 class RobotNodes:
-    """One follower's handles (its body is an instance of SceneView.bodies): its label, slot and start
-    gizmos."""
+    """One follower's handles (its body is an instance of SceneView.bodies): its name (SceneView.names), slot
+    and start gizmos."""
     label: viser.LabelHandle
     slot: viser.TransformControlsHandle
     slot_ghost: viser.MeshHandle
     start: viser.TransformControlsHandle
     start_ghost: viser.MeshHandle
-
-
-@dataclass
-class ObstacleNodes:
-    """One obstacle's handles: the gizmo that drags it and its disc (a child: it moves on the client)."""
-    gizmo: viser.TransformControlsHandle
-    disc: viser.MeshHandle
-    label: viser.LabelHandle
-
-
-def _gizmo(sc: viser.SceneApi, name: str, xy, z: float, visible: bool = True) -> viser.TransformControlsHandle:
-    return sc.add_transform_controls(name, scale=GIZMO_PX, fixed=True, active_axes=(True, True, False),
-                                     disable_rotations=True, disable_axes=True, depth_test=False, line_width=3.0,
-                                     visible=visible, position=(float(xy[0]), float(xy[1]), z))
 
 
 class SceneView:
@@ -100,12 +82,10 @@ class SceneView:
         self.grid = sc.add_grid("/ground", width=60.0, height=60.0, cell_size=0.5, section_size=1.0,
                                 cell_color=(215, 215, 215), section_color=(150, 150, 150),
                                 section_thickness=1.5, shadow_opacity=0.0)
-        empty = np.zeros((1, 2, 3), np.float32)
-        self.prediction = sc.add_line_segments("/prediction", empty, (0, 0, 0), thickness=2.5,
-                                               thickness_units="screen", visible=False)
+        self.paths = RunPaths(sc)               # the predicted run and the ghost
+        self.prediction, self.ghost = self.paths.prediction, self.paths.ghost
+        self.show_prediction, self.show_ghost = self.paths.show_prediction, self.paths.show_ghost
         self.trails = Trails(sc)
-        self.ghost = sc.add_line_segments("/ghost", empty, (150, 150, 150), thickness=2.0, thickness_units="screen",
-                                          visible=False)
         self.edges: viser.ArrowsHandle | None = None
         self._edge_size = 0.0
         self.slot_root = sc.add_frame("/slots", show_axes=False, position=(0, 0, 0))
@@ -114,22 +94,17 @@ class SceneView:
         self.warn: viser.BatchedMeshHandle | None = None       # red rings on the followers the leader cannot reach
         self._sent_xy = np.zeros((0, 2))        # positions relative to /slots last sent (M + 1, 2) m
         self._sent_yaw = np.zeros(0)
-        self._label_xy = np.zeros((0, 2))
-        self.leader_label = sc.add_label("/slots/labels/L", "L", anchor="bottom-center",
-                                         font_screen_scale=LABEL_SCALE, position=(0, 0.3, 0.05))
+        self.names = Names(sc)
+        self.leader_label, self.scale_label = self.names.leader, self.names.scale
         self.scale_bar = sc.add_line_segments("/slots/scale", np.zeros((1, 2, 3), np.float32), (30, 30, 30),
                                               thickness=4.0, thickness_units="screen")
-        self.scale_label = sc.add_label("/slots/scale/label", "", anchor="top-center",
-                                        font_screen_scale=LABEL_SCALE, position=(0, 0, 0.05))
         self.robots: list[RobotNodes] = []
         self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
-        self.obstacles: list[ObstacleNodes] = []
-        self.contacts = sc.add_point_cloud("/contacts", np.zeros((1, 3), np.float32), CONTACT_COLOR,
-                                           point_size=0.04, point_shape="circle", precision="float32", visible=False)
+        self.marks = Obstacles(sc, lambda g, k: self._bind(g, "obstacle", k))
+        self.contact_marks = ContactMarks(sc)
         self.leader_start: viser.TransformControlsHandle | None = None
         self.leader_start_ghost: viser.MeshHandle | None = None
         self.size = 0.0
-        self._has_prediction = False
 
     # ------------------------------------------------------------------ building
 
@@ -151,14 +126,13 @@ class SceneView:
         """Bodies, arrows and lines factor times thicker, labels larger (applied by the next show_design)."""
         self.emphasis = factor
         self.trails.set_emphasis(factor)
-        self.prediction.thickness = 2.5 * factor
-        for lab in [self.leader_label, self.scale_label, *(r.label for r in self.robots)]:
-            lab.font_screen_scale = LABEL_SCALE * (1 + (factor - 1) * 1.5)
+        self.paths.set_emphasis(factor)
+        self.names.set_emphasis(factor)
 
     def rebuild(self, p: Preset) -> None:
         """(Re)create every per-follower node (after the robot count changed or a preset was loaded)."""
         for r in self.robots:        # removing a parent removes its children
-            for h in (r.label, r.slot, r.start):
+            for h in (r.slot, r.start):
                 h.remove()
         for old in (self.leader_start, self.bodies, self.warn, self.discs):
             if old is not None:
@@ -166,31 +140,30 @@ class SceneView:
         self.trails.clear()
         sc = self.sc
         s = self.size = look.body_size(p) * self.emphasis
-        label_scale = LABEL_SCALE * (1 + (self.emphasis - 1) * 1.5)
+        gz = look.start_gizmo_z(s)
         M = len(p.followers)
+        self.names.rebuild(M, self.emphasis)
         self.robots = []
         for i, f in enumerate(p.followers):
             c = look.color(i)
             name = f"R{i + 1}"
-            label = sc.add_label(f"/slots/labels/{name}", name, anchor="bottom-center", font_screen_scale=label_scale,
-                                 position=(0, 0.55 * s, 0.05))
-            slot = _gizmo(sc, f"/slots/{name}", f.offset, Z_SLOT_GIZMO)
+            label = self.names.robots[i]
+            slot = gizmo(sc, f"/slots/{name}", f.offset, Z_SLOT_GIZMO)
             ghost = sc.add_mesh_simple(f"/slots/{name}/ghost", RING_V, RING_F, color=c, side="double", opacity=0.75,
                                        scale=1.3 * s, position=(0, 0, Z_SLOT - Z_SLOT_GIZMO))
-            start = _gizmo(sc, f"/start/{name}", f.pose, Z_START_GIZMO, visible=False)
+            start = gizmo(sc, f"/start/{name}", f.pose, gz, visible=False)
             sghost = sc.add_mesh_simple(f"/start/{name}/ghost", ARROW_V, ARROW_F, color=c, side="double",
                                         opacity=0.35, scale=s, wxyz=yaw_wxyz(f.pose[2]),
-                                        position=(0, 0, Z_BODY - Z_START_GIZMO))
+                                        position=(0, 0, Z_BODY - gz))
             self._bind(slot, "slot", i)
             self._bind(start, "start", i)
             self.robots.append(RobotNodes(label, slot, ghost, start, sghost))
         Lp = p.leader.pose
-        self.leader_start = _gizmo(sc, "/start/L", Lp, Z_START_GIZMO, visible=False)
+        self.leader_start = gizmo(sc, "/start/L", Lp, gz, visible=False)
         self.leader_start_ghost = sc.add_mesh_simple("/start/L/ghost", ARROW_V, ARROW_F, color=LEADER_COLOR,
                                                      side="double", opacity=0.35, scale=s, wxyz=yaw_wxyz(Lp[2]),
-                                                     position=(0, 0, Z_BODY - Z_START_GIZMO))
+                                                     position=(0, 0, Z_BODY - gz))
         self._bind(self.leader_start, "start", None)
-        self.leader_label.position = (0, 0.6 * s, 0.05)
         xy = np.array([f.pose[:2] for f in p.followers] + [Lp[:2]], float)
         yaw = np.array([f.pose[2] for f in p.followers] + [Lp[2]], float)
         rel = xy - self._root
@@ -214,20 +187,12 @@ class SceneView:
             batched_colors=look.robot_colors(M), opacity=0.3, side="double", cast_shadow=False,
             receive_shadow=False, visible=p.safety is not None)
         self._sent_xy, self._sent_yaw = rel, yaw
-        self._label_xy = rel.copy()
-        self._place_labels(rel, np.ones(M + 1, bool))
+        self.names.set_layout(np.array([f.offset for f in p.followers], float), s)
+        self.names.place(xy, exact=True)
 
     @staticmethod
     def _body_scales(M: int, s: float) -> np.ndarray:
         return np.r_[np.full(M, s), 1.15 * s].astype(np.float32)
-
-    def _place_labels(self, rel: np.ndarray, which: np.ndarray) -> None:
-        """Labels above the bodies at rel (M + 1, 2) m relative to /slots, for the robots in which."""
-        s = self.size
-        labels = [r.label for r in self.robots] + [self.leader_label]
-        for i in np.flatnonzero(which).tolist():
-            up = 0.6 * s if i == len(self.robots) else 0.55 * s
-            labels[i].position = (float(rel[i, 0]), float(rel[i, 1] + up), 0.05)
 
     # ------------------------------------------------------------------ the design
 
@@ -235,32 +200,35 @@ class SceneView:
         """Slots, start gizmos and body sizes from the design; gizmos the mouse holds are left alone."""
         s = look.body_size(p) * self.emphasis
         resized = abs(s - self.size) > 1e-9
+        gz = look.start_gizmo_z(s)
         show_starts = drag_mode == "Start poses" and not playing
         for i, (f, r) in enumerate(zip(p.followers, self.robots, strict=True)):
             if ("slot", i) not in held:
                 r.slot.position = (f.offset[0], f.offset[1], Z_SLOT_GIZMO)
             if ("start", i) not in held:
-                r.start.position = (f.pose[0], f.pose[1], Z_START_GIZMO)
+                r.start.position = (f.pose[0], f.pose[1], gz)
             r.start_ghost.wxyz = yaw_wxyz(f.pose[2])
             r.slot.visible = drag_mode == "Slots"
             r.start.visible = show_starts
             if resized:
                 r.slot_ghost.scale = 1.3 * s
                 r.start_ghost.scale = s
+                r.start_ghost.position = (0, 0, Z_BODY - gz)
         Lp = p.leader.pose
         assert self.leader_start is not None and self.leader_start_ghost is not None
         if ("start", None) not in held:
-            self.leader_start.position = (Lp[0], Lp[1], Z_START_GIZMO)
+            self.leader_start.position = (Lp[0], Lp[1], gz)
         self.leader_start_ghost.wxyz = yaw_wxyz(Lp[2])
         self.leader_start.visible = show_starts
         if resized and self.bodies is not None and self.warn is not None:
             M = len(self.robots)
             self.leader_start_ghost.scale = s
+            self.leader_start_ghost.position = (0, 0, Z_BODY - gz)
             self.size = s
             self.bodies.batched_scales = self._body_scales(M, s)
             warned = self.warn.batched_scales is not None and np.asarray(self.warn.batched_scales) > 0
             self.warn.batched_scales = np.where(warned, 1.7 * s, 0.0).astype(np.float32)
-            self._place_labels(self._label_xy, np.ones(M + 1, bool))
+        self.names.set_layout(np.array([f.offset for f in p.followers], float), self.size)
         self.show_safety(p, drag_mode == "Obstacles", held)
 
     def show_safety(self, p: Preset, dragging: bool, held: set[tuple[str, int | None]]) -> None:
@@ -277,35 +245,21 @@ class SceneView:
                 if not self.discs.visible and len(self._sent_xy) == len(r):
                     self.discs.batched_positions = np.c_[self._sent_xy, np.full(len(r), Z_DISC)].astype(np.float32)
                     self.discs.visible = True
-        obs = [] if spec is None else spec.obstacles
-        if len(obs) != len(self.obstacles):
-            for o in self.obstacles:
-                o.gizmo.remove()
-            self.obstacles = []
-            for k, ob in enumerate(obs):
-                g = _gizmo(self.sc, f"/obstacles/O{k + 1}", ob.center, Z_SLOT_GIZMO, visible=dragging)
-                disc = self.sc.add_mesh_simple(f"/obstacles/O{k + 1}/disc", DISC_V, DISC_F, color=OBSTACLE_COLOR,
-                                               side="double", opacity=0.85, scale=ob.radius,
-                                               position=(0, 0, Z_OBSTACLE - Z_SLOT_GIZMO))
-                label = self.sc.add_label(f"/obstacles/O{k + 1}/label", f"O{k + 1}", anchor="center-center",
-                                          font_screen_scale=LABEL_SCALE * 0.8, position=(0, 0, 0.05 - Z_SLOT_GIZMO))
-                self._bind(g, "obstacle", k)
-                self.obstacles.append(ObstacleNodes(g, disc, label))
-        for k, (ob, nodes) in enumerate(zip(obs, self.obstacles, strict=True)):
-            if ("obstacle", k) not in held:
-                nodes.gizmo.position = (ob.center[0], ob.center[1], Z_SLOT_GIZMO)
-            nodes.disc.scale = ob.radius
-            nodes.gizmo.visible = dragging
+        self.marks.show([] if spec is None else spec.obstacles, dragging, held)
 
-    def show_contacts(self, points: np.ndarray | None) -> None:
-        """Red marks where contacts began, (n, 2) m (None or empty: none)."""
-        if points is None or not len(points):
-            if self.contacts.visible:
-                self.contacts.visible = False
-            return
-        self.contacts.points = np.c_[points, np.full(len(points), Z_CONTACT)].astype(np.float32)
-        self.contacts.point_size = float(max(0.6 * self.size, 0.03))
-        self.contacts.visible = True
+    @property
+    def obstacles(self) -> list[ObstacleNodes]:
+        """The obstacles' nodes (gizmo, disc, label), in the preset's order."""
+        return self.marks.nodes
+
+    @property
+    def contacts(self) -> viser.PointCloudHandle:
+        """The contacts' red dots."""
+        return self.contact_marks.dots
+
+    def show_contacts(self, points: np.ndarray | None, times: np.ndarray | None = None) -> None:
+        """Red marks where contacts began, (n, 2) m, with their times (n,) s beside them (None or empty: none)."""
+        self.contact_marks.show(points, times, self.size)
 
     def mark_unreachable(self, unreachable: set[int]) -> None:
         """Red rings and '(!)' on the followers (1-based numbers) the leader cannot reach."""
@@ -321,10 +275,7 @@ class SceneView:
                     np.float32)
             if self.warn.visible != bool(bad.any()):
                 self.warn.visible = bool(bad.any())
-        for i, r in enumerate(self.robots):
-            text = f"R{i + 1} (!)" if bad[i] else f"R{i + 1}"
-            if r.label.text != text:
-                r.label.text = text
+        self.names.mark(bad)
 
     # ------------------------------------------------------------------ the run
 
@@ -353,13 +304,7 @@ class SceneView:
         if turned is None or exact or float(np.nanmax(turned, initial=0.0)) > YAW_TOL or np.isnan(turned).any():
             self.bodies.batched_wxyzs = look.yaw_wxyzs(yaw)
             self._sent_yaw = yaw
-        label_tol = 0.0 if exact else LABEL_TOL * self.size
-        moved = np.abs(xy - self._label_xy).max(axis=1) > max(label_tol, 1e-12) if len(xy) == len(self._label_xy) \
-            else np.ones(len(xy), bool)
-        if exact or moved.any():
-            which = np.ones(len(xy), bool) if exact else moved
-            self._place_labels(xy, which)
-            self._label_xy = np.where(which[:, None], xy, self._label_xy) if len(xy) == len(self._label_xy) else xy
+        self.names.place(xy + self._root, exact)
 
     def drawn_xy(self) -> np.ndarray:
         """Where the bodies are drawn now, followers then the leader: (M + 1, 2) m in the world."""
@@ -393,35 +338,11 @@ class SceneView:
         if not self.edges.visible:
             self.edges.visible = True
 
-    def show_prediction(self, paths: list[np.ndarray] | None, visible: bool) -> None:
-        """The predicted run (M + 1 paths (n, 2) m, the leader last) as thin light lines."""
-        if paths is not None:
-            cols = [look.lighten(look.color(i), 0.3) for i in range(len(paths) - 1)]
-            cols.append(look.lighten(LEADER_COLOR, 0.35))
-            seg, cs, ok = look.segments(paths, cols, look.Z_PRED)
-            self.prediction.points = seg
-            self.prediction.colors = cs
-            self._has_prediction = ok
-        self.prediction.visible = visible and self._has_prediction
-
-    def show_ghost(self, paths: list[np.ndarray] | None) -> None:
-        """The kept run's paths (grey, dashed in the plots), or none."""
-        if paths is None:
-            self.ghost.visible = False
-            return
-        seg, cs, ok = look.segments(paths, [(150, 150, 150)] * len(paths), look.Z_PRED)
-        self.ghost.points = seg
-        self.ghost.colors = cs
-        self.ghost.visible = ok
-
     def show_scale(self, length: float, below: float) -> None:
         """A scale bar length m long, below m under the leader (it travels with the formation)."""
         z = look.Z_EDGE
         self.scale_bar.points = np.array([[[-length / 2, -below, z], [length / 2, -below, z]]], np.float32)
-        self.scale_label.position = (0.0, -below - 0.02, 0.05)
-        text = f"{length:g} m"
-        if self.scale_label.text != text:
-            self.scale_label.text = text
+        self.names.show_scale(f"{length:g} m", (0.0, -below - 0.02))
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
         """The ground grid centred at center (m), width m, cells and sections m."""
