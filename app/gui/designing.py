@@ -40,6 +40,7 @@ def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
         it.DownloadCsv: _download_csv, it.SetDragMode: _drag_mode, it.ToggleShow: _toggle_show,
         it.SetView: set_view, it.Select: _select, it.ChooseAdjRow: _adj_row, it.Undo: _undo_redo, it.Redo: _undo_redo,
         it.SetPresentation: _presentation, it.SetLogScale: _log_scale, it.ApplyTemplate: _template,
+        it.SetWidePlots: _wide_plots,
         it.ClickRobot: _click_robot, it.Scrub: _scrub, it.KeepGhost: _keep_ghost, it.ClearGhost: _clear_ghost,
         it.ObstacleDrag: _obstacle_drag, it.SelectObstacle: _select_obstacle, it.AddObstacle: _add_obstacle,
         it.RemoveObstacle: _remove_obstacle, it.ShowAgain: lambda s, i: show_design(s),
@@ -370,9 +371,16 @@ def _presentation(s: Session, i: it.SetPresentation) -> None:
     s._dirty |= {"scene", "plots"}
 
 
+def _wide_plots(s: Session, i: it.SetWidePlots) -> None:
+    s.view.wide_plots = i.on
+    s.views.set_wide(i.on, s.view.presentation, len(s.preset.followers))
+    s._dirty |= {"scene", "plots"}
+
+
 def _log_scale(s: Session, i: it.SetLogScale) -> None:
     s.view.log_scale = i.on
     s.views.panels.plots.set_log(i.on, len(s.preset.followers))
+    s.views.set_wide(s.view.wide_plots, s.view.presentation, len(s.preset.followers))
     s._dirty.add("plots")
 
 

@@ -264,6 +264,12 @@ class SetPresentation:
 
 
 @dataclass(frozen=True)
+class SetWidePlots:
+    """The wide plots view: four plots beside the scene (a lecture at 1600 x 900)."""
+    on: bool
+
+
+@dataclass(frozen=True)
 class SetLogScale:
     """Plots of |errors| and GPNN iterations on a logarithmic scale."""
     on: bool
@@ -423,7 +429,7 @@ Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | Se
           | EditSlot | EditStart | EditHeading | SetParam | ToggleEdge | TogglePin | ChooseAdjRow | SetTopology
           | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | Undo | Redo
           | ExportReplay | ExportAnimation | SavePlot | SaveView
-          | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | Scrub | KeepGhost | ClearGhost
+          | SetPresentation | SetWidePlots | SetLogScale | ApplyTemplate | ClickRobot | Scrub | KeepGhost | ClearGhost
           | ObstacleDrag | SelectObstacle | AddObstacle | RemoveObstacle | EditObstacle | SetBodies
           | AddEventHere | SelectEvent | EditEvent | RemoveEvent | EditScheduleRow | AddScheduleRow
           | RemoveScheduleRow | ApplyLeaderPath

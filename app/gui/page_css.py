@@ -12,11 +12,16 @@ _TEXT = (".mantine-Button-label, .mantine-Input-input, .mantine-InputWrapper-lab
          "code, [role=tab], [role=tab] *, .u-legend, .u-legend th, .u-legend td, .u-title")
 
 
-def _css(px: int, title: int, scale: dict[str, int]) -> str:
+def _css(px: int, title: int, scale: dict[str, int], extra: str = "") -> str:
     sizes = " ".join(f"--mantine-font-size-{k}: {v}px;" for k, v in scale.items())
     return (f"<style>\n:root {{ {sizes} }}\n{_TEXT} {{ font-size: {px}px !important; }}\n"
-            f".u-title {{ font-size: {title}px !important; }}\n</style>")
+            f".u-title {{ font-size: {title}px !important; }}\n{extra}</style>")
+
+
+# presentation mode: the 9 tabs in two rows of a 470 px panel (with icons and wide padding they took three)
+_TABS_COMPACT = (".mantine-Tabs-tabSection { display: none !important; }\n"
+                 ".mantine-Tabs-tab { padding-left: 9px !important; padding-right: 9px !important; }\n")
 
 
 READABLE_CSS = _css(14, 15, {"xs": 14, "sm": 14, "md": 16, "lg": 18, "xl": 21})
-PRESENTATION_CSS = _css(17, 18, {"xs": 16, "sm": 17, "md": 19, "lg": 22, "xl": 26})
+PRESENTATION_CSS = _css(17, 18, {"xs": 16, "sm": 17, "md": 19, "lg": 22, "xl": 26}, _TABS_COMPACT)

@@ -29,6 +29,7 @@ class ViewState:
     adj_row: int = 0
     held: set[tuple[str, int | None]] = field(default_factory=set)
     presentation: bool = False
+    wide_plots: bool = False                              # four plots beside the scene
     log_scale: bool = False
     edge_from: int | None | Literal["none"] = "none"    # a first robot clicked for an edge ('none': none yet)
     scrub_t: float | None = None                          # showing the run at this time (s); None: live

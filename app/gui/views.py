@@ -21,6 +21,7 @@ from .network_view import NetworkOverlay
 from .page_css import PRESENTATION_CSS, READABLE_CSS
 from .panels.analysis import AnalysisPanel
 from .panels.design import DesignPanel
+from .panels.glance import WidePlots
 from .panels.graph import GraphPanel, spanning_text
 from .panels.help import HelpPanel
 from .panels.keys import KeyMap
@@ -55,6 +56,7 @@ class Panels:
     help: HelpPanel
     share: SharePanel
     timeline: TimelinePanel
+    wide: WidePlots
 
 
 def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Panels:
@@ -85,7 +87,7 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
         share = SharePanel(gui, wiring)
     with tabs.add_tab("Help", viser.Icon.HELP):
         help_ = HelpPanel(gui)
-    return Panels(run, design, graph, params, analysis, plots, presets, help_, share, timeline)
+    return Panels(run, design, graph, params, analysis, plots, presets, help_, share, timeline, WidePlots(gui))
 
 
 def prediction_paths(res: Result) -> list[np.ndarray]:
@@ -126,6 +128,8 @@ class Views:
         self.scene.rebuild(p)
         self.panels.graph.rebuild(sc.A, sc.B, view.adj_row)
         self.panels.plots.rebuild(len(p.followers))
+        if self.panels.wide.on:
+            self.panels.wide.plots.rebuild(len(p.followers))
 
     def set_presentation(self, on: bool, p: Preset) -> None:
         """Presentation mode on or off: the page's text and the scene's bodies, arrows, lines and labels."""
@@ -133,6 +137,13 @@ class Views:
         self.scene.set_emphasis(EMPHASIS if on else 1.0)
         self.panels.plots.aspect = 2.2 if on else 1.6
         self.panels.plots.axis_font = "16px system-ui, sans-serif" if on else None
+        self.set_wide(self.panels.wide.on, on, len(p.followers))     # the main panel's width, the plots' sizes
+
+    def set_wide(self, on: bool, presenting: bool, M: int) -> None:
+        """The wide plots view (on: four plots beside the scene), in presentation mode's sizes (presenting)."""
+        pn = self.panels
+        pn.wide.set_style(presenting, pn.plots.axis_font, pn.plots.log)
+        pn.wide.layout(on, presenting, M)
 
     def show_design(self, p: Preset, sc: Scenario, view: ViewState, playing: bool, at_start: bool,
                     pending: set[str], undo: tuple[int, int]) -> None:
@@ -191,8 +202,10 @@ class Views:
                    cursor: float | None = None) -> None:
         """Every plot from the live run's whole record (each plot thins it), the kept run's and the current
         design's predicted run (compared with the kept one), and a line at cursor (s; None: none)."""
-        self.panels.plots.show(live.plot_data(HISTORY_CAP + 1, compared(ghost), compared(predicted)),
-                               live.scenario, cursor)
+        d = live.plot_data(HISTORY_CAP + 1, compared(ghost), compared(predicted))
+        self.panels.plots.show(d, live.scenario, cursor)
+        if self.panels.wide.on:
+            self.panels.wide.plots.show(d, live.scenario, cursor)
 
     def show_ghost(self, ghost: Result | None) -> None:
         self.scene.show_ghost(None if ghost is None else prediction_paths(ghost))

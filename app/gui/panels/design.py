@@ -75,6 +75,9 @@ class DesignPanel:
         self.presentation = gui.add_checkbox("Presentation mode", False, hint="For a projector: larger text and "
                                              "labels, thicker bodies, arrows and lines")
         wiring.on_update(self.presentation, lambda ev: it.SetPresentation(bool(ev.target.value)))
+        self.wide = gui.add_checkbox("Plots beside the scene", False, hint="For a lecture: four plots (e1, e2, "
+                                     "the shape error) at once beside the scene, this panel at the right edge")
+        wiring.on_update(self.wide, lambda ev: it.SetWidePlots(bool(ev.target.value)))
         self.pause_hidden = gui.add_checkbox("Pause while hidden", False, hint="Pause the run while this page is "
                                              "off screen (another tab, a minimised window); off: it runs on, undrawn")
         wiring.on_update(self.pause_hidden, lambda ev: it.SetPauseHidden(bool(ev.target.value)))

@@ -161,23 +161,33 @@ def title_of(spec: PlotSpec, prefix: str, log: bool = False, note: str = "") -> 
 
 
 class PlotsPanel:
-    """Handles: log (checkbox), plots[key], one uPlot per PlotSpec; log: whether the errors and iterations
-    are drawn on a log scale; aspect: width / height of each plot; changes: whether each plot has a last
+    """Handles: log (checkbox), plots[key], one uPlot per PlotSpec of specs; log: whether the errors and
+    iterations are drawn on a log scale; aspect: width / height of each plot; height: each plot's height, px
+    (None: from aspect); legend: whether each plot has its legend; changes: whether each plot has a last
     series of vertical lines at the design's change times (only a design with a timeline has one)."""
 
-    def __init__(self, gui: viser.GuiApi, wiring: Wiring, container: Any):
-        """container: the tab the plots live in (plots re-made later are put back there)."""
+    def __init__(self, gui: viser.GuiApi, wiring: Wiring | None, container: Any,
+                 specs: tuple[PlotSpec, ...] = PLOTS):
+        """container: the tab the plots live in (plots re-made later are put back there); wiring None: no
+        'Log scale' box (another panel's box decides); specs: the plots, the first with one series per
+        follower."""
         self.gui = gui
         self.container = container
+        self.specs = specs
         self.log = False
         self.aspect = 1.6
+        self.height: int | None = None
+        self.legend = True
+        self.time_label = True                 # the time axis labelled 't (s)' (False: more height for the curve)
         self.axis_font: str | None = None      # presentation mode: larger tick labels (drawn on the canvas)
-        self.log_box = gui.add_checkbox("Log scale", False, hint="Errors (as |e|), the shape error and the GPNN "
-                                        "iterations on a logarithmic scale: small errors and the first seconds "
-                                        "both readable")
-        wiring.on_update(self.log_box, lambda ev: it.SetLogScale(bool(ev.target.value)))
+        if wiring is not None:
+            self.log_box = gui.add_checkbox("Log scale", False, hint="Errors (as |e|), the shape error and the "
+                                            "GPNN iterations on a logarithmic scale: small errors and the first "
+                                            "seconds both readable")
+            wiring.on_update(self.log_box, lambda ev: it.SetLogScale(bool(ev.target.value)))
         self.plots: dict[str, viser.GuiUplotHandle] = {}
         self.changes = False                   # the plots carry a series of vertical lines at the change times
+        self._empty: dict[str, frozenset[int]] = {}     # per plot: its series hidden for want of a finite value
 
     def set_log(self, on: bool, M: int) -> None:
         """Draw the log-capable plots on a log scale (on) or a linear one; rebuilds the plots."""
@@ -190,23 +200,30 @@ class PlotsPanel:
             h.remove()
         self.M = M
         self.plots = {spec.key: self._make(spec, title_of(spec, "", self.log and spec.log_floor is not None), None,
-                                           None) for spec in PLOTS}
+                                           None) for spec in self.specs}
 
     def _make(self, spec: PlotSpec, title: str, data: tuple[np.ndarray, ...] | None,
-              order: float | None) -> viser.GuiUplotHandle:
+              order: float | None, empty: frozenset[int] = frozenset()) -> viser.GuiUplotHandle:
+        """A plot; empty: the spec's series with no finite value, hidden (uPlot 1.6 draws nothing of a chart
+        with a shown all-NaN series: the compared plots without a ghost, a limit off scale)."""
+        self._empty[spec.key] = empty
         log = self.log and spec.log_floor is not None
         scales = {"x": uplot.Scale(time=False, auto=True), **CHANGE_SCALE}
         if log:
             scales["y"] = uplot.Scale(distr=3, log=10, auto=True)
         # the change times, then the shown time, last
-        series = [*spec.series(self.M), *([EVENT_SERIES] if self.changes else []), CURSOR_SERIES]
+        own = [uplot.Series(**{**ser, "show": False}) if i in empty else ser
+               for i, ser in enumerate(spec.series(self.M))]
+        series = [*own, *([EVENT_SERIES] if self.changes else []), CURSOR_SERIES]
         if data is None:
             data = (np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in series))
         with self.container:
             font = {} if self.axis_font is None else {"font": self.axis_font, "labelFont": "bold " + self.axis_font}
-            axes = (uplot.Axis(label="t (s)", **font), uplot.Axis(size=72 if font else 64, **font))  # type: ignore[typeddict-item]
+            t_axis = uplot.Axis(label="t (s)", **font) if self.time_label else uplot.Axis(**font)  # type: ignore[typeddict-item]
+            axes = (t_axis, uplot.Axis(size=72 if font else 64, **font))  # type: ignore[typeddict-item]
             return self.gui.add_uplot(data, (uplot.Series(label="t (s)"), *series), title=title, scales=scales,
-                                      axes=axes, aspect=self.aspect, order=order)
+                                      axes=axes, aspect=self.aspect, height=self.height, order=order,
+                                      legend=None if self.legend else {"show": False})
 
     def show(self, d: PlotData, sc: Scenario, cursor: float | None = None) -> None:
         """Every plot from the run's data, each thinned to PLOT_POINTS keeping its extremes, with a vertical
@@ -215,10 +232,11 @@ class PlotsPanel:
         if (sc.timeline is not None) != self.changes and d.e1.shape[1] == sc.M == self.M:
             self.changes = sc.timeline is not None      # a series for the change times only with a timeline
             self.rebuild(sc.M)
-        if not len(d.t) or d.e1.shape[1] != sc.M or len(self.plots["e1"].data) != sc.M + 2 + self.changes:
+        first = self.plots[self.specs[0].key]
+        if not len(d.t) or d.e1.shape[1] != sc.M or len(first.data) != sc.M + 2 + self.changes:
             return
         changes = event_times(sc)
-        for spec in PLOTS:
+        for spec in self.specs:
             x, ys, note = spec.data(d, sc)
             x, ys = thin(x, ys, PLOT_POINTS)
             log = self.log and spec.log_floor is not None
@@ -230,16 +248,17 @@ class PlotsPanel:
                 f, pre = scaled(ys)
                 ys = [y * f for y in ys]
             title = title_of(spec, pre, log, note)
+            empty = frozenset(i for i, y in enumerate(ys) if not np.isfinite(y).any())
             h = self.plots[spec.key]
             if self.changes:
                 x, ys = vertical_lines(x, ys, changes)
             x, ys = vertical_lines(x, ys, [] if cursor is None else [cursor])
             data = tuple(np.asarray(a, np.float32) for a in (x, *ys))    # float32: half the bytes, ample for a plot
-            if h.title != title:
+            if h.title != title or empty != self._empty.get(spec.key):
                 # a new title (units now in mrad, say) re-creates the page's chart, and the re-created chart
                 # kept the old chart's time range (an 8.8 s run drawn on 0..100 s): make the plot anew instead
                 order = h.order
                 h.remove()
-                self.plots[spec.key] = self._make(spec, title, data, order)
+                self.plots[spec.key] = self._make(spec, title, data, order, empty)
             else:
                 h.data = data  # type: ignore[assignment]
