@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from browser_util import row, wait_for
-from test_browser_truth import PALETTE, SMALL_TEXT_JS, _open_projector, chart_pixels, colour_near, shot
+from test_browser_truth import PALETTE, SMALL_TEXT_JS, chart_pixels, colour_near, shot
 
 pytestmark = pytest.mark.browser
 
@@ -41,8 +41,16 @@ def _tick(page, label):
 
 @pytest.fixture(scope="module")
 def projector(browser, designer):
-    page, s = _open_projector(browser, designer)
-    yield page, s
+    """A page at a projector's 1600 x 900 (generous waits: the page loads slowly on a starved machine)."""
+    from browser_util import dismiss_webgl_toast
+    before = set(designer.sessions)
+    page = browser.new_context(viewport={"width": 1600, "height": 900}).new_page()
+    page.set_default_timeout(180_000)
+    page.goto(f"http://127.0.0.1:{designer.port}/")
+    page.get_by_role("tab", name="Design").wait_for()
+    new = wait_for(lambda: sorted(set(designer.sessions) - before), 180, what="a new session")
+    dismiss_webgl_toast(page)
+    yield page, designer.sessions[new[-1]]
     page.context.close()
 
 
@@ -70,7 +78,11 @@ def test_lecture_shows_the_scene_and_four_plots_at_once(projector):
         b = page.evaluate(BOXES_JS)
         glance = [(t, bx) for t, bx in b["charts"] if any(t.startswith(g) for g in GLANCE_TITLES) and bx[2] > 0]
         return len(glance) == 4 and (b, glance)
-    b, glance = wait_for(laid_out, 30, what="four charts drawn")
+    try:
+        b, glance = wait_for(laid_out, 60, what="four charts drawn")
+    except AssertionError:
+        print(f"\n[wide] charts laid out: {page.evaluate(BOXES_JS)['charts']}")
+        raise
     W, H = b["W"], b["H"]
     print(f"\n[wide] scene {np.round(b['scene'])}; charts {[(t[:12], np.round(bx).tolist()) for t, bx in glance]}")
     sc = b["scene"]
@@ -112,3 +124,27 @@ def test_lecture_shows_the_scene_and_four_plots_at_once(projector):
     small = page.evaluate(SMALL_TEXT_JS, 16.0)
     print(f"[wide] text under 16 px: {small[:8]}")
     assert not small, small[:12]
+
+
+# The box of the editor (input) in the row labelled label, or None when it is not laid out (a closed folder).
+EDITOR_BOX_JS = """(label) => {
+  const l = [...document.querySelectorAll('label')].find(e => e.textContent.trim() === label);
+  const row = l && l.closest('.mantine-Flex-root');
+  const inp = row && row.querySelector('input');
+  if (!inp) return null;
+  const r = inp.getBoundingClientRect();
+  return r.width > 0 && r.height > 0 && inp.offsetParent !== null ? [r.left, r.top, r.width, r.height] : null;
+}"""
+
+
+def test_the_papers_lesson_controls_are_not_in_closed_folders(projector):
+    """Item 18: Scheme, Avoid contacts and the network's loss are laid out when the Parameters tab opens (before:
+    each sat in a closed folder, Coordination, Bodies and Network)."""
+    from browser_util import goto_tab
+    page, s = projector
+    goto_tab(page, "Parameters")
+    for label in ("Scheme", "Avoid contacts", "Loss: fraction of messages lost", "Delay (periods)"):
+        box = wait_for(lambda label=label: page.evaluate(EDITOR_BOX_JS, label), 20, what=f"'{label}' laid out")
+        print(f"\n[folders] {label}: {np.round(box).tolist()}")
+        assert box[2] >= 12 and box[3] >= 12, (label, box)       # a checkbox is 15 px square
+    goto_tab(page, "Design")

@@ -16,7 +16,9 @@ from core.simulate import RESET_FIELDS
 
 FOLDERS = {"duration": "Run", "mpc": "MPC", "limits": "Limits", "leader": "Leader", "coordination": "Coordination",
            "solver": "Solver", "safety": "Bodies", "network": "Network"}
-OPEN_FOLDERS = ("Run", "MPC", "Leader")
+# open from the start: the paper's lesson is the scheme, contacts avoided or not and the network's losses
+# (issue 23 item 18: they hid in closed folders)
+OPEN_FOLDERS = ("Run", "MPC", "Leader", "Coordination", "Bodies", "Network")
 
 
 @dataclass(frozen=True)
