@@ -19,8 +19,9 @@ def _css(px: int, title: int, scale: dict[str, int], extra: str = "") -> str:
 
 
 # presentation mode: the 9 tabs in two rows of a 470 px panel (with icons and wide padding they took three)
-_TABS_COMPACT = (".mantine-Tabs-tabSection { display: none !important; }\n"
-                 ".mantine-Tabs-tab { padding-left: 9px !important; padding-right: 9px !important; }\n")
+# (viser 1.1.1's tabs: div[role=tab][data-dock-tab], the icon in its first child, inline styles)
+_TABS_COMPACT = ("[role=tab][data-dock-tab] > div:first-child { display: none !important; }\n"
+                 "[role=tab][data-dock-tab] { padding: 0 0.5em !important; }\n")
 
 
 READABLE_CSS = _css(14, 15, {"xs": 14, "sm": 14, "md": 16, "lg": 18, "xl": 21})
