@@ -20,7 +20,8 @@ BOXES_JS = """() => {
       .sort((a, b) => b.width * b.height - a.width * a.height)[0];
   const charts = [...document.querySelectorAll('.uplot')].filter(u => u.offsetParent !== null)
       .map(u => [u.querySelector('.u-title')?.textContent || '', box(u.querySelector('canvas'))]);
-  const tabs = [...document.querySelectorAll('[role=tab]:not([title^="Plots at a glance"])')].filter(t => t.offsetParent !== null).map(box);
+  const tabs = [...document.querySelectorAll('[role=tab]:not([title^="Plots at a glance"])')]
+      .filter(t => t.offsetParent !== null).map(box);
   const run = [...document.querySelectorAll('button')].filter(b => ['Play', 'Pause', 'Step', 'Reset']
       .includes(b.innerText.trim()) && b.offsetParent !== null).map(b => [b.innerText.trim(), box(b)]);
   return {scene: box(scene), charts, tabs, run, W: innerWidth, H: innerHeight};
