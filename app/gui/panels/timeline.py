@@ -83,6 +83,18 @@ class TimelinePanel:
              uplot.Series(label="ω_L (rad/s)", stroke="rgb(255,127,14)", width=2), EVENT_SERIES, NOW_SERIES),
             title="The leader's twist over the run, the changes and now", aspect=2.4,
             scales={"x": uplot.Scale(time=False, auto=True), **CHANGE_SCALE})
+        self._chosen_change(gui, wiring, M)
+        self._add_here(gui, wiring, M)
+        self._leader_path(gui, wiring)
+        self._p: Preset | None = None
+        self._sc: Scenario | None = None
+        self._now = 0.0
+        self._shown: tuple | None = None          # what the listing and the strip show
+        self._links_key: tuple | None = None      # what the link chooser was made from
+        self._twist: tuple[float, float] | None = None
+
+    def _chosen_change(self, gui: viser.GuiApi, wiring: Wiring, M: int) -> None:
+        """The folder that edits or deletes the change picked in the listing."""
         with gui.add_folder("The chosen change", expand_by_default=True):
             self.event = gui.add_dropdown("Change", (NONE,), hint="Pick a change to edit or delete it")
             wiring.on_update(self.event, lambda ev: None if ev.target.value == NONE
@@ -103,6 +115,9 @@ class TimelinePanel:
             wiring.on_click(self.use_slots, lambda ev: it.EditEvent(slots=True))
             self.delete = gui.add_button("Delete this change", icon=viser.Icon.TRASH, color="red", disabled=True)
             wiring.on_click(self.delete, lambda ev: it.RemoveEvent())
+
+    def _add_here(self, gui: viser.GuiApi, wiring: Wiring, M: int) -> None:
+        """The folder that adds a pattern switch, a dropped link or a failure at the current time."""
         with gui.add_folder("Add at the current time", expand_by_default=True):
             self.pattern = gui.add_dropdown("New pattern", (tl.CURRENT_SLOTS, *TEMPLATES),
                                             initial_value=tl.CURRENT_SLOTS,
@@ -119,6 +134,9 @@ class TimelinePanel:
             self.here_fail = gui.add_button("Fail this robot here")
             wiring.on_click(self.here_fail, lambda ev: it.AddEventHere(
                 "fail", robot=self.fail_robot.options.index(self.fail_robot.value)))
+
+    def _leader_path(self, gui: viser.GuiApi, wiring: Wiring) -> None:
+        """The folder of the leader's path templates and its schedule rows."""
         with gui.add_folder("Leader path", expand_by_default=True):
             self.path = gui.add_dropdown("Path", tl.PATH_TEMPLATES, initial_value="Figure-8",
                                          hint="Circle; Figure-8: one circle left, one right; S-curve: half left, "
@@ -136,12 +154,6 @@ class TimelinePanel:
                                                          "there), or the last row removed")
             wiring.on_click(self.row_buttons, lambda ev: it.AddScheduleRow() if ev.target.value == "Add row"
                             else it.RemoveScheduleRow())
-        self._p: Preset | None = None
-        self._sc: Scenario | None = None
-        self._now = 0.0
-        self._shown: tuple | None = None          # what the listing and the strip show
-        self._links_key: tuple | None = None      # what the link chooser was made from
-        self._twist: tuple[float, float] | None = None
 
     def link_intent(self) -> it.Intent | None:
         """'Drop this link here' for the link chosen (None: there is none)."""
