@@ -29,9 +29,10 @@ import numpy as np
 
 import core
 from app.paths import default_preset, presets_dir
-from core.controller import Controller, SubSolver
+from core.controller import Controller
 from core.metrics import summarize
 from core.solvers import gpnn_factor, gpnn_solve, solve_enumerate
+from core.subqp import SubSolver
 
 from .arg_types import number, whole_list
 

@@ -7,11 +7,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .controller import Controller, StepInfo
+from .controller import Controller
 from .history import Ring
 from .metrics import shape_error
 from .model import start_headings, unicycle_step, with_leader
 from .safety import FilterInfo, SafetyFilter
+from .subqp import StepInfo
 from .timeline import at_step
 
 if TYPE_CHECKING:

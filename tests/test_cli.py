@@ -197,10 +197,10 @@ def test_exact_solver_option(tmp_path):
 def test_exact_solver_option_uses_daqp(tmp_path, monkeypatch):
     """In process: --solver exact routes every QP through core.solvers.solve_exact."""
     from app.cli import main
-    from core import controller as ctl
+    from core import subqp
     calls = []
-    real = ctl.solve_exact
-    monkeypatch.setattr(ctl, "solve_exact", lambda qp: calls.append(qp.batch) or real(qp))
+    real = subqp.solve_exact
+    monkeypatch.setattr(subqp, "solve_exact", lambda qp: calls.append(qp.batch) or real(qp))
     assert main(["run", str(PAPER), "--out", str(tmp_path / "o"), "--duration", "0.3", "--solver", "exact"]) == 0
     assert len(calls) >= 2 * 3
     calls.clear()

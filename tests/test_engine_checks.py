@@ -14,7 +14,8 @@ import pytest
 import core
 from core import metrics
 from core.analysis import analyze
-from core.controller import Controller, StepInfo
+from core.controller import Controller
+from core.subqp import StepInfo
 from core.model import v_from_u2
 from core.qp import relax_chain
 
@@ -78,12 +79,12 @@ def test_speed_bound_binds_and_holds(paper):
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
 def test_gpnn_run_never_calls_the_exact_solver(paper, monkeypatch, backend):
-    from core import controller as ctl
+    from core import subqp
     from core import solvers
 
     def boom(*a, **k):
         raise AssertionError("solver: gpnn called the exact solver")
-    monkeypatch.setattr(ctl, "solve_exact", boom)
+    monkeypatch.setattr(subqp, "solve_exact", boom)
     monkeypatch.setattr(solvers, "solve_exact", boom)
     monkeypatch.setattr(solvers, "solve_enumerate", boom)
     sc = paper.with_preset_changes(duration=3.0)
@@ -94,10 +95,10 @@ def test_gpnn_run_never_calls_the_exact_solver(paper, monkeypatch, backend):
 
 
 def test_exact_run_does_call_the_exact_solver(paper, monkeypatch):
-    from core import controller as ctl
+    from core import subqp
     calls = []
-    real = ctl.solve_exact
-    monkeypatch.setattr(ctl, "solve_exact", lambda qp: calls.append(qp.batch) or real(qp))
+    real = subqp.solve_exact
+    monkeypatch.setattr(subqp, "solve_exact", lambda qp: calls.append(qp.batch) or real(qp))
     r = core.simulate(paper.with_preset_changes(duration=0.5, solver={"method": "exact"}))
     assert r.steps == 5 and len(calls) >= 2 * 5 and set(calls) == {paper.M}
 
@@ -380,8 +381,8 @@ def test_exact_solver_follows_the_same_policy(paper):
 
 def test_exact_retry_iterations_add_up(paper, monkeypatch):
     """A DAQP solve that fails as posed and its retry without error rows: the step counts both."""
-    from core import controller as ctl
-    real = ctl.solve_exact
+    from core import subqp
+    real = subqp.solve_exact
     total = {"it": 0, "calls": 0}
 
     def counted(qp):
@@ -389,7 +390,7 @@ def test_exact_retry_iterations_add_up(paper, monkeypatch):
         total["it"] += int(sol.iterations.sum())
         total["calls"] += 1
         return sol
-    monkeypatch.setattr(ctl, "solve_exact", counted)
+    monkeypatch.setattr(subqp, "solve_exact", counted)
     r = core.simulate(_infeasible(paper, "hold", method="exact").with_preset_changes(duration=0.3))
     assert r.unsolved.sum() > 0 and total["calls"] > 2 * r.steps          # retries happened
     assert int(r.iterations.sum()) == total["it"]
@@ -440,9 +441,9 @@ def test_stat_fields_are_recorded_in_history_and_result(paper):
 
 def test_residual_and_unsolved_cover_every_round(paper, monkeypatch):
     """The step's residual is the largest over its rounds, unsolved the sum: not the last round's."""
-    from core import controller as ctl
+    from core import subqp
     sc = paper.with_preset_changes(duration=0.1, solver={"method": "exact"})
-    real = ctl.solve_exact
+    real = subqp.solve_exact
     n = {"k": 0}
 
     def fake(qp):
@@ -451,7 +452,7 @@ def test_residual_and_unsolved_cover_every_round(paper, monkeypatch):
         if n["k"] == 2:                       # the heading subsystem's second round: a bad residual
             sol.residual[:] = 1e-3
         return sol
-    monkeypatch.setattr(ctl, "solve_exact", fake)
+    monkeypatch.setattr(subqp, "solve_exact", fake)
     r = core.simulate(sc)
     assert r.rounds[0, 0] > 2 and r.residual[0, 0] == 1e-3
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import core
-from core.controller import StepInfo
+from core.subqp import StepInfo
 from core.model import propagate_xi_physical, xi_rhs
 from core.qp import QP, kkt_residual, objective, relax_chain
 from core.solvers import solve_exact, solve_gpnn
@@ -249,7 +249,7 @@ def test_compiled_factor_matches_numpy_factor(Nu, N):
     """kernels.factor (closed forms for N_u <= 2, symmetric eigenproblem beyond) against
     SubSolver.factor, and its Euler step against lambda_max(phi) from a dense eigensolver."""
     from core import kernels
-    from core.controller import SubQP, SubSolver
+    from core.subqp import SubQP, SubSolver
     from core.solvers import STEP
     if not kernels.HAVE_NUMBA:
         pytest.skip("numba not installed")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from test_engine_checks import _mid
 
-from core.controller import StepInfo
+from core.subqp import StepInfo
 
 
 @pytest.mark.parametrize("which", ["heading", "lateral"])
