@@ -470,7 +470,7 @@ def classroom_main(a) -> int:
         lrows = classroom.lecture_bench(a.classroom, seconds=a.seconds, warm_t=a.warm_up, log=log)
         print(lecture_table(lrows), flush=True)
         if a.json:
-            from core.preset import atomic_write
+            from core.preset_io import atomic_write
             atomic_write(a.json, json.dumps({"lecture": lrows}, indent=2, default=float))
             print(f"\nwrote {a.json}")
         return 0
@@ -478,7 +478,7 @@ def classroom_main(a) -> int:
                            drag_every=a.drag_every, log=log)
     print(classroom_tables(rows), flush=True)
     if a.json:
-        from core.preset import atomic_write
+        from core.preset_io import atomic_write
         atomic_write(a.json, json.dumps({"classroom": rows}, indent=2, default=float))
         print(f"\nwrote {a.json}")
     return 0
@@ -552,7 +552,7 @@ def main(argv=None) -> int:
                         "5. Avoiding contacts (core.safety): the same design with and without, per step"),
           flush=True)
     if a.json:
-        from core.preset import atomic_write
+        from core.preset_io import atomic_write
         atomic_write(a.json, json.dumps(out, indent=2, default=float))
         print(f"\nwrote {a.json}")
     return 0

@@ -118,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _load(path: str):
     """Read + validate a preset; raise BadInput naming the file and each bad field."""
-    from core.preset import read_preset
+    from core.preset_io import read_preset
     from core.scenario import Scenario
     p = Path(path)
     if p.exists() and not p.is_dir() and not p.is_file():

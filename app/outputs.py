@@ -15,7 +15,7 @@ import re
 
 import numpy as np
 
-from core.preset import atomic_write
+from core.preset_io import atomic_write
 from core.timeline import leader_twist
 
 CSV_HEADER = "t,robot,x,y,theta,v,omega,e1,e2_z2,e2_z3"

@@ -22,7 +22,7 @@ import time
 from importlib import metadata
 from pathlib import Path
 
-from core.preset import atomic_write
+from core.preset_io import atomic_write
 
 from .arg_types import whole
 

@@ -7,7 +7,8 @@ import numpy as np
 
 from .graph import pinned_laplacian
 from .model import unicycle_step
-from .preset import Network, Preset, read_preset
+from .preset import Network, Preset
+from .preset_io import read_preset
 from .safety import SafetySpec
 from .timeline import Timeline
 
@@ -103,7 +104,7 @@ class Scenario:
 
     def with_preset_changes(self, **changes) -> Scenario:
         """A new scenario from a nested update of the preset, e.g. mpc={'R': 1000}; validated."""
-        from .preset import parse_preset
+        from .preset_io import parse_preset
         data = self.preset.model_dump(mode="json", exclude_none=True)
         for k, v in changes.items():
             if isinstance(v, dict) and isinstance(data.get(k), dict):
@@ -120,7 +121,7 @@ def load_preset(path) -> Scenario:
 
 def scenario_from_dict(data) -> Scenario:
     """Validate and convert a preset given as a dict or JSON text (parse_preset); raises PresetError."""
-    from .preset import parse_preset
+    from .preset_io import parse_preset
     return Scenario.from_preset(parse_preset(data))
 
 

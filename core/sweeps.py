@@ -51,7 +51,8 @@ import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 from pydantic import BaseModel
 
-from .preset import MAX_ERRORS, Preset, PresetError, parse_preset, read_preset
+from .preset import MAX_ERRORS, Preset, PresetError
+from .preset_io import parse_preset, read_preset
 
 SPEC_KEYS = ("base", "vary", "samples", "perturb", "seed", "plot")
 PERTURB_KEYS = ("start_xy", "start_theta")

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 import core
-from core import preset as cp
+from core import preset_io as cp
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "presets" / "paper-section-vi.json"

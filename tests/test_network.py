@@ -18,7 +18,8 @@ from core.metrics import summarize
 from core.model import unicycle_step
 from core.network import Channel, Network, chain, links, run_lengths
 from core.preset import Network as NetSpec
-from core.preset import PresetError, parse_preset, read_preset
+from core.preset import PresetError
+from core.preset_io import parse_preset, read_preset
 from core.scenario import Scenario, load_preset
 from core.simulate import Simulation, reset_reason
 

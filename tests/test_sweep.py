@@ -18,7 +18,7 @@ from pty_util import cli_on_a_terminal
 
 from app import cli
 from core import sweeps
-from core.preset import read_preset
+from core.preset_io import read_preset
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESETS = ROOT / "presets"
