@@ -9,7 +9,7 @@ import numpy as np
 
 from .controller import Controller
 from .history import Ring
-from .metrics import shape_error
+from .measures import shape_error
 from .model import start_headings, unicycle_step, with_leader
 from .safety import FilterInfo, SafetyFilter
 from .subqp import StepInfo

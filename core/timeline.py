@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .graph import pinned_laplacian
+from .measures import largest_error, settling_time, shape_error
 from .model import common_sign, unicycle_step
 
 if TYPE_CHECKING:
@@ -241,7 +242,6 @@ def phase_summary(result) -> tuple[list[dict], float]:
     not within the phase), and the live followers' shape error at its last sample (m); these are None for
     a phase before the start of a windowed record (Simulation(history=H)). Phases after an early stop
     are left out."""
-    from .metrics import largest_error, settling_time, shape_error
     sc = result.scenario
     t = result.t
     tl = sc.timeline

@@ -123,7 +123,6 @@ class Lecture:
     """The shared session, the lecturer's token, the tabs (lecturers and viewers) and the forks' designer."""
 
     def __init__(self, designer: Designer, preset: Preset, fork_port: int):
-        from .server import Designer as _Designer
         self.server = designer.server
         self.token = secrets.token_urlsafe(12)
         self.lecturers: dict[int, viser.ClientHandle] = {}
@@ -134,7 +133,8 @@ class Lecture:
         # the whole run in view, the camera still: following the leader would move every watcher's camera
         # every frame (two messages per tab per frame); the lecturer can still choose to follow
         self.session.post(it.SetView("run"))
-        self.forks = _Designer(preset, host=designer.host, port=fork_port, start_from=lambda: self.session.preset,
+        # the forks' designer is one more of the lecture's own kind (no import of app.gui.server: a circle)
+        self.forks = type(designer)(preset, host=designer.host, port=fork_port, start_from=lambda: self.session.preset,
                                pool=designer.predictions)
 
     def tabs(self) -> list[viser.ClientHandle]:

@@ -1,15 +1,12 @@
-"""The designer's server: one viser server, one Session per connected tab, and ``serve``."""
+"""The designer's server: one viser server, one Session per connected tab (``serve`` in app.gui.launch)."""
 from __future__ import annotations
 
-import signal
 import sys
 import threading
-import time
 import traceback
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import viser
 
@@ -20,9 +17,6 @@ from . import design_edits as de
 from .lecture import Lecture
 from .predictor import PredictionPool
 from .session import Session
-
-if TYPE_CHECKING:
-    from .processes import Processes
 
 # A tab closed while its worker was drawing a frame: viser warns about each message still queued for the
 # gone client. Expected and harmless (the session stops right after, Designer._on_disconnect).
@@ -151,47 +145,3 @@ def load_preset(preset_path: str | None) -> Preset:
     if errs:
         raise PresetError(errs)
     return p
-
-
-def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8080,
-          open_browser: bool = False, block: bool = True, processes: int = 1,
-          lecture: bool = False) -> Designer | Processes:
-    """Start the designer on host:port (127.0.0.1 unless asked) with the preset at preset_path (default:
-    the paper's Section VI case); block until Ctrl-C unless block is False. processes > 1: that many
-    designer processes on the one port (app.gui.processes); 1: this process alone. lecture: one shared run
-    (app.gui.lecture), in this process."""
-    p = load_preset(preset_path)
-    if processes > 1 and not lecture:
-        from .processes import serve_processes
-        return serve_processes(preset_path, host, port, processes, p.name, open_browser, block)
-    d = Designer(p, host=host, port=port, lecture=lecture)
-    if port not in (0, d.port):
-        print(f"Port {port} is busy; the designer uses port {d.port} instead.")
-    if not is_local(host):
-        print(f"WARNING: the designer listens on {host}: it is open to the network. Anyone who can reach "
-              f"this machine can use it. Use --host 127.0.0.1 to keep it local.")
-    first = d.url
-    if d.lecture is not None:
-        first = d.lecture.lecturer_url(d.url)
-        print(f"Formation Designer lecture (preset: {p.name})\n"
-              f"  students open:  {d.url}\n"
-              f"  you, the lecturer, open (keep it to yourself; it controls the run):\n    {first}\n"
-              f"  a student's Fork opens their own designer on port {d.lecture.forks.port}")
-    else:
-        print(f"Formation Designer: open {d.url} in a browser (preset: {p.name})")
-    sys.stdout.flush()
-    if open_browser:
-        import webbrowser
-        threading.Thread(target=webbrowser.open, args=(first,), daemon=True).start()
-    if block:
-        if threading.current_thread() is threading.main_thread():      # `kill PID` stops it as Ctrl-C does
-            signal.signal(signal.SIGTERM, signal.default_int_handler)
-        try:
-            while True:
-                time.sleep(3600)
-        except KeyboardInterrupt:
-            print("Stopping.")
-            signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C does not cut the cleanup short
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
-            d.stop()
-    return d
