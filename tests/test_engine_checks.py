@@ -6,6 +6,7 @@ that cannot be solved as posed (with its accounting and the iteration budget).""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -461,7 +462,7 @@ def test_hold_r10_account(paper):
     """README, 'the paper's hold case': GPNN and DAQP meet the first unreachable bound at the same step
     (45) and widen the same rows at the same steps; they differ by the solver tolerance, amplified by
     the unstable loop (2e-6 m at step 60, 1e-5 m at step 70, then about x1.2 per step)."""
-    hold = core.load_preset(core.preset.Path(__file__).resolve().parents[1] / "presets" / "paper-hold.json")
+    hold = core.load_preset(Path(__file__).resolve().parents[1] / "presets" / "paper-hold.json")
     hold = hold.with_preset_changes(duration=10.0)
     g = core.simulate(hold)
     x = core.simulate(hold.with_preset_changes(solver={"method": "exact"}))
@@ -490,7 +491,7 @@ BEFORE = {   # measured before the step budget and the infeasibility policy (com
 
 @pytest.mark.parametrize("name", sorted(BEFORE))
 def test_paper_presets_unchanged_by_the_policy(name):
-    sc = core.load_preset(core.preset.Path(__file__).resolve().parents[1] / "presets" / name)
+    sc = core.load_preset(Path(__file__).resolve().parents[1] / "presets" / name)
     assert sc.step_budget is None and sc.iter_budget == sc.max_iter
     r = core.simulate(sc)
     s = metrics.summarize(r)
@@ -556,7 +557,7 @@ def test_summary_of_a_run_not_yet_started(paper):
 def test_safety_block_with_obstacles_and_slack_counts():
     """squeeze-two-obstacles (bodies, two obstacles, avoidance): the obstacle clearance is reported, and
     slack_steps counts the entries where the filter needed slack, not every entry."""
-    sc = core.load_preset(core.preset.Path(__file__).resolve().parents[1] / "presets" / "squeeze-two-obstacles.json")
+    sc = core.load_preset(Path(__file__).resolve().parents[1] / "presets" / "squeeze-two-obstacles.json")
     r = core.simulate(sc)
     s = metrics.summarize(r)["safety"]
     assert s["min_obstacle_clearance"] is not None and s["min_obstacle_clearance"] > 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -252,7 +253,7 @@ def test_repeatable(d):
 # ---------------------------------------------------------------- divergence is reported, not raised
 
 def _paper(**changes):
-    d = json.loads((core.preset.Path(__file__).resolve().parents[1] / "presets" / "paper-section-vi.json")
+    d = json.loads((Path(__file__).resolve().parents[1] / "presets" / "paper-section-vi.json")
                    .read_text(encoding="utf-8"))
     d["duration"] = 2.0
     for k, v in changes.items():
