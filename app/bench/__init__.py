@@ -102,7 +102,7 @@ def main(argv=None) -> int:
                         "5. Avoiding contacts (core.safety): the same design with and without, per step"),
           flush=True)
     if a.json:
-        from core.preset import atomic_write
+        from core.preset_io import atomic_write
         atomic_write(a.json, json.dumps(out, indent=2, default=float))
         print(f"\nwrote {a.json}")
     return 0

@@ -98,7 +98,7 @@ def classroom_main(a) -> int:
         lrows = classroom.lecture_bench(a.classroom, seconds=a.seconds, warm_t=a.warm_up, log=log)
         print(lecture_table(lrows), flush=True)
         if a.json:
-            from core.preset import atomic_write
+            from core.preset_io import atomic_write
             atomic_write(a.json, json.dumps({"lecture": lrows}, indent=2, default=float))
             print(f"\nwrote {a.json}")
         return 0
@@ -106,7 +106,7 @@ def classroom_main(a) -> int:
                            drag_every=a.drag_every, log=log)
     print(classroom_tables(rows), flush=True)
     if a.json:
-        from core.preset import atomic_write
+        from core.preset_io import atomic_write
         atomic_write(a.json, json.dumps({"classroom": rows}, indent=2, default=float))
         print(f"\nwrote {a.json}")
     return 0

@@ -10,8 +10,9 @@ import numpy as np
 
 import core
 from app.paths import default_preset
-from core.controller import Controller, SubSolver
+from core.controller import Controller
 from core.metrics import summarize
+from core.subqp import SubSolver
 
 from .measure import PRESETS, _median_time, _run
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 from app.arg_types import whole
 from app.paths import presets_dir
-from core.preset import atomic_write
+from core.preset_io import atomic_write
 
 from .common import EXIT_INTERRUPTED, EXIT_OK, PROG, BadInput
 from .progress import progress_bar

@@ -7,7 +7,8 @@ import json
 import sys
 import time
 
-from .server import Designer, serve
+from .launch import serve
+from .server import Designer
 
 
 def main(preset: str) -> int:

@@ -11,7 +11,8 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel
 
-from core.preset import MAX_ERRORS, Preset, PresetError, parse_preset, read_preset
+from core.preset import MAX_ERRORS, Preset, PresetError
+from core.preset_io import parse_preset, read_preset
 
 from .plan import Plan, SweepError, Variant, _set, _value_text, perturb_poses, run_id, sample_seed
 from .runs import _row_columns
