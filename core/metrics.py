@@ -136,7 +136,7 @@ def final_errors(result) -> dict:
 
 
 def summarize(result, analysis=None) -> dict:
-    """The summary.json content (see README)."""
+    """The summary.json content (docs/CLI.md)."""
     sc = result.scenario
     err = consensus_error(result)
     fin = final_errors(result)
@@ -145,18 +145,9 @@ def summarize(result, analysis=None) -> dict:
     err_settle = err if cut is None else np.where(cut, np.inf, err)
     viol = limit_violations(result)
     div, why = diverged(result)
-    v, w = result.v, result.omega
-    if len(v):
-        w_prev = np.vstack([np.zeros((1, sc.M)), w[:-1]])
-        v_prev = np.vstack([np.zeros((1, sc.M)), v[:-1]])
-        mx = {"v": float(np.abs(v).max()), "omega": float(np.abs(w).max()),
-              "dv": float(np.abs(v - v_prev).max()), "domega": float(np.abs(w - w_prev).max())}
-    else:
-        mx = {"v": 0.0, "omega": 0.0, "dv": 0.0, "domega": 0.0}
     converged = (not div and viol["total_steps"] == 0 and fin["e1_max"] < CONVERGED_TOL
                  and fin["e2_max"] < CONVERGED_TOL and fin["shape_error"] < CONVERGED_TOL
                  and fin["centroid_error"] < CONVERGED_TOL and (cut is None or not cut[-1]))
-    K = max(result.steps, 1)
     out = {
         "name": sc.preset.name,
         "followers": sc.M,
@@ -170,28 +161,11 @@ def summarize(result, analysis=None) -> dict:
         "final": fin,
         "settling_time": {"1e-2": settling_time(result.t, err_settle, 1e-2),
                           "1e-3": settling_time(result.t, err_settle, 1e-3)},
-        "max": mx,
+        "max": _maxima(result),
         "violations": viol["total_steps"],
         "violations_by_limit": {k: viol[k] for k in ("v", "omega", "domega", "du2")},
-        "solver": {
-            "method": sc.method,
-            "iterations": int(result.iterations.sum()),
-            "iterations_per_step": [float(x) for x in result.iterations.sum(axis=0) / K],
-            "max_iterations_one_qp": int(result.max_iterations.max()) if result.steps else 0,
-            "rounds": int(result.rounds.sum()),
-            "rounds_per_step": [float(x) for x in result.rounds.sum(axis=0) / K],
-            "relaxed_qps": int(result.relaxed.sum()),
-            "unsolved_qps": int(result.unsolved.sum()),
-            "max_residual": float(result.residual.max()) if result.steps else 0.0,
-            "deviations": deviations(result),
-        },
-        "analysis": None if analysis is None else {
-            "heading_loop_spectral_radius": analysis.heading_loop_spectral_radius,
-            "exchange_iteration_radius": analysis.exchange_iteration_radius,
-            "lateral_decay_rate": analysis.lateral_decay_rate,
-            "transient_gain": analysis.transient_gain if np.isfinite(analysis.transient_gain) else None,
-            "unreachable_followers": analysis.unreachable,
-        },
+        "solver": _solver_block(result),
+        "analysis": _analysis_block(analysis),
         "safety": safety_summary(result, viol),
         "wall_time_s": float(result.wall_time_s),
     }
@@ -205,6 +179,47 @@ def summarize(result, analysis=None) -> dict:
     if getattr(result, "network", None) is not None:       # only with an imperfect network (core.network)
         out["network"] = network_summary(result.network)
     return out
+
+
+def _maxima(result) -> dict:
+    """The largest |v|, |omega| and step-to-step changes of the run (summary.json's "max")."""
+    v, w = result.v, result.omega
+    if not len(v):
+        return {"v": 0.0, "omega": 0.0, "dv": 0.0, "domega": 0.0}
+    M = result.scenario.M
+    w_prev = np.vstack([np.zeros((1, M)), w[:-1]])
+    v_prev = np.vstack([np.zeros((1, M)), v[:-1]])
+    return {"v": float(np.abs(v).max()), "omega": float(np.abs(w).max()),
+            "dv": float(np.abs(v - v_prev).max()), "domega": float(np.abs(w - w_prev).max())}
+
+
+def _solver_block(result) -> dict:
+    """summary.json's "solver": iterations, rounds, relaxed and unsolved QPs, residuals, deviations."""
+    sc = result.scenario
+    K = max(result.steps, 1)
+    return {
+        "method": sc.method,
+        "iterations": int(result.iterations.sum()),
+        "iterations_per_step": [float(x) for x in result.iterations.sum(axis=0) / K],
+        "max_iterations_one_qp": int(result.max_iterations.max()) if result.steps else 0,
+        "rounds": int(result.rounds.sum()),
+        "rounds_per_step": [float(x) for x in result.rounds.sum(axis=0) / K],
+        "relaxed_qps": int(result.relaxed.sum()),
+        "unsolved_qps": int(result.unsolved.sum()),
+        "max_residual": float(result.residual.max()) if result.steps else 0.0,
+        "deviations": deviations(result),
+    }
+
+
+def _analysis_block(analysis) -> dict | None:
+    """summary.json's "analysis" (None without an Analysis)."""
+    return None if analysis is None else {
+        "heading_loop_spectral_radius": analysis.heading_loop_spectral_radius,
+        "exchange_iteration_radius": analysis.exchange_iteration_radius,
+        "lateral_decay_rate": analysis.lateral_decay_rate,
+        "transient_gain": analysis.transient_gain if np.isfinite(analysis.transient_gain) else None,
+        "unreachable_followers": analysis.unreachable,
+    }
 
 
 def safety_summary(result, violations: dict | None = None) -> dict:
