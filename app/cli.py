@@ -8,6 +8,7 @@
     formation-designer bench [--json FILE] [--quick]
     formation-designer bench --classroom N[,N...] [--processes K] [--seconds S]
     formation-designer sweep SPEC.json --out DIR [--scheduler ADDRESS] [--workers N] [--force] [--keep-runs]
+    formation-designer lesson check LESSON.json   (or a bundled lesson's name; docs/LESSONS.md)
 
 Exit codes: 0 success, 2 bad input (a message on stderr names the problem; nothing is written),
 1 an unexpected internal error, 130 interrupted.
@@ -111,6 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .sweep_cli import add_parser as add_sweep
     add_sweep(sub)
+    from .lessons.checking import add_parser as add_lesson
+    add_lesson(sub)
     return p
 
 
@@ -452,6 +455,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "sweep":
             from .sweep_cli import cmd_sweep
             return cmd_sweep(args, BadInput)
+        if args.command == "lesson":
+            from .lessons.checking import run as cmd_lesson
+            return cmd_lesson(args)
         return EXIT_BAD_INPUT
     except BadInput as e:
         for ln in e.lines:
