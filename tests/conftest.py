@@ -142,7 +142,8 @@ SLOW = ("test_classroom.py", "test_orphans.py", "test_packaging.py", "test_soak.
         "test_security.py::test_cli_other_host_only_when_asked_and_warns",
         "test_cli.py::test_paper_run_summary_is_strict_json", "test_cli.py::test_unknown_command_and_missing_argument",
         "test_cli.py::test_serve_validates_preset_first", "test_cli.py::test_writers_handle_1000_followers",
-        "test_sweep.py::test_scheduler_that_does_not_answer")
+        "test_sweep.py::test_scheduler_that_does_not_answer",
+        "test_lessons.py::test_lesson_check_passes_every_bundled_lesson")      # simulates each step (issue 26)
 # timing-sensitive (their budgets assume the machine is not also running other tests) or heavy on it
 SERIAL = ("test_classroom.py", "test_orphans.py", "test_load.py", "test_soak.py",
           "test_gui_session.py::test_prediction_generation_drops_stale")     # failed once beside other tests
