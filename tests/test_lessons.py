@@ -263,3 +263,25 @@ def test_the_example_in_docs_lessons_md_is_a_sound_lesson():
     example = text.split("```json", 1)[1].split("```", 1)[0]
     ev = Evaluator()
     assert check_lesson(parse_lesson(example), ev) == [] and ev.simulations == 0
+
+
+def test_progress_moves_on_only_when_the_students_design_passes():
+    """A student's way through the Lemma 1 lesson, with their own edits (not the reference solution)."""
+    from app.lessons.progress import LessonProgress
+    lesson = read_lesson("lemma-1")
+    prog = LessonProgress(lesson)
+    p = start_preset(lesson)
+    v = prog.evaluate(p)
+    assert v is not None and not v.passed and prog.step == 0 and v.failing == ["spanning_tree == false "
+                                                                               "(spanning_tree = True)"]
+    assert prog.hint() == lesson.steps[0].hints[0] and prog.hint() == lesson.steps[0].hints[1]
+    assert prog.hint() is None
+    p = apply_edits(p, _edits({"pin": 1, "weight": 0}))                 # the student's own way to break it
+    assert prog.evaluate(p).passed and prog.step == 1 and prog.hints_shown == 0
+    p = apply_edits(p, _edits({"pin": 3}))                               # repaired with a pin, not an edge
+    res = simulate(Scenario.from_preset(p))
+    before = prog.evaluator.simulations
+    v = prog.evaluate(p, res)
+    assert prog.evaluator.simulations == before                        # the given run was used
+    assert v.values == {"spanning_tree": True, "converged": True} and v.passed     # pinning R3 instead also works
+    assert prog.finished and prog.evaluate(p) is None and prog.passed == [0, 1]

@@ -75,6 +75,13 @@ class Evaluator:
             out = {**out, **run}
         return {n: out[n] for n in names}
 
+    def remember_run(self, p: Preset, result) -> None:
+        """Take the run quantities of design p from a whole run made elsewhere (the page's predictor), so
+        that a run check does not simulate again."""
+        sc = Scenario.from_preset(p)
+        design = self.values(p, {"spanning_tree"})
+        self._keep(self._run, self._key(p), run_values(summarize(result, analyze(sc)), design["spanning_tree"]))
+
     def passes(self, check: Check, p: Preset) -> tuple[bool, dict[str, Any]]:
         """(whether design p passes the check, the values it read)."""
         vals = self.values(p, check.quantities())
