@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # what the build needs (pyproject's [tool.setuptools] packages and the readme it names)
-SOURCES = ("pyproject.toml", "README.md", "core", "app", "presets")
+SOURCES = ("pyproject.toml", "README.md", "core", "app", "presets", "lessons")
 FIGURES = ("trajectories.png", "velocities.png", "angular_velocities.png", "errors.png")
 
 
@@ -114,3 +114,17 @@ def test_installed_designer_serves_bundled_presets(installed):
     assert inside(got["gui"], site) and inside(got["default"], site), got
     assert got["preset"] == "Paper, Section VI"
     assert len(got["bundled"]) >= 10 and all(inside(b, site) for b in got["bundled"]), got["bundled"]
+
+
+def test_installed_copy_ships_and_checks_the_bundled_lessons(installed):
+    """The lessons ship like the presets (formation_lessons) and `lesson check NAME` finds them installed."""
+    site, _, _ = installed
+    p = py(installed, code="import json, app.lessons.reading as r; print(json.dumps({'dir': str(r.lessons_dir()), "
+                           "'files': [f.name for f in r.bundled_lessons()]}))")
+    assert p.returncode == 0, p.stderr
+    got = json.loads(p.stdout)
+    assert inside(got["dir"], site) and not inside(got["dir"], ROOT), got["dir"]
+    assert got["files"] == sorted(f.name for f in (ROOT / "lessons").glob("*.json")) and len(got["files"]) >= 6
+    p = py(installed, "-m", "app.cli", "lesson", "check", "heading-loop-hold", timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "none passing at its start" in p.stdout
