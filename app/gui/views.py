@@ -24,6 +24,7 @@ from .panels.design import DesignPanel
 from .panels.graph import GraphPanel, spanning_text
 from .panels.help import HelpPanel
 from .panels.keys import KeyMap
+from .panels.lesson import LessonPanel
 from .panels.params import ParamsPanel
 from .panels.plots import PlotsPanel
 from .panels.presets import PresetsPanel
@@ -55,6 +56,7 @@ class Panels:
     help: HelpPanel
     share: SharePanel
     timeline: TimelinePanel
+    lesson: LessonPanel
 
 
 def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Panels:
@@ -85,7 +87,9 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
         share = SharePanel(gui, wiring)
     with tabs.add_tab("Help", viser.Icon.HELP):
         help_ = HelpPanel(gui)
-    return Panels(run, design, graph, params, analysis, plots, presets, help_, share, timeline)
+    with tabs.add_tab("Lesson", viser.Icon.SCHOOL):
+        lesson = LessonPanel(gui, wiring)
+    return Panels(run, design, graph, params, analysis, plots, presets, help_, share, timeline, lesson)
 
 
 def prediction_paths(res: Result) -> list[np.ndarray]:
