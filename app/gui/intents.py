@@ -419,6 +419,26 @@ class ApplyLeaderPath:
     turn: float
 
 
+# ---------------------------------------------------------------- lessons (app.gui.lessoning)
+
+@dataclass(frozen=True)
+class ChooseLesson:
+    """Start a bundled lesson (its file's stem, as listed in the Lesson tab) from its start preset."""
+    name: str
+
+
+@dataclass(frozen=True)
+class UploadLesson:
+    """Start an uploaded lesson file (name as the browser gave it, content bytes)."""
+    name: str
+    content: bytes
+
+
+@dataclass(frozen=True)
+class LessonHint:
+    """Open the current step's next hint."""
+
+
 Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | SetView | Select | SlotDrag | StartDrag
           | EditSlot | EditStart | EditHeading | SetParam | ToggleEdge | TogglePin | ChooseAdjRow | SetTopology
           | AddFollower | RemoveSelected | LoadBundled | Upload | SavePreset | DownloadCsv | Undo | Redo
@@ -426,6 +446,6 @@ Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | Se
           | SetPresentation | SetLogScale | ApplyTemplate | ClickRobot | Scrub | KeepGhost | ClearGhost
           | ObstacleDrag | SelectObstacle | AddObstacle | RemoveObstacle | EditObstacle | SetBodies
           | AddEventHere | SelectEvent | EditEvent | RemoveEvent | EditScheduleRow | AddScheduleRow
-          | RemoveScheduleRow | ApplyLeaderPath
+          | RemoveScheduleRow | ApplyLeaderPath | ChooseLesson | UploadLesson | LessonHint
           | TabVisibility | SetPauseHidden | AnalysisReady | PredictionReady | PredictionFailed | ShowAgain | Sync
           | Stop)

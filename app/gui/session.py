@@ -24,7 +24,7 @@ import viser
 
 from core import Preset, Result, Scenario
 
-from . import designing, exporting, running, timelining
+from . import designing, exporting, lessoning, running, timelining
 from . import intents as it
 from .live import LiveRun
 from .panels.graph import spanning_text
@@ -76,6 +76,7 @@ class Session:
         self._observers: list[Callable[[it.Intent], None]] = []
         self._dirty = {"scene", "plots", "status"}
         self._q: queue.Queue[it.Intent] = queue.Queue()
+        self.lesson = lessoning.LessonState()              # the Lesson tab's lesson (none at first)
         self._handlers = self._handler_table()
         wiring = Wiring(post=self.post, report=self.report) if allowed is None else \
             Wiring(post=self.post, report=self.report, allowed=allowed)
@@ -210,7 +211,7 @@ class Session:
             **running.handlers(self), it.Sync: lambda i: i.done.set(),
             it.PredictionReady: self._prediction_ready,
             it.PredictionFailed: lambda i: self.report("predicting the run", i.error), **designing.handlers(self),
-            **exporting.handlers(self), **timelining.handlers(self),
+            **exporting.handlers(self), **timelining.handlers(self), **lessoning.handlers(self),
         }
 
     def _take(self) -> list[it.Intent]:
@@ -256,6 +257,7 @@ class Session:
                         return
                     self._handle(intent)
                 self._apply_typed()
+                lessoning.follow(self)       # the lesson's step checked on a new design
                 if self.player.playing:
                     why = self.player.advance(self.live)
                     self._dirty |= {"plots", "status"}
@@ -325,6 +327,7 @@ class Session:
         if not i.partial:                 # a preview draws the lines; the curve and the kept run wait for all
             self.views.panels.analysis.show_stability(i.radii, i.radii_nu, self.scenario)
             self.pred_result = i.result
+            lessoning.run_ready(self, i.result)     # a run check reads this run, never simulates again
             if self.ghost is not None:    # the compared plots show this design's predicted run
                 self._dirty.add("plots")
         if self._drag_end is not None and i.gen >= self._drag_end[0]:

@@ -82,6 +82,10 @@ class Evaluator:
         design = self.values(p, {"spanning_tree"})
         self._keep(self._run, self._key(p), run_values(summarize(result, analyze(sc)), design["spanning_tree"]))
 
+    def has_run(self, p: Preset) -> bool:
+        """Whether the run quantities of design p are known (so a run check reads them without simulating)."""
+        return self._key(p) in self._run
+
     def passes(self, check: Check, p: Preset) -> tuple[bool, dict[str, Any]]:
         """(whether design p passes the check, the values it read)."""
         vals = self.values(p, check.quantities())

@@ -1,6 +1,6 @@
 """A student's way through a lesson, without any GUI: the current step, its check re-evaluated on the
 student's own design after every edit (and when a whole run of it is known), hints on request, and moving
-on once the step passes. The page's Lesson tab (not built yet) is meant to drive this."""
+on once the step passes. The page's Lesson tab drives this (app.gui.lessoning)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -9,6 +9,7 @@ from core.preset import Preset
 
 from .evaluate import Evaluator, failing
 from .model import Lesson, Step
+from .quantities import QUANTITIES
 
 
 @dataclass
@@ -46,6 +47,13 @@ class LessonProgress:
             return None
         self.hints_shown += 1
         return step.hints[self.hints_shown - 1]
+
+    def needs_run(self, design: Preset) -> bool:
+        """Whether the current step's check reads a run quantity that is not known yet for design (evaluate
+        would simulate it: the page waits for its predicted run instead)."""
+        step = self.current
+        return step is not None and any(QUANTITIES[n].run for n in step.check.quantities()) \
+            and not self.evaluator.has_run(design)
 
     def evaluate(self, design: Preset, result=None) -> Verdict | None:
         """Re-evaluate the current step on the student's design (result: a whole run of it, if known, so
