@@ -73,4 +73,3 @@ def test_lemma_1_with_the_mouse(tab):
     page.wait_for_timeout(800)
     small = page.evaluate(SMALL_TEXT_JS, 16.0)
     assert not [x for x in small if "Notification" not in x[2]], small[:12]
-    row(page, "Presentation mode").count()      # (the Design tab's row, left on: the module's tab ends here)

@@ -24,6 +24,8 @@ TOUR = """#### A tour
 5. **Analysis**: the design in words, and the stability curve against *R*.
 6. **Plots**: the errors, the inputs with their limits, the shape error and the solver's work.
 7. **Presets**: load a bundled design or your own file, save yours, download the run as CSV.
+8. **Lesson**: a guided exercise: do what the step says on your own design; the check mark answers after
+   each edit, *Hint* helps, and a passed step says what to notice.
 
 A page in the background is not drawn (its run goes on, or pauses with *Pause while hidden* in
 Design). In a lecture (`serve --lecture`) the lecturer's page runs the one shared design; a student
