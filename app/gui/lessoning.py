@@ -111,10 +111,11 @@ def follow(s: Session) -> None:
 
 
 def run_ready(s: Session, res: Result) -> None:
-    """The predictor's whole run of a design: its run quantities are remembered; the step is checked again if
-    it is this design's."""
+    """The predictor's whole run of a design: its run quantities are remembered if the current step reads
+    them (every design change asks for a new run, so none is missed); the step is checked again if it is this
+    design's."""
     st = s.lesson
-    if st.progress is None:
+    if st.progress is None or not st.progress.needs_run(res.scenario.preset):     # a design-only step: no use
         return
     st.progress.evaluator.remember_run(res.scenario.preset, res)
     if st.waiting and not st.progress.needs_run(s.preset):
