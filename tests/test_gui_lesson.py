@@ -124,3 +124,29 @@ def test_a_malformed_lesson_is_refused_naming_the_field(session):
     s.post(it.ChooseLesson("../presets/paper-section-vi"))                 # only the bundled lessons' names
     _until(s, lambda: ("Refused: lesson", "Unknown lesson.") in s.notifications, what="an unknown lesson refused")
     assert s.lesson.progress is None and s.preset_json() == before
+
+
+def test_a_run_check_waits_for_the_predicted_run_and_never_simulates(session, monkeypatch):
+    """With the predictor held back, step 2 (which reads 'converged') shows '…' and simulates nothing; the run
+    handed over as the predictor would (PredictionReady) is what it then reads."""
+    s, tab = session, session.views.panels.lesson
+    lesson = read_lesson("lemma-1")
+    asked: list = []
+
+    def hold(sc):                                   # the predictor takes the request and never answers
+        asked.append(sc)
+        return 1000 + len(asked)
+    monkeypatch.setattr(s.predictor, "request", hold)
+    s.post(it.ChooseLesson("lemma-1"))
+    for i in graph_intents(lesson.steps[0]):
+        s.post(i)
+    _until(s, lambda: s.lesson.progress is not None and s.lesson.progress.step == 1, what="step 1 passed")
+    time.sleep(1.0)
+    assert s.wait_idle() and s.lesson.waiting and tab.mark.content.startswith("… **Checking**: waiting")
+    assert s.lesson.progress.evaluator.simulations == 0
+    res = core.simulate(asked[-1])                  # the broken design's whole run, as the predictor makes it
+    assert asked[-1].preset.to_json() == s.preset_json()
+    s.post(it.PredictionReady(s.pred_gen_requested, res))
+    _until(s, lambda: tab.mark.content.startswith("✗ **Not yet**"), what="step 2 checked on the run handed over")
+    assert not s.lesson.waiting and s.lesson.progress.step == 1 and s.lesson.progress.evaluator.simulations == 0
+    assert "spanning" in tab.mark.content
