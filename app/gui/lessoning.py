@@ -117,6 +117,9 @@ def run_ready(s: Session, res: Result) -> None:
     st = s.lesson
     if st.progress is None or not st.progress.needs_run(res.scenario.preset):     # a design-only step: no use
         return
-    st.progress.evaluator.remember_run(res.scenario.preset, res)
-    if st.waiting and not st.progress.needs_run(s.preset):
-        _check(s, st)
+    try:
+        st.progress.evaluator.remember_run(res.scenario.preset, res)
+        if st.waiting and not st.progress.needs_run(s.preset):
+            _check(s, st)
+    except Exception as e:      # a check must never stop the run
+        s.report("checking the lesson's step on the predicted run", e)
