@@ -13,6 +13,7 @@ from test_gui_session import FakeClient
 import core
 from app.gui import design_edits as gd
 from app.gui import intents as it
+from app.gui.text import md_escape
 from app.lessons.reading import read_lesson
 
 
@@ -31,9 +32,11 @@ def session():
 
 
 def _until(s, pred, timeout=120.0, what="condition"):
+    """Wait until pred() holds once the worker is settled: a Sync is handled amid the worker's loop, before its
+    lesson check (lessoning.follow) ends, so a second one is handled only after that check was drawn."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if s.wait_idle() and pred():
+        if s.wait_idle() and s.wait_idle() and pred():
             return
         time.sleep(0.05)
     raise AssertionError(f"timed out waiting for {what}")
@@ -150,3 +153,12 @@ def test_a_run_check_waits_for_the_predicted_run_and_never_simulates(session, mo
     _until(s, lambda: tab.mark.content.startswith("✗ **Not yet**"), what="step 2 checked on the run handed over")
     assert not s.lesson.waiting and s.lesson.progress.step == 1 and s.lesson.progress.evaluator.simulations == 0
     assert "spanning" in tab.mark.content
+
+
+def test_the_chooser_names_the_lesson_being_done(session):
+    s, tab = session, session.views.panels.lesson
+    title = read_lesson("horizons").title
+    assert tab.chooser.value != title                 # the first bundled lesson by file name
+    s.post(it.ChooseLesson("horizons"))
+    _until(s, lambda: s.lesson.progress is not None, what="the lesson")
+    assert tab.chooser.value == title and md_escape(title) in tab.about.content

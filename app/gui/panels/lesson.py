@@ -118,6 +118,8 @@ class LessonPanel:
         pr = st.progress
         about = "" if pr is None else f"### {md_escape(pr.lesson.title)}\n\n*Goal:* {md_escape(pr.lesson.goal)}"
         set_if_changed(self.about, "content", about)
+        if pr is not None and pr.lesson.title in self.lessons:        # the chooser names the lesson being done
+            set_if_changed(self.chooser, "value", pr.lesson.title)
         set_if_changed(self.notice, "content", notice_text(st))
         set_if_changed(self.step, "content", step_text(st))
         set_if_changed(self.mark, "content", mark_text(st))
