@@ -108,8 +108,8 @@ def _serve(*flags: str, timeout: float = 120.0) -> tuple[str, str]:
 def test_serve_quiet_keeps_the_url_and_verbose_shows_debug_lines():
     out, err = _serve("--quiet")
     assert "Formation Designer: open http://127.0.0.1:" in out
-    assert "app.gui.server" not in err and "Stopping." not in err
+    assert "app.gui.launch" not in err and "Stopping." not in err
     out, err = _serve("--verbose")
     assert "Formation Designer: open http://127.0.0.1:" in out
-    assert "DEBUG app.gui.server: starting the designer on 127.0.0.1:0" in err
-    assert "INFO app.gui.server: Stopping." in err
+    assert "DEBUG app.gui.launch: starting the designer on 127.0.0.1:0" in err
+    assert "INFO app.gui.launch: Stopping." in err

@@ -29,7 +29,7 @@ def test_the_crowd_preset_has_real_limits_and_paths_that_cross():
 
 
 def test_the_crowd_passes_through_itself_with_no_new_contact_on_trajectory_csv():
-    from app.outputs import trajectory_csv
+    from app.outputs.files import trajectory_csv
     sc = load_preset(CROWD)
     on = simulate(sc)
     text = trajectory_csv(on)

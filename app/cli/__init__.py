@@ -9,6 +9,7 @@ the progress bar and the log's set-up.
     formation-designer bench [--json FILE] [--quick]
     formation-designer bench --classroom N[,N...] [--processes K] [--seconds S]
     formation-designer sweep SPEC.json --out DIR [--scheduler ADDRESS] [--workers N] [--force] [--keep-runs]
+    formation-designer lesson check LESSON.json   (or a bundled lesson's name; docs/LESSONS.md)
 
 Exit codes: 0 success, 2 bad input (a message on stderr names the problem; nothing is written),
 1 an unexpected internal error, 130 interrupted.
@@ -49,6 +50,9 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_serve(args.preset, args.host, args.port, args.processes, args.lecture)
         if args.command == "sweep":
             return cmd_sweep(args)
+        if args.command == "lesson":
+            from app.lessons.checking import run as cmd_lesson
+            return cmd_lesson(args)
         return EXIT_BAD_INPUT
     except BadInput as e:
         for ln in e.lines:

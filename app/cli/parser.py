@@ -78,6 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("args", nargs=argparse.REMAINDER)
 
     add_sweep(sub)
+    from app.lessons.checking import add_parser as add_lesson
+    add_lesson(sub)
     for name, command in sub.choices.items():
         if name != "bench":                 # bench's own parser (app.bench) has the flags
             add_log_arguments(command, in_subcommand=True)

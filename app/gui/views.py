@@ -25,6 +25,7 @@ from .panels.glance import WidePlots
 from .panels.graph import GraphPanel, spanning_text
 from .panels.help import HelpPanel
 from .panels.keys import KeyMap
+from .panels.lesson import LessonPanel
 from .panels.params import ParamsPanel
 from .panels.plots import PlotsPanel
 from .panels.presets import PresetsPanel
@@ -57,6 +58,7 @@ class Panels:
     share: SharePanel
     timeline: TimelinePanel
     wide: WidePlots
+    lesson: LessonPanel
 
 
 def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Panels:
@@ -87,7 +89,10 @@ def build_panels(gui: viser.GuiApi, wiring: Wiring, p: Preset, speed: str) -> Pa
         share = SharePanel(gui, wiring)
     with tabs.add_tab("Help", viser.Icon.HELP):
         help_ = HelpPanel(gui)
-    return Panels(run, design, graph, params, analysis, plots, presets, help_, share, timeline, WidePlots(gui))
+    with tabs.add_tab("Lesson", viser.Icon.SCHOOL):
+        lesson = LessonPanel(gui, wiring)
+    return Panels(run, design, graph, params, analysis, plots, presets, help_, share, timeline, WidePlots(gui),
+                  lesson)
 
 
 def prediction_paths(res: Result) -> list[np.ndarray]:
