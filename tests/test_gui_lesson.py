@@ -136,7 +136,7 @@ def test_a_run_check_waits_for_the_predicted_run_and_never_simulates(session, mo
     lesson = read_lesson("lemma-1")
     asked: list = []
 
-    def hold(sc):                                   # the predictor takes the request and never answers
+    def hold(sc, present=None):                     # the predictor takes the request and never answers
         asked.append(sc)
         return 1000 + len(asked)
     monkeypatch.setattr(s.predictor, "request", hold)

@@ -21,7 +21,8 @@ from app.lessons.quantities import QUANTITIES, compare
 from app.lessons.reading import LessonError, bundled_lessons, parse_lesson, read_lesson, start_preset
 from core.analysis import boundary_crossings, heading_loop, radius_sweep
 from core.metrics import shape_error
-from core.preset import PresetError, read_preset
+from core.preset import PresetError
+from core.preset_io import read_preset
 from core.scenario import Scenario
 from core.simulate import simulate
 
