@@ -42,10 +42,13 @@ def dismiss_webgl_toast(page, timeout=8.0):
     return False
 
 
-def open_page(browser, designer, timeout=60.0):
-    """A new page (own context) connected to the designer; returns (page, session)."""
+def open_page(browser, designer, timeout=60.0, viewport=None, init_script=None):
+    """A new page (own context, viewport default VIEWPORT; init_script: JavaScript run before the page's own)
+    connected to the designer; returns (page, session)."""
     before = set(designer.sessions)
-    ctx = browser.new_context(viewport=VIEWPORT, accept_downloads=True)
+    ctx = browser.new_context(viewport=viewport or VIEWPORT, accept_downloads=True)
+    if init_script is not None:
+        ctx.add_init_script(init_script)
     page = ctx.new_page()
     page.set_default_timeout(timeout * 1000)
     page.goto(f"http://127.0.0.1:{designer.port}/")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from browser_util import row, wait_for
+from browser_util import open_page, row, wait_for
 from test_browser_truth import PALETTE, SMALL_TEXT_JS, chart_pixels, colour_near, shot
 
 pytestmark = pytest.mark.browser
@@ -43,15 +43,8 @@ def _tick(page, label):
 @pytest.fixture(scope="module")
 def projector(browser, designer):
     """A page at a projector's 1600 x 900 (generous waits: the page loads slowly on a starved machine)."""
-    from browser_util import dismiss_webgl_toast
-    before = set(designer.sessions)
-    page = browser.new_context(viewport={"width": 1600, "height": 900}).new_page()
-    page.set_default_timeout(180_000)
-    page.goto(f"http://127.0.0.1:{designer.port}/")
-    page.get_by_role("tab", name="Design").wait_for()
-    new = wait_for(lambda: sorted(set(designer.sessions) - before), 180, what="a new session")
-    dismiss_webgl_toast(page)
-    yield page, designer.sessions[new[-1]]
+    page, s = open_page(browser, designer, timeout=180.0, viewport={"width": 1600, "height": 900})
+    yield page, s
     page.context.close()
 
 

@@ -10,7 +10,7 @@ import io
 
 import numpy as np
 import pytest
-from browser_util import VIEWPORT, dismiss_webgl_toast, project, wait_for, world_per_px
+from browser_util import VIEWPORT, open_page, project, wait_for, world_per_px
 
 pytestmark = pytest.mark.browser
 
@@ -34,17 +34,9 @@ GATE_JS = """(() => {
 @pytest.fixture(scope="module")
 def gated(browser, designer):
     """One page whose animation frames the test can hold and pump, and its session."""
-    before = set(designer.sessions)
-    ctx = browser.new_context(viewport=VIEWPORT)
-    ctx.add_init_script(GATE_JS)
-    page = ctx.new_page()
-    page.set_default_timeout(60_000)
-    page.goto(f"http://127.0.0.1:{designer.port}/")
-    page.get_by_role("tab", name="Design").wait_for()
-    new = wait_for(lambda: sorted(set(designer.sessions) - before), 60, what="a new session")
-    dismiss_webgl_toast(page)
-    yield page, designer.sessions[new[-1]]
-    ctx.close()
+    page, s = open_page(browser, designer, init_script=GATE_JS)
+    yield page, s
+    page.context.close()
 
 
 def shot(page) -> np.ndarray:

@@ -370,16 +370,8 @@ SMALL_TEXT_JS = """(limit) => {
 
 
 def _open_projector(browser, designer):
-    from browser_util import dismiss_webgl_toast
-    before = set(designer.sessions)
-    ctx = browser.new_context(viewport={"width": 1600, "height": 900})
-    page = ctx.new_page()
-    page.set_default_timeout(60_000)
-    page.goto(f"http://127.0.0.1:{designer.port}/")
-    page.get_by_role("tab", name="Design").wait_for()
-    new = wait_for(lambda: sorted(set(designer.sessions) - before), 60, what="a new session")
-    dismiss_webgl_toast(page)
-    return page, designer.sessions[new[-1]]
+    from browser_util import open_page
+    return open_page(browser, designer, viewport={"width": 1600, "height": 900})
 
 
 def test_text_is_readable_from_the_back_row(browser, designer):
