@@ -21,7 +21,7 @@ def test_network_parameters_live_status_and_range_circle(tab):
     page, s = tab
     reset(page, s)
     goto_tab(page, "Parameters")
-    page.get_by_text("Network", exact=True).first.click()          # the folder opens
+    # the Network folder is open when the tab opens (issue 23 item 18: no main control in a closed folder)
     row(page, "Loss: fraction of messages lost").wait_for()
     _type(page, "Loss: fraction of messages lost", "0.3")
     wait_for(lambda: s.wait_idle() and s.preset.network is not None and s.preset.network.loss == 0.3, 20,
