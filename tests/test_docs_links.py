@@ -115,7 +115,7 @@ def test_readme_quotes_the_test_command_ci_runs():
     assert "\nbash .ci/run " in readme
     runs = [re.sub(r"\s*>.*$", "", line.split("||")[0]).strip().replace('"${CI_WORKERS:-auto}"', "auto")
             for line in ci.splitlines() if line.startswith(".venv/bin/python -m pytest")]
-    assert len(runs) == 3, runs   # the soak (beside the others, its output redirected), step 1, step 2
+    assert len(runs) == 2, runs
     flat = " ".join(readme.split())
     for run in runs:
         assert f"`{run}`" in flat, f"the README does not show .ci/run's command: {run}"
