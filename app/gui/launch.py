@@ -35,28 +35,35 @@ def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8
     if not is_local(host):
         print(f"WARNING: the designer listens on {host}: it is open to the network. Anyone who can reach "
               f"this machine can use it. Use --host 127.0.0.1 to keep it local.")
+    if block and threading.current_thread() is threading.main_thread():   # `kill PID` stops it as Ctrl-C does
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:              # from the URL's announcement on: a Ctrl-C right after it still stops the designer cleanly
+        first = _announce(d, p.name)
+        if open_browser:
+            import webbrowser
+            threading.Thread(target=webbrowser.open, args=(first,), daemon=True).start()
+        while block:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        if not block:
+            raise
+        log.info("Stopping.")
+        signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C does not cut the cleanup short
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        d.stop()
+    return d
+
+
+def _announce(d: Designer, name: str) -> str:
+    """Print the address(es) to open (stdout: the user must read them); returns the one to open first."""
     first = d.url
     if d.lecture is not None:
         first = d.lecture.lecturer_url(d.url)
-        print(f"Formation Designer lecture (preset: {p.name})\n"
+        print(f"Formation Designer lecture (preset: {name})\n"
               f"  students open:  {d.url}\n"
               f"  you, the lecturer, open (keep it to yourself; it controls the run):\n    {first}\n"
               f"  a student's Fork opens their own designer on port {d.lecture.forks.port}")
     else:
-        print(f"Formation Designer: open {d.url} in a browser (preset: {p.name})")
+        print(f"Formation Designer: open {d.url} in a browser (preset: {name})")
     sys.stdout.flush()
-    if open_browser:
-        import webbrowser
-        threading.Thread(target=webbrowser.open, args=(first,), daemon=True).start()
-    if block:
-        if threading.current_thread() is threading.main_thread():      # `kill PID` stops it as Ctrl-C does
-            signal.signal(signal.SIGTERM, signal.default_int_handler)
-        try:
-            while True:
-                time.sleep(3600)
-        except KeyboardInterrupt:
-            log.info("Stopping.")
-            signal.signal(signal.SIGINT, signal.SIG_IGN)     # a second Ctrl-C does not cut the cleanup short
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
-            d.stop()
-    return d
+    return first
