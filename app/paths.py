@@ -12,19 +12,22 @@ PRESETS_PACKAGE = "formation_presets"
 DEFAULT_PRESET_NAME = "paper-section-vi.json"
 
 
-def presets_dir() -> Path:
-    """The folder holding the bundled preset JSON files.
-
-    The installed package ``formation_presets`` if importable from the file system; otherwise (running
-    from a checkout without installing) the repository's ``presets/`` next to ``app/``.
-    """
+def bundled_dir(package: str, checkout_folder: str) -> Path:
+    """A folder of bundled files: the installed package ``package`` if importable from the file system;
+    otherwise (running from a checkout without installing) the repository's ``checkout_folder`` next to
+    ``app/``."""
     try:
-        folder = importlib.resources.files(PRESETS_PACKAGE)
+        folder = importlib.resources.files(package)
     except ModuleNotFoundError:
         folder = None
     if isinstance(folder, Path) and folder.is_dir():
         return folder
-    return Path(__file__).resolve().parent.parent / "presets"
+    return Path(__file__).resolve().parent.parent / checkout_folder
+
+
+def presets_dir() -> Path:
+    """The folder holding the bundled preset JSON files (``formation_presets``, or the checkout's presets/)."""
+    return bundled_dir(PRESETS_PACKAGE, "presets")
 
 
 def default_preset() -> Path:

@@ -2,14 +2,13 @@
 ('steps[2].check.all[0].quantity: unknown quantity ...')."""
 from __future__ import annotations
 
-import importlib.resources
 import json
 import re
 from pathlib import Path
 
 from pydantic import ValidationError
 
-from app.paths import presets_dir
+from app.paths import bundled_dir, presets_dir
 from core.preset import Preset, PresetError
 from core.preset_io import parse_preset, read_preset
 
@@ -22,14 +21,8 @@ _FIELD = re.compile(r"^(op|value|weight): (.*)$", re.S)
 
 def lessons_dir() -> Path:
     """The folder of the bundled lessons: the installed package formation_lessons, else the checkout's
-    lessons/ (as app.paths.presets_dir)."""
-    try:
-        folder = importlib.resources.files(LESSONS_PACKAGE)
-    except ModuleNotFoundError:
-        folder = None
-    if isinstance(folder, Path) and folder.is_dir():
-        return folder
-    return Path(__file__).resolve().parent.parent.parent / "lessons"
+    lessons/."""
+    return bundled_dir(LESSONS_PACKAGE, "lessons")
 
 
 def bundled_lessons() -> list[Path]:
