@@ -237,11 +237,15 @@ async def measure(url: str, n: int, seconds: float, server_pids: list[int] | Non
 class Server:
     """`formation-designer serve PRESET --port 0 --processes K` in a subprocess; url once it listens."""
 
-    def __init__(self, preset: str, processes: int = 1, timeout: float = 180.0, lecture: bool = False):
-        """lecture: `serve --lecture` (one process); then ``lecturer_ws`` is the lecturer's websocket."""
-        cmd = [sys.executable, "-m", "app.cli", "serve", preset, "--port", "0",
-               *(["--lecture"] if lecture else ["--processes", str(processes)])]
+    def __init__(self, preset: str, processes: int = 1, timeout: float = 180.0, lecture: bool = False,
+                 class_db: str | None = None, port: int = 0):
+        """lecture: `serve --lecture` (one process); then ``lecturer_ws`` is the lecturer's websocket;
+        class_db: `--class-db` (then ``class_ws`` is the Class view's websocket, once printed)."""
+        cmd = [sys.executable, "-m", "app.cli", "serve", preset, "--port", str(port),
+               *(["--lecture"] if lecture else ["--processes", str(processes)]),
+               *(["--class-db", class_db] if class_db is not None else [])]
         self.lecturer_ws: str | None = None
+        self.class_ws: str | None = None
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
                                      cwd=Path(__file__).resolve().parents[1])
@@ -257,11 +261,13 @@ class Server:
                     r"students open:\s+(http://\S+?)/?$", ln)
                 if m and self.url is None:
                     self.url = m.group(1)
-                    if not lecture:
-                        got.set()
-                w = re.search(r"\?websocket=(ws://\S+)", ln)
+                c = re.search(r"\?websocket=(ws://\S+/class-\S+)", ln)
+                if c:
+                    self.class_ws = c.group(1)
+                w = re.search(r"\?websocket=(ws://\S+/lecture-\S+)", ln)
                 if w:
                     self.lecturer_ws = w.group(1)
+                if self.url is not None and (self.lecturer_ws or not lecture) and (self.class_ws or class_db is None):
                     got.set()
             got.set()
         threading.Thread(target=drain, daemon=True).start()

@@ -76,6 +76,8 @@ class Student:
     messages_in: int = 0
     frames_in: int = 0
     closed: str | None = None
+    storage: dict[str, str] = field(default_factory=dict)   # the page's localStorage (kept across reconnects)
+    _replies: list[bytes] = field(default_factory=list)
     _changed: asyncio.Event = field(default_factory=asyncio.Event)
     _reader: asyncio.Task | None = None
 
@@ -111,6 +113,8 @@ class Student:
                 self.frames_in += 1
                 for m in msgs:
                     self._apply(m, now, lengths)
+                while self._replies:                 # what a page answers at once (localStorage reads)
+                    await self.ws.send(self._replies.pop(0))
                 self._changed.set()
                 self._changed = asyncio.Event()
         except Exception as e:       # the connection closed (the server stopped): the waits fail with why
@@ -135,6 +139,8 @@ class Student:
                 for h in self.handles.values():
                     if h.get("uuid") == m["uuid"]:
                         h["value"] = up["value"]
+        elif kind.startswith("LocalStorage"):
+            self._storage(kind, m)
         elif kind == "TransformControlsMessage" and str(m.get("name", "")).startswith(SLOT_PREFIX):
             pos = m.get("position") or m["props"].get("position") if isinstance(props, dict) else m.get("position")
             self.gizmos[m["name"]] = (str(m.get("owner", "")), [float(x) for x in (pos or (0.0, 0.0, 0.0))])
@@ -144,6 +150,18 @@ class Student:
             pts = m.get("updates", {}).get("points")
             if isinstance(pts, dict) and "__binary_index" in pts and lengths[pts["__binary_index"]] > EMPTY_LINE_BYTES:
                 self.predictions += 1
+
+    def _storage(self, kind: str, m: dict[str, Any]) -> None:
+        """The page's localStorage, as viser's client keeps it (set, remove, clear, and a read answered)."""
+        if kind == "LocalStorageSetItemMessage":
+            self.storage[m["key"]] = m["value"]
+        elif kind == "LocalStorageRemoveItemMessage":
+            self.storage.pop(m["key"], None)
+        elif kind == "LocalStorageClearMessage":
+            self.storage.clear()
+        elif kind == "LocalStorageGetItemRequestMessage":
+            self._replies.append(encode("LocalStorageGetItemResponseMessage", value=self.storage.get(m["key"]),
+                                        error=None, request_uuid=m["request_uuid"]))
 
     def _markdown(self, uuid: str, text: str, now: float) -> None:
         self.markdown[uuid] = text

@@ -4,8 +4,8 @@ the progress bar and the log's set-up.
     formation-designer run PRESET [--out DIR] [--solver gpnn|exact] [--duration S] [--force]
                            [--html] [--gif] [--mp4] [--fps F] [--size WxH] [--format png|svg|pdf] [--paper-figures]
     formation-designer check PRESET
-    formation-designer serve [PRESET] [--host H] [--port P] [--processes K | --lecture]   (also: formation-designer,
-    no arguments)
+    formation-designer serve [PRESET] [--host H] [--port P] [--processes K | --lecture] [--class-db PATH]
+    (also: formation-designer, no arguments)
     formation-designer bench [--json FILE] [--quick]
     formation-designer bench --classroom N[,N...] [--processes K] [--seconds S]
     formation-designer sweep SPEC.json --out DIR [--scheduler ADDRESS] [--workers N] [--force] [--keep-runs]
@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "check":
             return cmd_check(args)
         if args.command == "serve":
-            return cmd_serve(args.preset, args.host, args.port, args.processes, args.lecture)
+            return cmd_serve(args.preset, args.host, args.port, args.processes, args.lecture, args.class_db)
         if args.command == "sweep":
             return cmd_sweep(args)
         if args.command == "lesson":

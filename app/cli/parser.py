@@ -14,6 +14,7 @@ from .sweep import add_parser as add_sweep
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
+DEFAULT_CLASS_DB = "formation-class.sqlite"        # app.lessons.progress_store.DEFAULT_NAME, in the current folder
 
 
 class _Parser(argparse.ArgumentParser):
@@ -72,6 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--processes", type=_processes, default=None, metavar="K",
                    help="designer processes sharing the port, each with its own sessions and core (default: the "
                         f"cores, {default_processes()} here; 1: one process)")
+    s.add_argument("--class-db", default=DEFAULT_CLASS_DB, metavar="PATH",
+                   help="the SQLite file that keeps the students' lesson progress for the lecturer's Class view "
+                        f"(default ./{DEFAULT_CLASS_DB}, created on the first lesson started)")
 
     b = sub.add_parser("bench", help="benchmark the solvers", add_help=False,
                        description="Benchmark (arguments are passed to app.bench).")

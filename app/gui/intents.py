@@ -15,7 +15,7 @@ import numpy as np
 from core import Result, Scenario
 from core.analysis import Analysis
 
-from .lesson_intents import ChooseLesson, LessonHint, UploadLesson
+from .lesson_intents import ChooseLesson, LessonHint, SetStudentName, StudentKnown, UploadLesson
 from .timeline_intents import (
     AddEventHere,
     AddScheduleRow,
@@ -380,6 +380,7 @@ Intent = (Play | Pause | Step | Reset | SetSpeed | SetDragMode | ToggleShow | Se
           | ObstacleDrag | SelectObstacle | AddObstacle | RemoveObstacle | EditObstacle | SetBodies
           | AddEventHere | SelectEvent | EditEvent | RemoveEvent | EditScheduleRow | AddScheduleRow
           | RemoveScheduleRow | ApplyLeaderPath | ChooseLesson | UploadLesson | LessonHint
+          | StudentKnown | SetStudentName
           | TabVisibility | SetPauseHidden | AnalysisReady | PredictionReady | PredictionFailed | ShowAgain | Sync
           | Stop)
 

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 from .server import Designer, is_local, load_preset
 
 if TYPE_CHECKING:
+    from app.lessons.class_access import ClassSetup
+
     from .processes import Processes
 
 log = logging.getLogger(__name__)
@@ -19,17 +21,18 @@ log = logging.getLogger(__name__)
 
 def serve(preset_path: str | None = None, host: str = "127.0.0.1", port: int = 8080,
           open_browser: bool = False, block: bool = True, processes: int = 1,
-          lecture: bool = False) -> Designer | Processes:
+          lecture: bool = False, classroom: ClassSetup | None = None) -> Designer | Processes:
     """Start the designer on host:port (127.0.0.1 unless asked) with the preset at preset_path (default:
     the paper's Section VI case); block until Ctrl-C unless block is False. processes > 1: that many
     designer processes on the one port (app.gui.processes); 1: this process alone. lecture: one shared run
-    (app.gui.lecture), in this process."""
+    (app.gui.lecture), in this process. classroom: keep the students' lesson progress and serve the Class
+    view (app.gui.class_view; its address is printed)."""
     p = load_preset(preset_path)
     if processes > 1 and not lecture:
         from .processes import serve_processes
-        return serve_processes(preset_path, host, port, processes, p.name, open_browser, block)
+        return serve_processes(preset_path, host, port, processes, p.name, open_browser, block, classroom)
     log.debug("starting the designer on %s:%d (preset %s, lecture %s)", host, port, p.name, lecture)
-    d = Designer(p, host=host, port=port, lecture=lecture)
+    d = Designer(p, host=host, port=port, lecture=lecture, classroom=classroom)
     if port not in (0, d.port):
         log.warning("port %d is busy; the designer uses port %d instead.", port, d.port)
     if not is_local(host):
@@ -65,5 +68,8 @@ def _announce(d: Designer, name: str) -> str:
               f"  a student's Fork opens their own designer on port {d.lecture.forks.port}")
     else:
         print(f"Formation Designer: open {d.url} in a browser (preset: {name})")
+    if d.classroom is not None:
+        d.classroom.announce(d.url)
     sys.stdout.flush()
     return first
+

@@ -135,7 +135,7 @@ class Lecture:
         self.session.post(it.SetView("run"))
         # the forks' designer is one more of the lecture's own kind (no import of app.gui.server: a circle)
         self.forks = type(designer)(preset, host=designer.host, port=fork_port, start_from=lambda: self.session.preset,
-                               pool=designer.predictions)
+                               pool=designer.predictions, classroom=designer.classroom)
 
     def tabs(self) -> list[viser.ClientHandle]:
         """Every tab watching or controlling the lecture."""

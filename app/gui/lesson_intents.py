@@ -20,3 +20,17 @@ class UploadLesson:
 @dataclass(frozen=True)
 class LessonHint:
     """Open the current step's next hint."""
+
+
+@dataclass(frozen=True)
+class StudentKnown:
+    """The tab's student, as its browser keeps them (app.gui.student): id (random, made on the first visit),
+    name ("" when anonymous)."""
+    student: str
+    name: str
+
+
+@dataclass(frozen=True)
+class SetStudentName:
+    """The name the student typed in the Lesson tab ("" for anonymous)."""
+    name: str

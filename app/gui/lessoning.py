@@ -12,39 +12,63 @@ from collections.abc import Callable
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
+from app.lessons.edits import apply_edits
 from app.lessons.model import Lesson, LessonError
 from app.lessons.progress import LessonProgress
-from app.lessons.reading import parse_lesson, read_lesson, start_preset
+from app.lessons.reading import bundled_lessons, parse_lesson, read_lesson, start_preset
 from core import PresetError, Result
 
 from . import design_edits as de
-from . import designing
+from . import designing, student
 from . import intents as it
 from .panels.lesson import LessonState, bundled_titles
 
 if TYPE_CHECKING:
     from .session import Session
 
-__all__ = ["LessonState", "handlers", "follow", "run_ready"]
+__all__ = ["LessonState", "handlers", "follow", "run_ready", "resume"]
+UPLOADED = "upload:"         # the class's key of an uploaded lesson, before its title
 
 
 def handlers(s: Session) -> dict[type, Callable[[Any], Any]]:
     """The handler of each lesson intent, bound to the session."""
     table: dict[type, Callable[..., Any]] = {it.ChooseLesson: _choose, it.UploadLesson: _upload, it.LessonHint: _hint}
-    return {k: partial(fn, s) for k, fn in table.items()}
+    return {**{k: partial(fn, s) for k, fn in table.items()}, **student.handlers(s, resume)}
 
 
-def _start(s: Session, lesson: Lesson) -> None:
+def _start(s: Session, lesson: Lesson, key: str, step: int = 0) -> None:
+    """Start lesson at step (0-based; a resumed lesson): the design is the start preset with the reference
+    solutions of the steps before applied (where `lesson check` proves that step does not pass yet)."""
     try:
-        p = de.validate(start_preset(lesson).to_json())       # the browser's limits too
+        p = start_preset(lesson)
+        for done in lesson.steps[:step]:
+            p = apply_edits(p, done.solution)
+        p = de.validate(p.to_json())       # the browser's limits too
     except (LessonError, PresetError) as e:
         s.notify("Refused: lesson", "\n".join(e.errors), color="red", seconds=None)
         return
-    s.lesson = LessonState(progress=LessonProgress(lesson))
+    s.lesson = LessonState(progress=LessonProgress(lesson, step=step, passed=list(range(step))), key=key)
     s.undo.push(s.preset)
     designing.set_design(s, p, loaded=True)
+    student.record(s)
     follow(s)
-    s.notify("Lesson started", lesson.title, color="green", seconds=4)
+    if step:
+        s.notify("Lesson resumed", f"{lesson.title}: step {min(step, len(lesson.steps))} passed before.",
+                 color="green", seconds=4)
+    else:
+        s.notify("Lesson started", lesson.title, color="green", seconds=4)
+
+
+def resume(s: Session, key: str, step: int) -> None:
+    """Resume the bundled lesson key at step, the student's place kept for the class (an uploaded lesson, or
+    one no longer bundled, is not resumed)."""
+    if key not in {p.stem for p in bundled_lessons()}:
+        return
+    try:
+        lesson = read_lesson(key)
+    except LessonError:
+        return
+    _start(s, lesson, key, max(0, min(step, len(lesson.steps))))
 
 
 def _choose(s: Session, i: it.ChooseLesson) -> None:
@@ -56,7 +80,7 @@ def _choose(s: Session, i: it.ChooseLesson) -> None:
     except LessonError as e:
         s.notify("Refused: lesson", "\n".join(e.errors[:12]), color="red", seconds=None)
         return
-    _start(s, lesson)
+    _start(s, lesson, i.name)
 
 
 def _upload(s: Session, i: it.UploadLesson) -> None:
@@ -66,7 +90,7 @@ def _upload(s: Session, i: it.UploadLesson) -> None:
         s.notify(f"Refused: {i.name}", "The lesson was not started; the design is unchanged.\n"
                  + "\n".join(e.errors[:12]) + ("\n…" if len(e.errors) > 12 else ""), color="red", seconds=None)
         return
-    _start(s, lesson)
+    _start(s, lesson, UPLOADED + lesson.title)
 
 
 def _hint(s: Session, _: it.LessonHint) -> None:
@@ -93,6 +117,7 @@ def _check(s: Session, st: LessonState) -> None:
         passed.append(n)
     if passed:
         st.passed_now, st.hints = passed, []
+        student.record(s)
     st.waiting = pr.needs_run(s.preset)
     s.views.panels.lesson.show(st)
 

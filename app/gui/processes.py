@@ -21,8 +21,12 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 from . import orphans
+
+if TYPE_CHECKING:
+    from app.lessons.class_access import ClassSetup
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +67,7 @@ def free_port(host: str, port: int, tries: int = 100) -> int:
 
 
 def _child(preset_path: str | None, host: str, port: int, k: int, ready, parent: int, parent_started: float | None,
-           from_main_thread: bool) -> None:
+           from_main_thread: bool, classroom: ClassSetup | None = None) -> None:
     """One designer process on host:port (SO_REUSEPORT); reports (k, port or None, error) on ready; ends with
     its parent (pid parent, started at parent_started) however that one ends: PDEATHSIG when the parent
     started us from its main thread, else (and also) a thread that watches it (app.gui.orphans). Not a daemon
@@ -79,7 +83,7 @@ def _child(preset_path: str | None, host: str, port: int, k: int, ready, parent:
     try:
         p = server.load_preset(preset_path)
         with reuse_port():
-            d = server.Designer(p, host=host, port=port)
+            d = server.Designer(p, host=host, port=port, classroom=classroom)
     except Exception as e:        # reported by the parent
         ready.put((k, None, f"{type(e).__name__}: {e}"))
         return
@@ -101,7 +105,8 @@ def _child(preset_path: str | None, host: str, port: int, k: int, ready, parent:
 class Processes:
     """K designer processes on host:port; ``stop`` ends them all (Ctrl-C to each, then terminate)."""
 
-    def __init__(self, preset_path: str | None, host: str, port: int, k: int):
+    def __init__(self, preset_path: str | None, host: str, port: int, k: int, classroom: ClassSetup | None = None):
+        """classroom: one progress database and Class view token for all k (app.gui.class_view)."""
         self.host = host
         self.port = free_port(host, port)
         ctx = mp.get_context("spawn")
@@ -111,7 +116,7 @@ class Processes:
             for i in range(k):       # the first one alone, then the rest (each checks it got the port)
                 me = (os.getpid(), orphans.started_at(os.getpid()),
                       threading.current_thread() is threading.main_thread())
-                pr = ctx.Process(target=_child, args=(preset_path, host, self.port, i, self._ready, *me),
+                pr = ctx.Process(target=_child, args=(preset_path, host, self.port, i, self._ready, *me, classroom),
                                  name=f"designer-{i}")
                 pr.start()
                 self.procs.append(pr)
@@ -165,16 +170,18 @@ class Processes:
 
 
 def serve_processes(preset_path: str | None, host: str, port: int, k: int, name: str, open_browser: bool = False,
-                    block: bool = True) -> Processes:
+                    block: bool = True, classroom: ClassSetup | None = None) -> Processes:
     """``serve`` with k processes: print the URL once; block until Ctrl-C (or a process ends), then stop all."""
     from .server import is_local
-    ps = Processes(preset_path, host, port, k)
+    ps = Processes(preset_path, host, port, k, classroom)
     if port not in (0, ps.port):
         log.warning("port %d is busy; the designer uses port %d instead.", port, ps.port)
     if not is_local(host):
         print(f"WARNING: the designer listens on {host}: it is open to the network. Anyone who can reach "
               f"this machine can use it. Use --host 127.0.0.1 to keep it local.")
     print(f"Formation Designer: open {ps.url} in a browser (preset: {name}; {k} processes)")
+    if classroom is not None:
+        classroom.announce(ps.url)
     sys.stdout.flush()
     if open_browser:
         import webbrowser

@@ -10,10 +10,13 @@ from pathlib import Path
 import viser
 
 import core
+from app.lessons.progress_store import ProgressStore
 from core import Preset, PresetError, Scenario
 
 from . import design_edits as de
-from .lecture import Lecture
+from . import student
+from .class_view import ClassSetup, ClassView
+from .lecture import Lecture, ws_path
 from .predictor import PredictionPool
 from .session import Session
 
@@ -29,12 +32,17 @@ class Designer:
 
     def __init__(self, preset: Preset, host: str = "127.0.0.1", port: int = 8080,
                  prediction_workers: int | None = None, lecture: bool = False,
-                 start_from: Callable[[], Preset] | None = None, pool: PredictionPool | None = None):
+                 start_from: Callable[[], Preset] | None = None, pool: PredictionPool | None = None,
+                 classroom: ClassSetup | None = None):
         """prediction_workers: processes the sessions' predicted runs are computed in (None: what the cores
         allow, PredictionPool; 0: each session's own thread), or pool: a pool to share; lecture: one shared
         session for every tab, its forks on the next port (app.gui.lecture); start_from: the design a new
-        tab starts from (default: preset)."""
+        tab starts from (default: preset); classroom: where the students' lesson progress is kept and the
+        Class view's token (app.gui.class_view; None: progress not kept, no Class view)."""
         self.preset = preset
+        self.classroom = classroom
+        self.progress = None if classroom is None else ProgressStore(classroom.db)
+        self.class_views: dict[int, ClassView] = {}
         self._start_from = start_from
         self.predictions = pool if pool is not None else (
             None if prediction_workers == 0 else PredictionPool(prediction_workers))
@@ -71,6 +79,10 @@ class Designer:
         return len(self.sessions) + (len(self.lecture.tabs()) if self.lecture is not None else 0)
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
+        if self.classroom is not None and self.progress is not None \
+                and ws_path(self.server, client.client_id) == self.classroom.path:
+            self.class_views[client.client_id] = ClassView(client, self.progress)
+            return
         if self.lecture is not None:
             self.lecture.connect(client)
             return
@@ -85,8 +97,13 @@ class Designer:
             self._on_disconnect(client)
         else:
             self.log_memory(f"tab {client.client_id} opened")
+            student.identify(s)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        view = self.class_views.pop(client.client_id, None)
+        if view is not None:
+            view.close()
+            return
         if self.lecture is not None:
             self.lecture.disconnect(client)
             return

@@ -32,6 +32,7 @@ from .panels.wiring import Wiring
 from .player import Player
 from .predictor import Predictor
 from .state import TypingBuffer, UndoHistory, ViewState
+from .student import StudentState
 from .views import Views
 
 log = logging.getLogger(__name__)
@@ -84,6 +85,7 @@ class Session:
         self._dirty = {"scene", "plots", "status"}
         self._q: queue.Queue[it.Intent] = queue.Queue()
         self.lesson = lessoning.LessonState()              # the Lesson tab's lesson (none at first)
+        self.student = StudentState()                      # the tab's student, once its browser told (app.gui.student)
         self._handlers = self._handler_table()
         wiring = Wiring(post=self.post, report=self.report) if allowed is None else \
             Wiring(post=self.post, report=self.report, allowed=allowed)

@@ -40,13 +40,15 @@ def bundled_titles() -> tuple[tuple[str, str], ...]:
 class LessonState:
     """A tab's lesson: its progress (None: no lesson), the last verdict on the current step, whether that
     step waits for the predicted run, the hints opened, the steps that passed at the last check (their
-    notices shown) and the design last checked (identity: checked once per design)."""
+    notices shown), the design last checked (identity: checked once per design) and the lesson's key in the
+    class's progress (a bundled lesson's file stem, or 'upload:<title>')."""
     progress: LessonProgress | None = None
     verdict: Verdict | None = None
     waiting: bool = False
     hints: list[str] = field(default_factory=list)
     passed_now: list[int] = field(default_factory=list)
     seen: object = None
+    key: str = ""
 
 
 def mark_text(st: LessonState) -> str:
@@ -99,6 +101,9 @@ class LessonPanel:
                                             hint="A lesson JSON file (docs/LESSONS.md): checks are data, not code")
         self.upload.on_upload(wiring.callback(lambda ev: it.UploadLesson(ev.target.value.name,
                                                                          bytes(ev.target.value.content))))
+        self.name = gui.add_text("Your name", "", hint="Optional: the lecturer's Class view "
+                                 "counts your progress under it; leave it empty to stay anonymous")
+        wiring.on_update(self.name, lambda ev: it.SetStudentName(str(ev.target.value)))
         self.about = gui.add_markdown("")
         self.notice = gui.add_markdown("")
         self.step = gui.add_markdown("")
@@ -112,6 +117,10 @@ class LessonPanel:
     def upload_input_id(self) -> str:
         """The id of the page's file input behind the upload button (browser tests set files on it)."""
         return f"file_upload_{self.upload._impl.uuid}"
+
+    def show_name(self, name: str) -> None:
+        """The name the tab's browser kept for its student."""
+        set_if_changed(self.name, "value", name)
 
     def show(self, st: LessonState) -> None:
         """Every handle from the tab's lesson state (only the properties that changed are sent)."""
