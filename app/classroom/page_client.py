@@ -81,12 +81,15 @@ class Student:
     _changed: asyncio.Event = field(default_factory=asyncio.Event)
     _reader: asyncio.Task | None = None
 
-    async def connect(self, timeout: float = 120.0) -> None:
-        """Open the websocket, say where the camera is, and wait until the session drew its panel."""
+    async def connect(self, timeout: float = 120.0, panel: bool = True) -> None:
+        """Open the websocket, say where the camera is, and wait until the session drew its panel (panel False:
+        do not wait, e.g. for the lecturer's Class view, which has none)."""
         self.ws = await connect(self.url, subprotocols=[PROTOCOL], max_size=None, compression=None,  # type: ignore[list-item]
                                 open_timeout=timeout, ping_interval=None)
         await self.ws.send(msgspec.msgpack.encode(CAMERA))
         self._reader = asyncio.create_task(self._read())
+        if not panel:
+            return
         await self.wait_for(lambda: self.status is not None and (("GuiButtonGroupMessage", RUN_LABEL) in self.handles)
                             and bool(self.title), timeout, "the session's panel")
 
