@@ -53,9 +53,9 @@ class ClassView:
                          "many are on each step. Keep this address to yourself.")
         self.table = gui.add_markdown("")
         self.csv = gui.add_button("Download the table (CSV)", icon=viser.Icon.DOWNLOAD)
-        self.csv.on_click(lambda _: self._send("class-progress.csv", counts_csv(class_counts(self.store.rows()))))
+        self.csv.on_click(lambda _: self.download_table())
         self.rows = gui.add_button("Download every student's row (CSV)", icon=viser.Icon.DOWNLOAD)
-        self.rows.on_click(lambda _: self._send("class-students.csv", rows_csv(self.store.rows())))
+        self.rows.on_click(lambda _: self.download_rows())
         self._stop = threading.Event()
         self.refresh()
         threading.Thread(target=self._loop, daemon=True, name=f"class-view-{client.client_id}").start()
@@ -66,8 +66,13 @@ class ClassView:
         if self.table.content != text:
             self.table.content = text
 
-    def _send(self, name: str, text: str) -> None:
-        self.client.send_file_download(name, text.encode("utf-8"))
+    def download_table(self) -> None:
+        """Send the table (a row per lesson and step) as class-progress.csv."""
+        self.client.send_file_download("class-progress.csv", counts_csv(class_counts(self.store.rows())).encode())
+
+    def download_rows(self) -> None:
+        """Send every student's row (id, name, lesson, step, when) as class-students.csv."""
+        self.client.send_file_download("class-students.csv", rows_csv(self.store.rows()).encode())
 
     def _loop(self) -> None:
         while not self._stop.wait(REFRESH_S):
