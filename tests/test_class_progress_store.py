@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from test_cli import fake_modules  # noqa: F401  (the fixture: app.gui faked)
 
 from app.lessons.class_table import class_counts, counts_csv, held_back
 from app.lessons.progress_store import MAX_NAME, ProgressStore, Row, StoreError, clean_name, rows_csv
@@ -59,6 +60,7 @@ def _writer(path: str, who: str, n: int, start) -> None:
         db.record("shared", who, "schemes", "Schemes", k % 4, 3)      # both processes on one row
 
 
+@pytest.mark.slow
 def test_two_processes_writing_at_once_lose_no_row(tmp_path):
     path = str(tmp_path / "c.sqlite")
     ProgressStore(path).record("first", "", "lemma-1", "Lemma 1", 0, 2)
@@ -81,9 +83,9 @@ def test_two_processes_writing_at_once_lose_no_row(tmp_path):
 
 
 def _read_in_new_process(path: str) -> list:
-    out = subprocess.run([sys.executable, "-c", "import sys; from app.lessons.progress_store import ProgressStore; "
-                          "print([(r.student, r.name, r.lesson, r.step, r.best) for r in ProgressStore(sys.argv[1]).rows()])",
-                          path], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    code = ("import sys; from app.lessons.progress_store import ProgressStore; "
+            "print([(r.student, r.name, r.lesson, r.step, r.best) for r in ProgressStore(sys.argv[1]).rows()])")
+    out = subprocess.run([sys.executable, "-c", code, path], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     return eval(out.stdout)
 
@@ -107,6 +109,7 @@ def test_check_names_the_path_and_the_problem(tmp_path):
     ProgressStore(tmp_path / "fine.sqlite").check()       # a new file in a writable folder
 
 
+@pytest.mark.slow
 def test_a_bad_class_db_on_the_command_line_exits_2_naming_the_option(tmp_path):
     p = subprocess.run([sys.executable, "-m", "app.cli", "serve", "--port", "0", "--class-db",
                         str(tmp_path / "missing" / "c.sqlite")], cwd=ROOT, capture_output=True, text=True, timeout=120)
@@ -144,3 +147,17 @@ def test_csv_of_the_rows_has_utc_times_and_quotes_formula_cells():
     got = list(csv.reader(io.StringIO(rows_csv(rows))))
     assert got[0] == ["student", "name", "lesson", "title", "step", "steps", "best", "updated"]
     assert got[1] == ["s1", "'=HYPERLINK(1)", "upload:+x", "'@t", "1", "2", "1", "1970-01-01T00:00:00Z"]
+
+
+def test_serve_keeps_progress_beside_the_current_folder_unless_told(fake_modules, tmp_path, monkeypatch,  # noqa: F811
+                                                                    capsys):
+    from app.cli import main
+    monkeypatch.chdir(tmp_path)
+    assert main([]) == 0 and main(["serve"]) == 0
+    c = fake_modules["classroom"]
+    assert c.db == tmp_path / "formation-class.sqlite" and len(c.token) >= 16 and not c.db.exists()
+    (tmp_path / "sub").mkdir()
+    assert main(["serve", "--class-db", "sub/mine.sqlite"]) == 0
+    assert fake_modules["classroom"].db == tmp_path / "sub" / "mine.sqlite"
+    assert main(["serve", "--class-db", ""]) == 2
+    assert "--class-db: an empty path" in capsys.readouterr().err

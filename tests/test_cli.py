@@ -471,8 +471,9 @@ def fake_modules(monkeypatch):
     #                                   loaded now, before app.gui is faked, whatever ran before this test)
     calls = {}
 
-    def serve(preset_path, host="127.0.0.1", port=8080, processes=1, lecture=False):
+    def serve(preset_path, host="127.0.0.1", port=8080, processes=1, lecture=False, classroom=None):
         calls["serve"] = (preset_path, host, port)
+        calls["classroom"] = classroom
         calls["processes"] = processes
         calls["lecture"] = lecture
         return 0
