@@ -147,3 +147,36 @@ def test_the_class_view_table_and_its_downloads(server, store):
 def test_the_class_view_of_an_empty_class():
     from app.gui.class_view import table_md
     assert table_md([]) == "No student has started a lesson yet."
+
+
+def test_a_lectures_fork_keeps_its_students_progress_and_the_lecture_port_serves_the_class_view(tmp_path):
+    import asyncio
+
+    from app.classroom import page_client as pc
+    from app.gui import Designer
+    from app.gui.student import KEY_ID
+    from app.lessons.class_access import ClassSetup
+    setup = ClassSetup(tmp_path / "class.sqlite")
+    d = Designer(core.read_preset(gd.DEFAULT_PRESET), port=0, lecture=True, classroom=setup, prediction_workers=0)
+    title = read_lesson("lemma-1").title
+
+    async def main():
+        s = pc.Student(f"ws://127.0.0.1:{d.lecture.forks.port}", 0)        # a student's fork of the lecture
+        v = pc.Student(f"ws://127.0.0.1:{d.port}{setup.path}", 1)        # the lecturer's Class view
+        try:
+            await s.connect(120)
+            await s.wait_for(lambda: KEY_ID in s.storage, 120, "the student's id kept in the page")
+            await s.set_value("GuiDropdownMessage", "Lesson", title)
+            await s.set_value("GuiButtonMessage", "Start lesson", True)
+            await v.connect(120, panel=False)
+            await v.wait_for(lambda: "| 1 | 1 |" in "\n".join(v.markdown.values()), 120, "one student on step 1")
+            assert f"#### {md_escape(title)}" in "\n".join(v.markdown.values())
+            assert not any("Class progress" in m for m in s.markdown.values())
+        finally:
+            await s.close()
+            await v.close()
+    try:
+        asyncio.run(main())
+        assert [(r.lesson, r.step) for r in ProgressStore(setup.db).rows()] == [("lemma-1", 0)]
+    finally:
+        d.stop()

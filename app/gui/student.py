@@ -75,8 +75,8 @@ def handlers(s: Session, resume: Callable[[Session, str, int], None]) -> dict[ty
 
 
 def _known(s: Session, resume: Callable[[Session, str, int], None], i: it.StudentKnown) -> None:
-    s.student = StudentState(i.student, i.name)
-    s.views.panels.lesson.show_name(i.name)
+    s.student = StudentState(i.student, s.student.name or i.name)     # a name typed meanwhile wins
+    s.views.panels.lesson.show_name(s.student.name)
     db = store(s)
     row = None if db is None else _safe(s, lambda: db.latest(i.student))
     if s.lesson.progress is not None:        # a lesson chosen before the browser answered: kept, and recorded
