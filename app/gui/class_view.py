@@ -68,11 +68,13 @@ class ClassView:
 
     def download_table(self) -> None:
         """Send the table (a row per lesson and step) as class-progress.csv."""
-        self.client.send_file_download("class-progress.csv", counts_csv(class_counts(self.store.rows())).encode())
+        self.client.send_file_download("class-progress.csv", counts_csv(class_counts(self.store.rows())).encode(),
+                                       save_immediately=True)
 
     def download_rows(self) -> None:
         """Send every student's row (id, name, lesson, step, when) as class-students.csv."""
-        self.client.send_file_download("class-students.csv", rows_csv(self.store.rows()).encode())
+        self.client.send_file_download("class-students.csv", rows_csv(self.store.rows()).encode(),
+                                       save_immediately=True)
 
     def _loop(self) -> None:
         while not self._stop.wait(REFRESH_S):
