@@ -61,9 +61,12 @@ def _writer(path: str, who: str, n: int, start) -> None:
 
 
 @pytest.mark.slow
-def test_two_processes_writing_at_once_lose_no_row(tmp_path):
+@pytest.mark.parametrize("fresh", [False, True], ids=["existing file", "both create the file"])
+def test_two_processes_writing_at_once_lose_no_row(tmp_path, fresh):
     path = str(tmp_path / "c.sqlite")
-    ProgressStore(path).record("first", "", "lemma-1", "Lemma 1", 0, 2)
+    first = set() if fresh else {"first"}
+    if not fresh:
+        ProgressStore(path).record("first", "", "lemma-1", "Lemma 1", 0, 2)
     ctx = mp.get_context("spawn")
     start = ctx.Event()
     procs = [ctx.Process(target=_writer, args=(path, who, 150, start)) for who in ("a", "b")]
@@ -75,8 +78,8 @@ def test_two_processes_writing_at_once_lose_no_row(tmp_path):
     assert [p.exitcode for p in procs] == [0, 0]       # no 'database is locked' in either
     rows = ProgressStore(path).rows()
     mine = [r for r in rows if r.lesson == "lemma-1"]
-    assert len(mine) == 1 + 2 * 150
-    assert {r.student for r in mine} == {"first"} | {f"{w}-{k}" for w in "ab" for k in range(150)}
+    assert len(mine) == len(first) + 2 * 150
+    assert {r.student for r in mine} == first | {f"{w}-{k}" for w in "ab" for k in range(150)}
     assert all(r.step == int(r.student.rsplit("-", 1)[1]) % 3 for r in mine if r.student != "first")
     shared = [r for r in rows if r.student == "shared"]
     assert len(shared) == 1 and shared[0].best == 3 and shared[0].step == 149 % 4
