@@ -17,8 +17,9 @@ y = 0 with a fresh budget, once per robot and step). StepInfo counts every devia
 from __future__ import annotations
 
 import numpy as np
+from scipy.sparse import csr_matrix
 
-from . import kernels, network_kernels
+from . import kernels, network_kernels, topo
 from .cutoff import CutOff, brake, reached
 from .model import propagate_xi_physical, scenario_sign, transform, u2_from_v, v_from_u2, with_leader
 from .network import Network, links
@@ -66,6 +67,10 @@ class Controller(Subsystems):
         self.has_edges = bool(sc.A.any())
         self.shifted = bool(np.any(sc.origin != 0))
         self.csr = kernels.csr(sc.A)
+        self.levels = topo.plan_levels(getattr(sc, "order", None), sc.A)   # None: Jacobi rounds only
+        # the topological path is for large acyclic graphs: its sums over the links are sparse products
+        # (O(links), not O(M^2)); the Jacobi path keeps its dense ones bit for bit
+        self.sparse = None if self.levels is None else (csr_matrix(sc.A), csr_matrix(sc.F))
         self.offsets_ext = np.concatenate([sc.offsets, np.zeros((1, 2))])     # the leader's offset is 0
         self.fac1 = None          # heading GPNN factors never change during a run: made once
         self.steps1 = np.arange(1, N + 1, dtype=float)
@@ -151,14 +156,19 @@ class Controller(Subsystems):
         tolerance. Returns du (M, N_u), the last broadcast, rounds, last change. neigh: the neighbour
         sum Y -> (M, q) of an imperfect network (Network.neighbours; compiled: core.network_kernels); None:
         sum_j a_ij Y_j."""
+        lv = self.levels if exchange else None
         if self.backend == "numba" and solver.gpnn:
             if neigh is None:
-                return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange)
-            return network_kernels.coordinate(solver, neigh, c, G, Y0, Wd, Y, rounds, exchange)
+                return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange, lv)
+            return network_kernels.coordinate(solver, neigh, c, G, Y0, Wd, Y, rounds, exchange, lv)
         if neigh is None:
             neigh = self._neigh
         change = 0.0
-        for rnd in range(rounds):  # noqa: B007 (the round count is returned)
+        first = 0
+        if lv is not None:        # the topological pass (core.topo), then the rounds check it
+            du, Y = topo.level_pass(solver, neigh, c, G, Y0, Wd, Y, lv)
+            Ynew, first = Y, 1
+        for rnd in range(first, rounds):  # noqa: B007 (the round count is returned)
             du = solver.solve(c - neigh(Y) @ G)
             Ynew = Y0 + (Wd @ du[:, :, None])[:, :, 0]
             if not exchange:
@@ -167,7 +177,7 @@ class Controller(Subsystems):
             Y = Ynew
             if change < self.sc.coord_tol:
                 break
-        return du, Ynew, rnd + 1, change
+        return du, Ynew, (rnd + 1) if rounds > first else first, change
 
     def _collect(self, solver, which, info):
         self.y[which] = solver.duals()

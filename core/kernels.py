@@ -2,7 +2,8 @@
 
 It runs, for one subsystem of one step, the rounds of the chosen scheme exactly as the numpy
 reference in controller.py does (same formulas, same stopping rules); tests compare the two.
-Per round and robot i (Jacobi: every robot reads the neighbours' previous broadcast Y):
+Per round and robot i (Jacobi: every robot reads the neighbours' previous broadcast Y; with seq, the first
+round is the topological pass of core.topo: robots in `order`, each reading the broadcasts of this pass):
     e_free_i = c_i - (sum_j a_ij Y_j) @ G
     GPNN:   w = phi_i y + Pt_i e_free_i,  g = K(w - y) - w,  y += step_i g   until max|g| <= tol
             (at most min(max_iter, what is left of the robot's step budget) Euler steps; a QP not solved
@@ -54,7 +55,7 @@ def _gpnn_run(i, phi, step, rho, ls, hs, y, w, g, tol, allow):
 
 
 def _coordinate(indptr, indices, weights, c, G, Pt, Z, theta, phi, step, ls, hs, y,
-                Y0, Wd, Y, rounds, exchange, coord_tol, tol, max_iter, dropped, remaining, budget):
+                Y0, Wd, Y, rounds, exchange, coord_tol, tol, max_iter, dropped, remaining, budget, order, seq):
     M, q = c.shape
     p = Y.shape[1]
     m = phi.shape[1]
@@ -74,7 +75,9 @@ def _coordinate(indptr, indices, weights, c, G, Pt, Z, theta, phi, step, ls, hs,
     change = 0.0
     done_rounds = 0
     for rnd in range(rounds):
-        for i in range(M):
+        gs = seq and rnd == 0            # the topological pass (core.topo): Y updated robot by robot, in order
+        for ii in range(M):
+            i = order[ii]
             for a in range(p):
                 nb[a] = 0.0
             for e in range(indptr[i], indptr[i + 1]):
@@ -126,9 +129,13 @@ def _coordinate(indptr, indices, weights, c, G, Pt, Z, theta, phi, step, ls, hs,
                 for l in range(n):
                     s += Wd[i, a, l] * du[i, l]
                 Ynew[i, a] = s
+                if gs:
+                    Y[i, a] = s
         done_rounds = rnd + 1
         if not exchange:
             break
+        if gs:
+            continue                     # the next round checks the pass by the rounds' own rule
         change = 0.0
         for i in range(M):
             for a in range(p):

@@ -25,12 +25,13 @@ def link_csr(dst: np.ndarray, col: np.ndarray, w: np.ndarray, M: int):
     return indptr, np.ascontiguousarray(col[order], dtype=np.int64), np.ascontiguousarray(w[order], dtype=float)
 
 
-def coordinate(solver, neigh, c, G, Y0, Wd, Y, rounds: int, exchange: bool):
+def coordinate(solver, neigh, c, G, Y0, Wd, Y, rounds: int, exchange: bool, order=None):
     """SubSolver.coordinate over an imperfect network's neighbour term ``neigh`` (core.network.Neighbours):
-    returns du (M, N_u), the last broadcast (M, p), rounds, last change, as Controller._coordinate."""
+    returns du (M, N_u), the last broadcast (M, p), rounds, last change, as Controller._coordinate. order:
+    core.topo.Levels of the graph (the topological pass first; the links in use are a part of the graph)."""
     M = len(Y)
     Yx = np.concatenate([Y, neigh.stale]) if len(neigh.stale) else Y
-    du, Ynew, nr, change = solver.coordinate(neigh.csr, c, G, Y0, Wd, Yx, rounds, exchange)
+    du, Ynew, nr, change = solver.coordinate(neigh.csr, c, G, Y0, Wd, Yx, rounds, exchange, order)
     return du, Ynew[:M], nr, change
 
 

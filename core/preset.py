@@ -22,6 +22,7 @@ from pydantic import (
 )
 
 from .limits import MAX_FOLLOWERS, MAX_STEPS
+from .topo import order_errors
 
 SCHEMA_VERSION = 1
 MAX_ERRORS = 30         # error lines reported at most (a 1000 x 1000 matrix of junk gives one line each)
@@ -207,6 +208,10 @@ class Coordination(_Model):
         "drop: neighbours ignored")
     max_rounds: Int = Field(200, ge=1, le=100000, description="exchange rounds per step at most")
     tol: Num = Field(1e-10, gt=0, le=1.0, description="stop exchanging when no plan changes by more than this")
+    order: Optional[Literal["jacobi", "topological", "auto"]] = Field(
+        None, description="exchange: 'jacobi' (default: rounds, every robot reads the last round's plans), "
+        "'topological' (acyclic graph: one pass from the leader, each robot reading this pass's plans, then the "
+        "rounds check it) or 'auto' (topological where the graph is acyclic); docs/PERFORMANCE.md")
 
 
 class Solver(_Model):
@@ -351,6 +356,8 @@ class Preset(_Model):
         errs += [f"leader.schedule.{n}.t: {ts[n]:g} s is not after the previous entry's {ts[n - 1]:g} s "
                  "(the schedule's times must increase)" for n in range(1, len(ts)) if not ts[n] > ts[n - 1]][:5]
         errs += _event_errors(self.events or [], M)
+        if not errs and self.coordination.order == "topological":
+            errs += order_errors(self.adjacency())
         steps = self.duration / self.mpc.T
         if steps > MAX_STEPS:
             errs.append(f"duration: {self.duration:g} s at T = {self.mpc.T:g} s is {steps:.4g} steps; "

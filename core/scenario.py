@@ -54,6 +54,7 @@ class Scenario:
     failed: np.ndarray | None = None  # (M,) bool: followers that have failed (None: none)
     phase_of: Scenario | None = field(default=None, repr=False, compare=False)   # the base of a phase
     network: Network | None = None    # imperfect communication; None: perfect (no section, or a neutral one)
+    order: str | None = None          # coordination.order (core.topo); None: 'jacobi'
 
     @property
     def iter_budget(self) -> int:
@@ -93,7 +94,7 @@ class Scenario:
             A=A, B=B, T=mpc.T, N=mpc.N, Nu=mpc.Nu, Q=mpc.Q, R=mpc.R, alpha=mpc.alpha,
             v_min=lim.v_lower, v_max=lim.v_max, omega_max=lim.omega_max, dv_max=lim.dv_max,
             domega_max=lim.domega_max, e_max=lim.e_max,
-            scheme=co.scheme, max_rounds=co.max_rounds, coord_tol=co.tol,
+            scheme=co.scheme, max_rounds=co.max_rounds, coord_tol=co.tol, order=co.order,
             method=so.method, solver_tol=so.tol, max_iter=so.max_iter, warm_start=so.warm_start,
             step_budget=so.step_budget, safety=SafetySpec.from_preset(p.safety),
             network=p.network if p.network is not None and not p.network.neutral else None,

@@ -102,49 +102,46 @@ class SubSolver:
         Pt[:, er, :] += f.d[:, er, None] * np.eye(sub.S.shape[1])
         return f, Z, Pt
 
-    def solve(self, efree: np.ndarray) -> np.ndarray:
-        """Every robot's QP for these free responses efree (one round); the increments (M, N_u).
+    def solve(self, efree: np.ndarray, rows=None) -> np.ndarray:
+        """Every robot's QP for these free responses efree (one round); the increments (M, N_u). rows: only
+        these robots' QPs (int array; efree and the result then have one row per entry), the others' state
+        untouched (the topological pass, core.topo).
 
         A QP not solved as posed (GPNN: within min(max_iter, the rest of its step budget); DAQP: reported
         infeasible) loses its error rows for the rest of the step and is solved again without them (the
         GPNN from y = 0 with a fresh budget); the round's counts go into unsolved and failed."""
         sc = self.sc
         tol = sc.solver_tol
+        ix = slice(None) if rows is None else rows
         if self.gpnn:
             ef = efree[:, :, None]
-            rho = (self.Pt @ ef)[:, :, 0]
-            phi, step = self.f.phi, self.f.step
-            y, it, res = gpnn_iterate(phi, step, rho, self.ls, self.hs, self.y, tol,
-                                      np.minimum(sc.max_iter, self.remaining))
-            self.remaining -= it
+            rho = (self.Pt[ix] @ ef)[:, :, 0]
+            phi, step = self.f.phi[ix], self.f.step[ix]
+            y, it, res = gpnn_iterate(phi, step, rho, self.ls[ix], self.hs[ix], self.y[ix], tol,
+                                      np.minimum(sc.max_iter, self.remaining[ix]))
+            self.remaining[ix] -= it
             bad = ~(res <= tol)
-            retry = np.flatnonzero(bad & ~self.dropped)
+            retry = np.flatnonzero(bad & ~self.dropped[ix])
             if len(retry):
-                self.dropped[retry] = True
+                at = retry if rows is None else rows[retry]
+                self.dropped[at] = True
                 er = self.sub.erows
-                self.ls[retry, er] = -np.inf
-                self.hs[retry, er] = np.inf
-                self.remaining[retry] = self.budget
-                y2, it2, res2 = gpnn_iterate(phi[retry], step[retry], rho[retry], self.ls[retry], self.hs[retry],
+                self.ls[at, er] = -np.inf
+                self.hs[at, er] = np.inf
+                self.remaining[at] = self.budget
+                y2, it2, res2 = gpnn_iterate(phi[retry], step[retry], rho[retry], self.ls[at], self.hs[at],
                                              np.zeros_like(y[retry]), tol, min(sc.max_iter, self.budget))
                 y[retry], res[retry] = y2, res2
                 it[retry] += it2
-                self.remaining[retry] -= it2
-            self.y = y
-            du = (self.Z @ ef)[:, :, 0] + (self.f.theta @ y[:, :, None])[:, :, 0]
+                self.remaining[at] -= it2
+            if rows is None:
+                self.y = y
+            else:
+                self.y[rows] = y
+            du = (self.Z[ix] @ ef)[:, :, 0] + (self.f.theta[ix] @ y[:, :, None])[:, :, 0]
+            ok = res <= tol
         else:
-            sol = solve_exact(self.sub.qp(efree, self.dropped))
-            bad = ~sol.ok
-            retry = np.flatnonzero(bad & ~self.dropped)
-            if len(retry):
-                self.dropped[retry] = True
-                again = solve_exact(self.sub.qp(efree, self.dropped).take(retry))
-                for name in ("x", "y", "residual", "ok"):
-                    getattr(sol, name)[retry] = getattr(again, name)
-                sol.iterations[retry] += again.iterations
-            du, it, res = sol.x, sol.iterations, sol.residual
-            self.y = sol.y
-        ok = (res <= tol) if self.gpnn else sol.ok
+            du, it, res, bad, ok = self._solve_exact(efree, rows)
         self.iterations += int(it.sum())
         self.max_iterations = max(self.max_iterations, int(it.max()))
         self.residual = _worse(self.residual, float(res.max()))     # over all rounds; NaN propagates
@@ -152,16 +149,46 @@ class SubSolver:
         self.failed += int((~ok).sum())
         return du
 
-    def coordinate(self, csr, c, G, Y0, Wd, Y, rounds: int, exchange: bool):
-        """All rounds in the compiled kernel (GPNN only); returns du, last broadcast, rounds, change."""
+    def _solve_exact(self, efree, rows):
+        """solve's DAQP branch: (du, iterations, residual, not solved as posed, solved) of the QPs of rows
+        (None: all)."""
+        if rows is not None:             # the QPs of the other robots are posed for e_free = 0, then left out
+            full = np.zeros((self.sub.S.shape[0], efree.shape[1]))
+            full[rows] = efree
+            efree = full
+        qp = self.sub.qp(efree, self.dropped)
+        sol = solve_exact(qp if rows is None else qp.take(rows))
+        bad = ~sol.ok
+        retry = np.flatnonzero(bad & ~(self.dropped if rows is None else self.dropped[rows]))
+        if len(retry):
+            at = retry if rows is None else rows[retry]
+            self.dropped[at] = True
+            again = solve_exact(self.sub.qp(efree, self.dropped).take(at))
+            for name in ("x", "y", "residual", "ok"):
+                getattr(sol, name)[retry] = getattr(again, name)
+            sol.iterations[retry] += again.iterations
+        if rows is None:
+            self.y = sol.y
+        else:
+            if self.y is None:
+                self.y = np.zeros(self.sub.A.shape[:2])
+            self.y[rows] = sol.y
+        return sol.x, sol.iterations, sol.residual, bad, sol.ok
+
+    def coordinate(self, csr, c, G, Y0, Wd, Y, rounds: int, exchange: bool, order=None):
+        """All rounds in the compiled kernel (GPNN only); returns du, last broadcast, rounds, change.
+        order: core.topo.Levels (exchange only): the topological pass first, then the rounds; None: the rounds."""
         sc = self.sc
+        seq = order is not None and exchange
+        idx = order.order if seq else np.arange(len(c), dtype=np.int64)
         f = self.f
         c_ = np.ascontiguousarray
         self.ls, self.hs = c_(self.ls), c_(self.hs)     # the kernel drops error rows in place
         du, Ynew, nr, change, it_sum, it_max, res, uns, fail = kernels.coordinate(
             csr[0], csr[1], csr[2], c_(c), c_(G), c_(self.Pt), c_(self.Z), c_(f.theta), c_(f.phi),
             c_(f.step[:, 0]), self.ls, self.hs, self.y, c_(Y0), c_(Wd), Y.copy(),
-            rounds, exchange, sc.coord_tol, sc.solver_tol, sc.max_iter, self.dropped, self.remaining, self.budget)
+            rounds, exchange, sc.coord_tol, sc.solver_tol, sc.max_iter, self.dropped, self.remaining, self.budget,
+            idx, seq)
         self.iterations += int(it_sum)
         self.max_iterations = max(self.max_iterations, int(it_max))
         self.residual = _worse(self.residual, float(res))

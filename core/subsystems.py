@@ -43,6 +43,7 @@ class Subsystems:
     u2_prev: np.ndarray
     v_prev: np.ndarray
     fac2: Any
+    sparse: Any       # (A, F) as scipy CSR matrices on the topological path (core.topo), else None: dense
 
     def _hessian(self, S):
         sc = self.sc
@@ -55,6 +56,8 @@ class Subsystems:
 
     def _neigh(self, X):
         """sum_j a_ij X_j for X (M, q)."""
+        if self.sparse is not None:
+            return self.sparse[0] @ X
         return self.sc.A @ X if self.has_edges else np.zeros_like(X)
 
     def _sub(self, S, H, A, lo_abs, hi_abs, u_prev, dmax, erows_on, info, which) -> SubQP:
@@ -84,7 +87,7 @@ class Subsystems:
             P[:, :2] -= sc.origin
         Z = transform(P, self.offsets_ext, sc.alpha, self.s)
         z, zL = Z[:-1], Z[-1]
-        e = sc.F @ (z - zL)
+        e = (sc.F if self.sparse is None else self.sparse[1]) @ (z - zL)
         return z, zL, e[:, 0], e[:, 1:]
 
     # -- subsystem 1 ------------------------------------------------------------------------------
