@@ -4,7 +4,8 @@ main prints the sections; engine, qp, sweep, avoidance and classroom measure the
 Each figure is the median of several repeats. Sections:
  1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel);
     1b. the network off and on side by side, against the 2x target (network);
- 2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step;
+ 2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step, with
+    the Jacobi rounds and the topological pass (coordination.order, core.topo) side by side;
  3. one step's QP batch from a real run, solved by our GPNN (warm, cold), our batched exact
     enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance;
  4. a sweep of 32 paper-case runs (16 values of R x hold/exchange, 30 s each; 8 with --quick), one
@@ -71,11 +72,12 @@ def main(argv=None) -> int:
     out["network"] = network_pairs(repeats, _run)
     print("\n" + _network_table(out["network"]), flush=True)
     out["scaling"] = scaling(10 if a.quick else 20, sizes)
-    print("\n" + table(out["scaling"], [("graph", "graph"), ("M", "M"), ("step_ms", "step [ms]"),
+    print("\n" + table(out["scaling"], [("graph", "graph"), ("M", "M"), ("order", "order"), ("step_ms", "step [ms]"),
                                         ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),
                                         ("consistent", "plans consistent"),
                                         ("steps_timed", "steps timed")],
-                       "2. Scaling, exchange scheme, time per closed-loop step (T = 0.1 s)"), flush=True)
+                       "2. Scaling, exchange scheme, time per closed-loop step (T = 0.1 s; target chain 1000 <= 100 "
+                       f"ms, plans consistent; 1-min load average {os.getloadavg()[0]:.2f})"), flush=True)
     out["qp_batch"] = []
     for step in (1, 50):    # step 1: start-up, increment limits active; step 50: typical, none active
         rows, meta = qp_batch(repeats, step)

@@ -44,31 +44,40 @@ def paper_runs(repeats):
     return rows
 
 
-def scaling(steps, sizes):
-    """Section 2: median closed-loop step time in ms for the swarm-{tree,chain}-M presets, M in sizes."""
+def scaling(steps, sizes, orders=("jacobi", "topological")):
+    """Section 2: median closed-loop step time in ms for the swarm-{tree,chain}-M presets, M in sizes, per
+    coordination order (the Jacobi rounds and the topological pass of core.topo, side by side)."""
     rows = []
     for graph in ("tree", "chain"):
         for M in sizes:
             path = PRESETS / f"swarm-{graph}-{M}.json"
             if not path.exists():
                 continue
-            sc = core.load_preset(path)
-            sim = core.Simulation(sc)
-            sim.step()                      # first step (start-up, kernel warm) not timed
-            n = steps if M < 1000 or graph == "tree" else max(2, steps // 5)
-            times, rounds, change = [], [], 0.0
-            for _ in range(n):
-                t0 = time.perf_counter()
-                info = sim.step()
-                times.append(time.perf_counter() - t0)
-                assert info is not None, "the run ended before the timed steps"
-                rounds.append(info.rounds)
-                change = max(change, *info.plan_change)
-            rows.append({"graph": graph, "M": M, "steps_timed": n, "step_ms": 1e3 * statistics.median(times),
-                         "real_time_factor": sc.T / statistics.median(times),
-                         "rounds_per_step": [float(x) for x in np.mean(rounds, axis=0)],
-                         "consistent": change < sc.coord_tol, "last_plan_change": change})
+            base = core.load_preset(path)
+            for order in orders:
+                sc = base.with_preset_changes(coordination={"order": order})
+                slow = M >= 1000 and graph == "chain" and order == "jacobi"    # 200 rounds a step
+                rows.append({"graph": graph, "M": M, "order": order, **_time_steps(sc, max(2, steps // 5)
+                                                                                  if slow else steps)})
     return rows
+
+
+def _time_steps(sc, n):
+    """The median of n closed-loop steps (after a first, untimed one) and what the rounds did."""
+    sim = core.Simulation(sc)
+    sim.step()                      # first step (start-up, kernel warm) not timed
+    times, rounds, change = [], [], 0.0
+    for _ in range(n):
+        t0 = time.perf_counter()
+        info = sim.step()
+        times.append(time.perf_counter() - t0)
+        assert info is not None, "the run ended before the timed steps"
+        rounds.append(info.rounds)
+        change = max(change, *info.plan_change)
+    med = statistics.median(times)
+    return {"steps_timed": n, "step_ms": 1e3 * med, "real_time_factor": sc.T / med,
+            "rounds_per_step": [float(x) for x in np.mean(rounds, axis=0)],
+            "consistent": change < sc.coord_tol, "last_plan_change": change}
 
 
 def _capture(step, backend, method, record):
