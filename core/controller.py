@@ -158,9 +158,10 @@ class Controller(Subsystems):
         sum_j a_ij Y_j."""
         lv = self.levels if exchange else None
         if self.backend == "numba" and solver.gpnn:
+            order = () if lv is None else (lv,)      # the Jacobi rounds: called as before
             if neigh is None:
-                return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange, lv)
-            return network_kernels.coordinate(solver, neigh, c, G, Y0, Wd, Y, rounds, exchange, lv)
+                return solver.coordinate(self.csr, c, G, Y0, Wd, Y, rounds, exchange, *order)
+            return network_kernels.coordinate(solver, neigh, c, G, Y0, Wd, Y, rounds, exchange, *order)
         if neigh is None:
             neigh = self._neigh
         change = 0.0
