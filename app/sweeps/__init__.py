@@ -36,14 +36,15 @@ missing.
 """
 from __future__ import annotations
 
-from .execution import RETRIES, EngineWarmup, connect, run_plan, sweep, warm_up
+from .execution import RETRIES, EngineWarmup, chunk_size, connect, run_chunk, run_plan, sweep, warm_up
 from .journal import read_journal
 from .plan import Plan, SweepError, Variant, perturb_poses, run_id, sample_seed
 from .runs import LOCAL, flatten, full_row, run_variant, simulate_preset
 from .spec import MAX_RUNS, load_base, parse_spec, resolve_column
 from .table import plot_table, to_frame
 
-__all__ = ["RETRIES", "EngineWarmup", "connect", "run_plan", "sweep", "warm_up", "read_journal", "Plan",
+__all__ = ["RETRIES", "EngineWarmup", "chunk_size", "run_chunk", "connect", "run_plan", "sweep", "warm_up",
+           "read_journal", "Plan",
            "SweepError", "Variant", "perturb_poses", "run_id", "sample_seed", "LOCAL", "flatten", "full_row",
            "run_variant", "simulate_preset", "MAX_RUNS", "load_base", "parse_spec", "resolve_column",
            "plot_table", "to_frame"]

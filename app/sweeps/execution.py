@@ -64,7 +64,7 @@ def connect(scheduler: str | None, workers: int | None):
 
 def run_plan(plan: Plan, *, scheduler: str | None = None, workers: int | None = None, client=None,
              journal=None, keep: bool = False, progress: Callable[[int, int], None] | None = None,
-             on_result: Callable[[Variant, dict], None] | None = None) -> list[dict]:
+             on_result: Callable[[Variant, dict], None] | None = None, chunk: int | None = None) -> list[dict]:
     """Run a plan's variants; their full rows, in the plan's order.
 
     Where: ``client`` (a distributed.Client), else the cluster at ``scheduler``, else ``workers`` = 0:
@@ -72,6 +72,7 @@ def run_plan(plan: Plan, *, scheduler: str | None = None, workers: int | None = 
     core), stopped at the end. ``journal``: a file of finished rows, read first (those runs are not run
     again) and appended to as runs finish. ``progress(done, total)`` after each run; ``on_result(variant,
     run_variant's dict)`` for each run done now (e.g. to keep its files). Identical variants run once.
+    ``chunk``: runs per cluster task (None: chunk_size, several when there are many runs per worker thread).
     """
     done: dict[str, dict] = read_journal(journal) if journal is not None else {}
     todo: dict[str, Variant] = {}
@@ -104,7 +105,7 @@ def run_plan(plan: Plan, *, scheduler: str | None = None, workers: int | None = 
             if client is None:
                 client, own = connect(scheduler, workers)
             try:
-                _run_dask(client, todo, keep, finish)
+                _run_dask(client, todo, keep, finish, chunk)
             finally:
                 if own is not None:
                     client.close()
@@ -123,36 +124,65 @@ def _transient(row: dict) -> bool:
 RETRIES = 2     # times a run whose task failed on the cluster (a worker lost) is submitted again
 
 
-def _run_dask(client, todo: dict[str, Variant], keep: bool, finish) -> None:
-    """Run todo's variants on the cluster, finish(variant, run_variant's dict) each as it ends. run_variant
-    never raises, so a task that fails was lost by the cluster (a worker died, the task was killed): it is
-    submitted again up to RETRIES times, then its row says why (and, not journaled, a resume retries it)."""
+CHUNKS_PER_THREAD = 4   # tasks per worker thread at least, so a slow chunk does not leave the others idle
+CHUNK_MAX = 8           # runs per task at most
+
+
+def chunk_size(runs: int, threads: int) -> int:
+    """Runs per task for `runs` runs on `threads` worker threads (0: none known yet): one task's cost (its
+    messages, the scheduler's bookkeeping) is shared by several runs, while every thread still gets about
+    CHUNKS_PER_THREAD tasks to balance the load with."""
+    if threads < 1:
+        return 1
+    return max(1, min(CHUNK_MAX, runs // (CHUNKS_PER_THREAD * threads)))
+
+
+def run_chunk(preset_jsons: list[str], keep: bool = False) -> list[dict]:
+    """Several runs in one task (run_variant each, in order), on a worker whose engine is already warm."""
+    return [run_variant(p, keep) for p in preset_jsons]
+
+
+def _run_dask(client, todo: dict[str, Variant], keep: bool, finish, chunk: int | None = None) -> None:
+    """Run todo's variants on the cluster, finish(variant, run_variant's dict) each as it ends, `chunk` runs per
+    task (None: chunk_size for the cluster's threads). run_variant never raises, so a task that fails was lost
+    by the cluster (a worker died, the task was killed): its runs are submitted again one per task, each up to
+    RETRIES times, then its row says why (and, not journaled, a resume retries it)."""
     from distributed import as_completed
     client.register_plugin(EngineWarmup())
     token = uuid.uuid4().hex[:8]    # keys unique to this call: a key the scheduler still holds is not re-run
     tries = dict.fromkeys(todo, 0)
+    items = list(todo.items())
+    size = chunk or chunk_size(len(items), sum(client.nthreads().values()))
 
-    def submit(rid: str, v: Variant):
+    def submit(group: list[tuple[str, Variant]]):
+        rid = group[0][0]
+        if len(group) > 1:
+            return client.submit(run_chunk, [v.preset_json for _, v in group], keep,
+                                 key=f"formation-runs-{rid}-{len(group)}-{token}", pure=False)
         key = f"formation-run-{rid}-{token}" + (f"-retry{tries[rid]}" if tries[rid] else "")
-        return client.submit(run_variant, v.preset_json, keep, key=key, pure=False)
-    futures = {submit(rid, v): v for rid, v in todo.items()}
+        return client.submit(run_variant, group[0][1].preset_json, keep, key=key, pure=False)
+    futures = {submit(items[a:a + size]): items[a:a + size] for a in range(0, len(items), size)}
     try:
         pending = as_completed(list(futures))
         for fut in pending:
-            v = futures.pop(fut)
+            group = futures.pop(fut)
             try:
-                out = fut.result()
+                outs = fut.result()
+                outs = [outs] if len(group) == 1 else outs
             except Exception as e:  # noqa: BLE001 - a worker lost, the task killed: again, then the row says so
-                if tries[v.run_id] < RETRIES:
-                    tries[v.run_id] += 1
-                    again = submit(v.run_id, v)
-                    futures[again] = v
-                    pending.add(again)
-                    fut.release()
-                    continue
-                out = {"row": {"error": f"cluster: {type(e).__name__}: {e}", "run_wall_s": None, "worker": None},
-                       "summary": None, "result": None}
-            finish(v, out)
+                for rid, v in group:
+                    if tries[rid] < RETRIES or len(group) > 1:
+                        tries[rid] += len(group) == 1       # a lost chunk: its runs again, one per task
+                        again = submit([(rid, v)])
+                        futures[again] = [(rid, v)]
+                        pending.add(again)
+                        continue
+                    finish(v, {"row": {"error": f"cluster: {type(e).__name__}: {e}", "run_wall_s": None,
+                                       "worker": None}, "summary": None, "result": None})
+                fut.release()
+                continue
+            for (_, v), out in zip(group, outs, strict=True):
+                finish(v, out)
             fut.release()
     except BaseException:
         client.cancel(list(futures))
