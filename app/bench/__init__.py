@@ -62,6 +62,9 @@ def main(argv=None) -> int:
     if a.network:
         print(_network_table(network_pairs(repeats, _run)), flush=True)
         return 0
+    if a.sweep:
+        print(_sweep_table(sweep_speedup(4 if a.quick else 16, max(1, min(repeats, 3)))), flush=True)
+        return 0
     sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
     out: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
     out["paper"] = paper_runs(repeats)
@@ -90,15 +93,7 @@ def main(argv=None) -> int:
         if meta.get("note"):
             print(meta["note"], flush=True)
     out["sweep"] = sweep_speedup(4 if a.quick else 16, max(1, min(repeats, 3)))
-    print("\n" + table(out["sweep"], [("mode", "mode"), ("workers", "workers"), ("runs", "runs"),
-                                      ("wall_s", "sweep [s]"), ("per_run_ms", "per run [ms]"),
-                                      ("speedup", "speed-up"), ("busy", "workers busy"),
-                                      ("slower", "run time vs serial"), ("startup_s", "start-up + warm-up [s]"),
-                                      ("rows_equal", "rows equal serial")],
-                       "4. Sweep of paper-case runs (R x hold/exchange, 30 s each), serial vs local Dask cluster "
-                       "(median of repeats; start-up not in the sweep time; 1-min load average "
-                       f"{out['sweep'][0]['load_before']:.2f} before, {out['sweep'][0]['load_after']:.2f} after, "
-                       f"{os.cpu_count()} cores)"), flush=True)
+    print("\n" + _sweep_table(out["sweep"]), flush=True)
     out["avoidance"] = avoidance(repeats, (100,) if a.quick else (100, 1000))
     print("\n" + table(out["avoidance"], AVOIDANCE_COLUMNS,
                         "5. Avoiding contacts (core.safety): the same design with and without, per step"),
@@ -108,6 +103,18 @@ def main(argv=None) -> int:
         atomic_write(a.json, json.dumps(out, indent=2, default=float))
         print(f"\nwrote {a.json}")
     return 0
+
+
+def _sweep_table(rows) -> str:
+    """Section 4's table, its target and the machine's load in the title."""
+    return table(rows, [("mode", "mode"), ("workers", "workers"), ("runs", "runs"), ("wall_s", "sweep [s]"),
+                        ("per_run_ms", "per run [ms]"), ("speedup", "speed-up"), ("busy", "workers busy"),
+                        ("slower", "run time vs serial"), ("startup_s", "start-up + warm-up [s]"),
+                        ("rows_equal", "rows equal serial"), ("load_1min", "load (1 min)")],
+                 "4. Sweep of paper-case runs (R x hold/exchange, 30 s each), serial vs local Dask cluster "
+                 "(target: speed-up >= 1.7 with 2 workers on an idle machine; median of repeats; start-up not in "
+                 f"the sweep time; 1-min load average {rows[0]['load_before']:.2f} before, "
+                 f"{rows[0]['load_after']:.2f} after, {os.cpu_count()} cores)")
 
 
 def _network_table(rows) -> str:
@@ -123,6 +130,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--avoidance", action="store_true", help="section 5 alone: what avoiding contacts costs")
     ap.add_argument("--network", action="store_true", help="section 1b alone: the network off and on (2x target)")
+    ap.add_argument("--sweep", action="store_true", help="section 4 alone: the sweep, serial vs the local cluster")
     ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
                     help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
     ap.add_argument("--processes", type=PROCESSES, default=[1], metavar="K[,K...]",

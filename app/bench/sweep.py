@@ -11,8 +11,10 @@ from .measure import _median_time
 
 def sweep_speedup(n_r, repeats, workers=None):
     """Section 4: the same sweep (n_r values of R x hold/exchange on the paper's case) serial in this
-    process and on a local Dask cluster (app.sweeps); rows with wall time, ms per run and the speed-up.
-    The cluster's start-up and the workers' engine warm-up are timed apart; the sweep times are medians."""
+    process and on a local Dask cluster (app.sweeps), one run per task (as before issue 25) and chunked
+    (several runs per task, the default); rows with wall time, ms per run, the speed-up and the 1-min load
+    average after each. The cluster's start-up and the workers' engine warm-up are timed apart; the sweep
+    times are medians."""
 
     from app import sweeps
     spec = {"base": str(default_preset()),
@@ -30,26 +32,34 @@ def sweep_speedup(n_r, repeats, workers=None):
         runs = sorted((_median_time(fn, 1) for _ in range(repeats)), key=lambda tr: tr[0])
         return runs[len(runs) // 2]
     t_serial, serial = median_run(lambda: sweeps.run_plan(plan, workers=0))
+    load.append(os.getloadavg()[0])
     workers = workers or os.cpu_count() or 1
     t0 = time.perf_counter()
     client, cluster = sweeps.connect(None, workers)
+    modes = []
     try:
         client.wait_for_workers(workers)
         client.register_plugin(sweeps.EngineWarmup())
         startup = time.perf_counter() - t0
-        t_cluster, par = median_run(lambda: sweeps.run_plan(plan, client=client))
+        for label, chunk in (("local Dask cluster, 1 run per task", 1),
+                             (f"local Dask cluster, {sweeps.chunk_size(n, workers)} runs per task", None)):
+            t, rows = median_run(lambda chunk=chunk: sweeps.run_plan(plan, client=client, chunk=chunk))
+            load.append(os.getloadavg()[0])
+            modes.append((label, t, rows, load[-1]))
     finally:
         client.close()
         cluster.close()
-    same = rows_of(serial) == rows_of(par)
-    load.append(os.getloadavg()[0])
     # speed-up = workers x busy / slower: how full the workers were kept (their runs' time over workers x
     # wall) and how much longer a run took on a worker than in the serial loop (shared cores, caches)
-    run_s = sum(r["run_wall_s"] for r in serial), sum(r["run_wall_s"] for r in par)
-    return [{"mode": "serial, this process", "workers": 1, "runs": n, "wall_s": t_serial,
-             "per_run_ms": 1e3 * t_serial / n, "speedup": 1.0, "busy": run_s[0] / t_serial, "slower": 1.0,
-             "startup_s": None, "rows_equal": True, "load_before": load[0], "load_after": load[1]},
-            {"mode": "local Dask cluster", "workers": workers, "runs": n, "wall_s": t_cluster,
-             "per_run_ms": 1e3 * t_cluster / n, "speedup": t_serial / t_cluster,
-             "busy": run_s[1] / (workers * t_cluster), "slower": run_s[1] / run_s[0], "startup_s": startup,
-             "rows_equal": same, "load_before": load[0], "load_after": load[1]}]
+    run_s = sum(r["run_wall_s"] for r in serial)
+    out = [{"mode": "serial, this process", "workers": 1, "runs": n, "wall_s": t_serial,
+            "per_run_ms": 1e3 * t_serial / n, "speedup": 1.0, "busy": run_s / t_serial, "slower": 1.0,
+            "startup_s": None, "rows_equal": True, "load_1min": load[1]}]
+    for label, t, rows, ld in modes:
+        par_s = sum(r["run_wall_s"] for r in rows)
+        out.append({"mode": label, "workers": workers, "runs": n, "wall_s": t, "per_run_ms": 1e3 * t / n,
+                    "speedup": t_serial / t, "busy": par_s / (workers * t), "slower": par_s / run_s,
+                    "startup_s": startup, "rows_equal": rows_of(rows) == rows_of(serial), "load_1min": ld})
+    for r in out:
+        r["load_before"], r["load_after"] = load[0], load[-1]
+    return out
