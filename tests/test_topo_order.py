@@ -160,3 +160,22 @@ def test_auto_falls_back_to_the_rounds_where_a_phase_has_a_cycle():
     k = int(round(1.0 / r.scenario.T))
     assert (r.rounds[:k] == 2).all()
     assert r.rounds[k + 1:].min() > 2
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_topological_pass_over_a_lossy_network(backend):
+    """A lossy network (30 % of the messages lost): stale links read fixed estimates, fresh ones this
+    pass's plans; the run follows the Jacobi rounds' run to 1e-8 at 2 rounds a step."""
+    data = _with(_design("chain-20"), order="jacobi")
+    data["duration"] = 2.0
+    data["network"] = {"loss": 0.3, "seed": 3}
+    runs = []
+    for order in ("jacobi", "topological"):
+        sc = scenario_from_dict(_with(data, order=order))
+        sim = core.Simulation(sc)
+        sim.controller = Controller(sc, backend=backend)
+        runs.append(sim.run())
+    j, t = runs
+    assert j.rounds.max() > 5 and (t.rounds <= 2).all()
+    assert np.isfinite(t.poses).all() and np.abs(t.poses - j.poses).max() < 1e-8
+    assert np.abs(t.v - j.v).max() < 1e-8 and np.abs(t.omega - j.omega).max() < 1e-8

@@ -59,13 +59,16 @@ def main(argv=None) -> int:
     if a.avoidance:
         return avoidance_main(a)
     repeats = a.repeats or (2 if a.quick else 5)
+    sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
     if a.network:
         print(_network_table(network_pairs(repeats, _run)), flush=True)
+        return 0
+    if a.scaling:
+        print(_scaling_table(scaling(10 if a.quick else 20, sizes)), flush=True)
         return 0
     if a.sweep:
         print(_sweep_table(sweep_speedup(4 if a.quick else 16, max(1, min(repeats, 3)))), flush=True)
         return 0
-    sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
     out: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
     out["paper"] = paper_runs(repeats)
     print(table(out["paper"], [("case", "case"), ("solver", "solver"), ("wall_s", "30 s run [s]"),
@@ -75,12 +78,7 @@ def main(argv=None) -> int:
     out["network"] = network_pairs(repeats, _run)
     print("\n" + _network_table(out["network"]), flush=True)
     out["scaling"] = scaling(10 if a.quick else 20, sizes)
-    print("\n" + table(out["scaling"], [("graph", "graph"), ("M", "M"), ("order", "order"), ("step_ms", "step [ms]"),
-                                        ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),
-                                        ("consistent", "plans consistent"),
-                                        ("steps_timed", "steps timed")],
-                       "2. Scaling, exchange scheme, time per closed-loop step (T = 0.1 s; target chain 1000 <= 100 "
-                       f"ms, plans consistent; 1-min load average {os.getloadavg()[0]:.2f})"), flush=True)
+    print("\n" + _scaling_table(out["scaling"]), flush=True)
     out["qp_batch"] = []
     for step in (1, 50):    # step 1: start-up, increment limits active; step 50: typical, none active
         rows, meta = qp_batch(repeats, step)
@@ -103,6 +101,15 @@ def main(argv=None) -> int:
         atomic_write(a.json, json.dumps(out, indent=2, default=float))
         print(f"\nwrote {a.json}")
     return 0
+
+
+def _scaling_table(rows) -> str:
+    """Section 2's table, the chain-1000 target and the machine's load in the title."""
+    return table(rows, [("graph", "graph"), ("M", "M"), ("order", "order"), ("step_ms", "step [ms]"),
+                        ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),
+                        ("consistent", "plans consistent"), ("steps_timed", "steps timed")],
+                 "2. Scaling, exchange scheme, time per closed-loop step (T = 0.1 s; target chain 1000 <= 100 "
+                 f"ms, plans consistent; 1-min load average {os.getloadavg()[0]:.2f})")
 
 
 def _sweep_table(rows) -> str:
@@ -130,6 +137,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--avoidance", action="store_true", help="section 5 alone: what avoiding contacts costs")
     ap.add_argument("--network", action="store_true", help="section 1b alone: the network off and on (2x target)")
+    ap.add_argument("--scaling", action="store_true", help="section 2 alone: time per step, Jacobi vs topological")
     ap.add_argument("--sweep", action="store_true", help="section 4 alone: the sweep, serial vs the local cluster")
     ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
                     help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
