@@ -20,6 +20,7 @@ import scipy.sparse.linalg as spla
 from .graph import f_eigenvalues, hops_from_leader, unreachable_followers
 from .network_analysis import range_sentences
 from .safety_report import design_warnings
+from .topo import plan_levels
 
 DENSE_LIMIT = 300
 # A radius this close to 1 is 1: without a spanning tree F has an eigenvalue 0 and the heading loop one
@@ -40,6 +41,7 @@ class Analysis:
     transient_gain: float = 1.0         # peak heading-error growth of the linearised loop (>= 10: string-unstable)
     max_hops: int = 1                   # longest shortest path leader -> follower (exchange needs >= this many rounds)
     max_rounds: int = 200
+    topological: bool = False           # coordination.order puts the followers in topological order (core.topo)
     origin_distance: float = 0.0        # m, farthest start from the transform's origin (frame 'world')
     safety_warnings: list[str] = field(default_factory=list)   # core.safety_report.design_warnings
     network: list[str] = field(default_factory=list)   # sentences on an imperfect network (network_sentences)
@@ -98,11 +100,15 @@ class Analysis:
             j = self.exchange_iteration_radius
             out.append(f"Plan exchange: iteration radius {j:.3f} ({'converges' if j < 1 else 'may not settle'}"
                        " within a period).")
-        if scheme == "exchange" and self.max_hops > self.max_rounds:
+        if scheme == "exchange" and self.topological:
+            out.append(f"Plan exchange in topological order: one pass from the leader makes the plans consistent "
+                       f"whatever the depth (here {self.max_hops} hops), and one round checks it.")
+        elif scheme == "exchange" and self.max_hops > self.max_rounds:
             out.append(f"Plan exchange: information needs {self.max_hops} hops to reach the farthest follower, "
                        f"but at most {self.max_rounds} rounds run per period: plans stay inconsistent and "
-                       "the far end behaves like 'hold'. Raise max_rounds (each round costs time) or use a "
-                       "shallower graph (a tree instead of a chain).")
+                       "the far end behaves like 'hold'. Raise max_rounds (each round costs time), use a "
+                       "shallower graph (a tree instead of a chain) or, on an acyclic graph, set "
+                       "coordination.order to 'auto' (one pass in topological order).")
         elif scheme == "exchange" and self.max_hops >= 20:
             out.append(f"Plan exchange: the farthest follower is {self.max_hops} hops from the leader, so each "
                        f"period needs at least {self.max_hops} communication rounds.")
@@ -384,6 +390,7 @@ def analyze(sc) -> Analysis:
         lateral_decay_rate=float(sc.alpha * abs(sc.omega_L)),
         transient_gain=gain,
         max_hops=int(hops_from_leader(sc.A, sc.B).max()), max_rounds=sc.max_rounds,
+        topological=plan_levels(getattr(sc, "order", None), sc.A) is not None,
         origin_distance=float(np.abs(np.vstack([sc.poses[:, :2], sc.leader_pose[None, :2]])
                                      - sc.origin).max()),
         safety_warnings=design_warnings(sc),

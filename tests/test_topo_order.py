@@ -179,3 +179,14 @@ def test_topological_pass_over_a_lossy_network(backend):
     assert j.rounds.max() > 5 and (t.rounds <= 2).all()
     assert np.isfinite(t.poses).all() and np.abs(t.poses - j.poses).max() < 1e-8
     assert np.abs(t.v - j.v).max() < 1e-8 and np.abs(t.omega - j.omega).max() < 1e-8
+
+
+def test_the_analysis_says_which_order_runs():
+    """check's words on the 1000-chain: the rounds cannot make the plans consistent (and 'auto' is named as
+    the way out); in topological order one pass does."""
+    from core.analysis import analyze
+    sc = core.load_preset(f"{PRESETS}/swarm-chain-1000.json")
+    jac = " ".join(analyze(sc).sentences("exchange"))
+    assert "plans stay inconsistent" in jac and "coordination.order to 'auto'" in jac
+    top = " ".join(analyze(replace(sc, order="auto")).sentences("exchange"))
+    assert "topological order" in top and "1000 hops" in top and "inconsistent" not in top
