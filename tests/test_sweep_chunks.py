@@ -25,7 +25,7 @@ def test_chunk_size_by_hand():
 @pytest.fixture(scope="module")
 def one_thread():
     from distributed import Client, LocalCluster
-    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None)
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address="127.0.0.1:0")
     client = Client(cluster)
     yield client
     client.close()
