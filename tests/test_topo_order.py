@@ -190,3 +190,20 @@ def test_the_analysis_says_which_order_runs():
     assert "plans stay inconsistent" in jac and "coordination.order to 'auto'" in jac
     top = " ".join(analyze(replace(sc, order="auto")).sentences("exchange"))
     assert "topological order" in top and "1000 hops" in top and "inconsistent" not in top
+
+
+def test_the_command_line_refuses_topological_on_a_cycle(tmp_path, capsys):
+    """check and run: exit 2, the field named, nothing written; the same file with 'auto' checks fine."""
+    from app.cli import main
+    paper = json.loads(open(f"{PRESETS}/paper-section-vi.json").read())
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(_with(paper, order="topological")), encoding="utf-8")
+    assert main(["check", str(bad)]) == 2
+    err = capsys.readouterr()
+    assert "coordination.order" in err.err and "cycle" in err.err and err.out == "" and "Traceback" not in err.err
+    out = tmp_path / "out"
+    assert main(["run", str(bad), "--out", str(out)]) == 2
+    assert "coordination.order" in capsys.readouterr().err and not (out / "summary.json").exists()
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(_with(paper, order="auto")), encoding="utf-8")
+    assert main(["check", str(good)]) == 0
