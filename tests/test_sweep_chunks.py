@@ -80,3 +80,16 @@ def test_a_lost_chunk_is_run_again_one_run_per_task(one_thread, monkeypatch, tmp
     # per chunk: its first run lost the task (1 call); alone, each run fails once unless it was that first
     assert sorted(r["attempt"] for r in rows) == [2] * 8
     assert len(journal.read_text(encoding="utf-8").splitlines()) == 8
+
+
+def test_the_local_cluster_runs_without_the_workers_profiler():
+    """connect's local cluster: its worker processes do not sample their stacks and check their health
+    seldom (QUIET_WORKERS, in the worker processes themselves); it is started and stopped here."""
+    client, cluster = sweeps.connect(None, 1)
+    try:
+        client.wait_for_workers(1)
+        got = client.run(lambda: {k: __import__("dask").config.get(k) for k in sweeps.execution.QUIET_WORKERS})
+        assert list(got.values()) == [sweeps.execution.QUIET_WORKERS]
+    finally:
+        client.close()
+        cluster.close()

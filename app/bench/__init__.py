@@ -117,7 +117,8 @@ def _sweep_table(rows) -> str:
     return table(rows, [("mode", "mode"), ("workers", "workers"), ("runs", "runs"), ("wall_s", "sweep [s]"),
                         ("per_run_ms", "per run [ms]"), ("speedup", "speed-up"), ("busy", "workers busy"),
                         ("slower", "run time vs serial"), ("startup_s", "start-up + warm-up [s]"),
-                        ("rows_equal", "rows equal serial"), ("load_1min", "load (1 min)")],
+                        ("rows_equal", "rows equal serial"), ("cpu_per_run_ms", "CPU per run [ms]"),
+                        ("load_1min", "load (1 min)")],
                  "4. Sweep of paper-case runs (R x hold/exchange, 30 s each), serial vs local Dask cluster "
                  "(target: speed-up >= 1.7 with 2 workers on an idle machine; median of repeats; start-up not in "
                  f"the sweep time; 1-min load average {rows[0]['load_before']:.2f} before, "

@@ -49,16 +49,27 @@ def warm_up() -> int:
     return _WARM["count"]
 
 
+# A local sweep cluster's workers without the dashboard's statistical profiler (it samples the running
+# run's stack every 10 ms) and with their health checks at 1-2 s instead of 20-500 ms: measured on idle
+# workers, 31 ms of CPU per second for two of them with the profiler off alone, 5.8 ms with all four (57 ms
+# with none); a sweep wants the cores for its runs (issue 25). A cluster of your own keeps its settings.
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                 "distributed.worker.memory.monitor-interval": "1s",
+                 "distributed.admin.system-monitor.interval": "2s"}
+
+
 def connect(scheduler: str | None, workers: int | None):
     """(client, cluster or None): connected to scheduler, or a new local cluster of processes."""
+    import dask
     from distributed import Client, LocalCluster
     if scheduler:
         return Client(scheduler, timeout="10s"), None
     n = workers or os.cpu_count() or 1
     # its HTTP server (health, and the dashboard if bokeh is installed) on a free port of 127.0.0.1: the
     # default :8787 of all interfaces may be taken, and nothing here should listen beyond this machine
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
-                           host="127.0.0.1", silence_logs=40)
+    with dask.config.set(QUIET_WORKERS):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
+                               host="127.0.0.1", silence_logs=40)
     return Client(cluster), cluster
 
 
