@@ -207,3 +207,20 @@ def test_the_command_line_refuses_topological_on_a_cycle(tmp_path, capsys):
     good = tmp_path / "good.json"
     good.write_text(json.dumps(_with(paper, order="auto")), encoding="utf-8")
     assert main(["check", str(good)]) == 0
+
+
+def test_bench_scaling_prints_both_orders(capsys):
+    """`bench --scaling --quick`: per graph and size a Jacobi row and a topological row; the pass takes 2
+    rounds a step with consistent plans where the chain of 100 needs its 101 rounds; the times are finite."""
+    from app import bench
+    assert bench.main(["--scaling", "--quick"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "target chain 1000 <= 100 ms" in lines[0] and "load average" in lines[0]
+    rows = [ln.split() for ln in lines[3:] if ln.strip()]
+    got = {(r[0], int(r[1]), r[2]): r for r in rows}
+    assert set(got) == {(g, M, o) for g in ("tree", "chain") for M in (5, 20, 100) for o in ("jacobi", "topological")}
+    for (_, _, order), r in got.items():
+        assert np.isfinite(float(r[3])) and float(r[3]) > 0 and r[6] == "True"
+        if order == "topological":
+            assert r[5] == "2.0/2.0"
+    assert min(float(x) for x in got["chain", 100, "jacobi"][5].split("/")) >= 100     # one round per hop
