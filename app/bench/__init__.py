@@ -4,7 +4,8 @@ main prints the sections; engine, qp, sweep, avoidance and classroom measure the
 Each figure is the median of several repeats. Sections:
  1. the paper's preset, whole 30 s run: schemes x solvers (and the numpy reference of the kernel);
     1b. the network off and on side by side, against the 2x target (network);
- 2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step;
+ 2. scaling: M = 5, 20, 100, 1000 on a binary tree and a directed chain, time per closed-loop step, with
+    the Jacobi rounds and the topological pass (coordination.order, core.topo) side by side;
  3. one step's QP batch from a real run, solved by our GPNN (warm, cold), our batched exact
     enumeration, DAQP once per QP and OSQP (set up once, then updated) at default and 1e-6 tolerance;
  4. a sweep of 32 paper-case runs (16 values of R x hold/exchange, 30 s each; 8 with --quick), one
@@ -58,10 +59,16 @@ def main(argv=None) -> int:
     if a.avoidance:
         return avoidance_main(a)
     repeats = a.repeats or (2 if a.quick else 5)
+    sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
     if a.network:
         print(_network_table(network_pairs(repeats, _run)), flush=True)
         return 0
-    sizes = (5, 20, 100) if a.quick else (5, 20, 100, 1000)
+    if a.scaling:
+        print(_scaling_table(scaling(10 if a.quick else 20, sizes)), flush=True)
+        return 0
+    if a.sweep:
+        print(_sweep_table(sweep_speedup(4 if a.quick else 16, max(1, min(repeats, 3)))), flush=True)
+        return 0
     out: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "numpy": np.__version__}}
     out["paper"] = paper_runs(repeats)
     print(table(out["paper"], [("case", "case"), ("solver", "solver"), ("wall_s", "30 s run [s]"),
@@ -71,11 +78,7 @@ def main(argv=None) -> int:
     out["network"] = network_pairs(repeats, _run)
     print("\n" + _network_table(out["network"]), flush=True)
     out["scaling"] = scaling(10 if a.quick else 20, sizes)
-    print("\n" + table(out["scaling"], [("graph", "graph"), ("M", "M"), ("step_ms", "step [ms]"),
-                                        ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),
-                                        ("consistent", "plans consistent"),
-                                        ("steps_timed", "steps timed")],
-                       "2. Scaling, exchange scheme, time per closed-loop step (T = 0.1 s)"), flush=True)
+    print("\n" + _scaling_table(out["scaling"]), flush=True)
     out["qp_batch"] = []
     for step in (1, 50):    # step 1: start-up, increment limits active; step 50: typical, none active
         rows, meta = qp_batch(repeats, step)
@@ -88,15 +91,7 @@ def main(argv=None) -> int:
         if meta.get("note"):
             print(meta["note"], flush=True)
     out["sweep"] = sweep_speedup(4 if a.quick else 16, max(1, min(repeats, 3)))
-    print("\n" + table(out["sweep"], [("mode", "mode"), ("workers", "workers"), ("runs", "runs"),
-                                      ("wall_s", "sweep [s]"), ("per_run_ms", "per run [ms]"),
-                                      ("speedup", "speed-up"), ("busy", "workers busy"),
-                                      ("slower", "run time vs serial"), ("startup_s", "start-up + warm-up [s]"),
-                                      ("rows_equal", "rows equal serial")],
-                       "4. Sweep of paper-case runs (R x hold/exchange, 30 s each), serial vs local Dask cluster "
-                       "(median of repeats; start-up not in the sweep time; 1-min load average "
-                       f"{out['sweep'][0]['load_before']:.2f} before, {out['sweep'][0]['load_after']:.2f} after, "
-                       f"{os.cpu_count()} cores)"), flush=True)
+    print("\n" + _sweep_table(out["sweep"]), flush=True)
     out["avoidance"] = avoidance(repeats, (100,) if a.quick else (100, 1000))
     print("\n" + table(out["avoidance"], AVOIDANCE_COLUMNS,
                         "5. Avoiding contacts (core.safety): the same design with and without, per step"),
@@ -106,6 +101,28 @@ def main(argv=None) -> int:
         atomic_write(a.json, json.dumps(out, indent=2, default=float))
         print(f"\nwrote {a.json}")
     return 0
+
+
+def _scaling_table(rows) -> str:
+    """Section 2's table, the chain-1000 target and the machine's load in the title."""
+    return table(rows, [("graph", "graph"), ("M", "M"), ("order", "order"), ("step_ms", "step [ms]"),
+                        ("real_time_factor", "x real time"), ("rounds_per_step", "rounds/step"),
+                        ("consistent", "plans consistent"), ("steps_timed", "steps timed")],
+                 "2. Scaling, exchange scheme, time per closed-loop step (T = 0.1 s; target chain 1000 <= 100 "
+                 f"ms, plans consistent; 1-min load average {os.getloadavg()[0]:.2f})")
+
+
+def _sweep_table(rows) -> str:
+    """Section 4's table, its target and the machine's load in the title."""
+    return table(rows, [("mode", "mode"), ("workers", "workers"), ("runs", "runs"), ("wall_s", "sweep [s]"),
+                        ("per_run_ms", "per run [ms]"), ("speedup", "speed-up"), ("busy", "workers busy"),
+                        ("slower", "run time vs serial"), ("startup_s", "start-up + warm-up [s]"),
+                        ("rows_equal", "rows equal serial"), ("cpu_per_run_ms", "CPU per run [ms]"),
+                        ("load_1min", "load (1 min)")],
+                 "4. Sweep of paper-case runs (R x hold/exchange, 30 s each), serial vs local Dask cluster "
+                 "(target: speed-up >= 1.7 with 2 workers on an idle machine; median of repeats; start-up not in "
+                 f"the sweep time; 1-min load average {rows[0]['load_before']:.2f} before, "
+                 f"{rows[0]['load_after']:.2f} after, {os.cpu_count()} cores)")
 
 
 def _network_table(rows) -> str:
@@ -121,6 +138,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--avoidance", action="store_true", help="section 5 alone: what avoiding contacts costs")
     ap.add_argument("--network", action="store_true", help="section 1b alone: the network off and on (2x target)")
+    ap.add_argument("--scaling", action="store_true", help="section 2 alone: time per step, Jacobi vs topological")
+    ap.add_argument("--sweep", action="store_true", help="section 4 alone: the sweep, serial vs the local cluster")
     ap.add_argument("--classroom", type=SESSIONS, metavar="N[,N...]",
                     help="measure a classroom of N browserless sessions instead (a list: one server and row per N)")
     ap.add_argument("--processes", type=PROCESSES, default=[1], metavar="K[,K...]",
