@@ -7,6 +7,7 @@ from .living import alive, cut_off_status, cut_samples, exempt, failures
 from .measures import centroid_error, heading_error, largest_error, settling_time, shape_error
 from .safety import contacts, positions
 from .safety_report import plan_text, slack_block, start_block, start_text
+from .safety_stale import stale_block, stale_text
 
 VIOLATION_TOL = 1e-9
 CONVERGED_TOL = 1e-2
@@ -231,6 +232,7 @@ def safety_summary(result, violations: dict | None = None) -> dict:
     out = c.summary(spec is not None and len(spec.radii) > 0)
     out.update(start_block(c, positions(result.poses[0], result.leader[0]), spec))   # t = 0 apart
     out["text"] = start_text(c, out)
+    out.update(stale_block(result, c))           # imperfect network only (core.safety_stale)
     avoided = np.asarray(result.avoided)
     out["avoidance"] = None if spec is None or not spec.avoid else {
         "steps": int(avoided.any(axis=1).sum()), "speed_changes": int(avoided.sum()),
@@ -251,7 +253,7 @@ def safety_text(s: dict) -> str:
             first = a["slack_clusters"][0]
             text += (f", first at {first['t']:.2f} s by {', '.join(first['robots'][:6])}"
                      f"{' ...' if len(first['robots']) > 6 else ''}") + plan_text(a)
-    return text
+    return text + stale_text(s)
 
 
 NETWORK_KEYS = ("sent", "delivered", "lost", "lost_fraction", "max_age", "time_without_spanning_tree",
