@@ -5,6 +5,7 @@ compare them."""
 from __future__ import annotations
 
 import math
+import sys
 from typing import Any
 
 import numpy as np
@@ -281,7 +282,18 @@ def _pairs_within(i, j, p_now, ph, rl, dmin, keep_gamma, margin, cushion):
 pairs_within: Any = None
 clusters: Any = None
 labels = rank = rows = None
-if HAVE_NUMBA:
+if HAVE_NUMBA and "mutmut" in sys.modules:
+    # mutation testing: numba cannot compile mutmut's trampolines, so the twins run as plain Python (the
+    # same operations), and the tests that compare them with their numpy references still judge each mutant
+    rank, rows, labels, clusters, pairs_within = _rank, _rows, _labels, _clusters, _pairs_within
+
+    class _CMath:
+        """math as numba compiles it: hypot is the C library's (numpy's), CPython's differs in the last bit."""
+        hypot = staticmethod(lambda x, y: float(np.hypot(x, y)))
+        sqrt = staticmethod(math.sqrt)
+        inf = math.inf
+    math = _CMath()  # type: ignore[assignment]
+elif HAVE_NUMBA:
     import numba
     rank = numba.njit(cache=True)(_rank)
     _unit = numba.njit(cache=True)(_unit)
