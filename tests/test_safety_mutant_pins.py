@@ -70,8 +70,9 @@ def test_contacts_times_are_seconds_as_floats():
 
 def test_an_obstacle_row_that_can_bind_is_never_dropped_by_the_precheck():
     """_Near.within on obstacles: one follower placed at random around paper-bodies' obstacle and headed
-    about at it (the others far away), planned speed v_hat and change bound w = dv_max. Every obstacle row that asks for a change
-    at some speed v_hat + d, |d| <= w (a grid of d), is kept; rows on every side of the obstacle, x and y."""
+    about at it (the others far away), planned speed v_hat and change bound w = dv_max. Every obstacle row
+    that asks for a change at some speed v_hat + d, |d| <= w (a grid of d), is kept; rows on every side of
+    the obstacle, x and y."""
     from core import load_preset
     sc = load_preset(PRESETS / "paper-bodies.json")
     f = SafetyFilter(sc)
