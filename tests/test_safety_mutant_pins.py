@@ -122,4 +122,30 @@ def test_the_plan_at_limits_finding_names_its_robots_and_periods():
                               "(first R8, R9 at 0.80 s): there the plan, not the filter, left no way apart")
     many = {"plan_at_limits": [{"t": 0.8, "robots": [f"R{k}" for k in range(1, 9)]}], "plan_at_limits_steps": 1}
     assert "(first R1, R2, R3, R4, R5, R6 ... at 0.80 s)" in plan_text(many)
+    six = {"plan_at_limits": [{"t": 0.8, "robots": [f"R{k}" for k in range(1, 7)]}], "plan_at_limits_steps": 1}
+    assert "(first R1, R2, R3, R4, R5, R6 at 0.80 s)" in plan_text(six)
     assert plan_text({"plan_at_limits": []}) == ""
+
+
+@pytest.mark.parametrize("l, h", [(1.0, 2.0), (-3.0, -2.0)])
+def test_the_compiled_cluster_qp_reports_a_bound_violation_in_its_residual(l, h):
+    """_diag_qp's KKT residual (the filter's reported residual) counts both bounds, as core.qp.kkt_residual
+    does: min x^2 s.t. l <= x <= h stopped before its first step (x = 0, y = 0) violates one bound by
+    its distance; run to the end it meets the bound."""
+    from core import safety_kernels
+    from core.qp import QP, kkt_residual
+    from core.solvers import STEP
+    args = (np.array([2.0]), np.array([0.0]), np.array([[1.0]]), np.array([l]), np.array([h]), STEP, 1e-12)
+    x, it, res = safety_kernels._diag_qp(*args, 0)
+    qp = QP(np.array([[[2.0]]]), np.zeros((1, 1)), np.ones((1, 1, 1)), np.array([[l]]), np.array([[h]]))
+    assert x[0] == 0.0 and res == kkt_residual(qp, x[None], np.zeros((1, 1)))[0] == min(abs(l), abs(h))
+    x, it, res = safety_kernels._diag_qp(*args, 100000)
+    assert x[0] == pytest.approx(l if l > 0 else h, abs=1e-9) and res < 1e-9 and it > 0
+
+
+def test_one_pair_of_close_slots_is_a_pair():
+    from core.safety_report import design_warnings
+    d = json.loads((PRESETS / "paper-bodies.json").read_text())
+    d["followers"][1]["offset"] = [d["followers"][0]["offset"][0] + 0.05, d["followers"][0]["offset"][1]]
+    (w, *_) = design_warnings(scenario_from_dict(d))
+    assert "R1 and R2 are 0.050 m apart" in w and "(1 pair of slots too close)" in w
