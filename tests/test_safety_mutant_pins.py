@@ -149,3 +149,25 @@ def test_one_pair_of_close_slots_is_a_pair():
     d["followers"][1]["offset"] = [d["followers"][0]["offset"][0] + 0.05, d["followers"][0]["offset"][1]]
     (w, *_) = design_warnings(scenario_from_dict(d))
     assert "R1 and R2 are 0.050 m apart" in w and "(1 pair of slots too close)" in w
+
+
+def test_a_row_without_lever_goes_to_the_slack_phase():
+    """solve 'each': a follower already inside an obstacle's reach (0.1 m from its centre, touching needs
+    0.13 m) and headed square to it with a plan of 0 m/s: its row's lever n.g is exactly 0, no speed meets
+    it, so the robot keeps its plan and the whole shortfall, 0.03 m, is slack."""
+    from core import load_preset
+    sc = load_preset(PRESETS / "paper-bodies.json").with_preset_changes(
+        safety={"radius": 0.05, "avoid": True, "solve": "each", "obstacles": [{"center": [0.0, 0.0], "radius": 0.08}]})
+    poses = np.column_stack([np.arange(sc.M) * 50.0 + 100.0, np.zeros(sc.M), np.zeros(sc.M)])
+    poses[0] = [0.0, -0.1, 0.0]
+    v, info = SafetyFilter(sc).filter(poses, np.array([-100.0, -100.0, 0.0]), np.zeros(sc.M), np.zeros(sc.M))
+    assert v[0] == 0.0 and info.slack == pytest.approx(0.03, abs=1e-9)
+
+
+def test_a_record_without_slack_flags_has_an_empty_slack_block():
+    from types import SimpleNamespace
+
+    from core.safety_report import slack_block
+    empty = {"slack_robots": [], "slack_clusters": [], "plan_at_limits": [], "plan_at_limits_steps": 0}
+    assert slack_block(SimpleNamespace(slacked=None)) == empty
+    assert slack_block(SimpleNamespace(slacked=np.zeros((0, 3), bool))) == empty
