@@ -157,11 +157,18 @@ def test_a_row_without_lever_goes_to_the_slack_phase():
     it, so the robot keeps its plan and the whole shortfall, 0.03 m, is slack."""
     from core import load_preset
     sc = load_preset(PRESETS / "paper-bodies.json").with_preset_changes(
-        safety={"radius": 0.05, "avoid": True, "solve": "each", "obstacles": [{"center": [0.0, 0.0], "radius": 0.08}]})
+        safety={"radius": 0.05, "avoid": True, "solve": "each",
+                "obstacles": [{"center": [0.0, 0.0], "radius": 0.08}, {"center": [10.0, 0.0], "radius": 0.08}]})
     poses = np.column_stack([np.arange(sc.M) * 50.0 + 100.0, np.zeros(sc.M), np.zeros(sc.M)])
     poses[0] = [0.0, -0.1, 0.0]
-    v, info = SafetyFilter(sc).filter(poses, np.array([-100.0, -100.0, 0.0]), np.zeros(sc.M), np.zeros(sc.M))
+    # beside it R2 drives at the second obstacle: 0.3 m away, a plan of 2 m/s would end 0.1 m from its
+    # centre; its row (lever -T) holds it to 1.7 m/s, which ends 0.13 m away, just touching
+    poses[1] = [9.7, 0.0, 0.0]
+    v_hat = np.zeros(sc.M)
+    v_hat[1] = 2.0
+    v, info = SafetyFilter(sc).filter(poses, np.array([-100.0, -100.0, 0.0]), v_hat, np.zeros(sc.M))
     assert v[0] == 0.0 and info.slack == pytest.approx(0.03, abs=1e-9)
+    assert v[1] == pytest.approx(1.7, abs=1e-6)
 
 
 def test_a_record_without_slack_flags_has_an_empty_slack_block():
