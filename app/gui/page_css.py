@@ -1,6 +1,7 @@
 """The page's type sizes (no viser here): readable from a classroom's back row at 1600 x 900 by default
 (no text under 14 px; viser's theme draws 12.95 px text, 11 px buttons and 8.9 px slider labels), larger in
-presentation mode (no text under 16 px). Each is a <style> block in an HTML element of the panel, in force
+presentation mode (no text under 16 px); hover hints beside the main panel, never over its status line. Each is a
+<style> block in an HTML element of the panel, in force
 while that element is shown."""
 
 # the elements that carry text in viser's panel (Mantine 7) and the uPlot charts' DOM parts
@@ -24,5 +25,16 @@ _TABS_COMPACT = ("[role=tab][data-dock-tab] > div:first-child { display: none !i
                  "[role=tab][data-dock-tab] { padding: 0 0.5em !important; }\n")
 
 
-READABLE_CSS = _css(14, 15, {"xs": 14, "sm": 14, "md": 16, "lg": 18, "xl": 21})
+# Hover hints (Mantine tooltips, portalled to the body) open above their control: over the status line for the
+# run's controls. Set beside the main panel instead, right edge at the panel's left (CSS anchor positioning;
+# Chromium 125+, Safari 26; elsewhere @supports keeps Mantine's own placement). The main panel is the floating
+# one without the wide view's "Plots at a glance" tab; the hint keeps Mantine's height (top placement).
+_HINTS_BESIDE = ("@supports (anchor-name: --a) {\n"
+                 "[data-testid=floating-panel]:not(:has([title^=\"Plots at a glance\"])) "
+                 "{ anchor-name: --fd-main-panel; }\n"
+                 ".mantine-Tooltip-tooltip { position-anchor: --fd-main-panel; left: auto !important; "
+                 "right: calc(anchor(left) + 8px) !important; }\n}\n")
+
+
+READABLE_CSS = _css(14, 15, {"xs": 14, "sm": 14, "md": 16, "lg": 18, "xl": 21}, _HINTS_BESIDE)
 PRESENTATION_CSS = _css(17, 18, {"xs": 16, "sm": 17, "md": 19, "lg": 22, "xl": 26}, _TABS_COMPACT)
