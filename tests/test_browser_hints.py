@@ -14,7 +14,8 @@ sync_api = pytest.importorskip("playwright.sync_api")
 # The status line's box (the markdown block whose first paragraph reads "t = ... s / ..."), CSS px
 STATUS_BOX_JS = r"""() => { const p = [...document.querySelectorAll('p')].find(p => /^t = -?[0-9.]+ s \//.test(
     p.textContent.trim()) && p.offsetParent !== null);
-  if (!p) return null; const r = p.parentElement.getBoundingClientRect(); return [r.left, r.top, r.width, r.height]; }"""
+  if (!p) return null;
+  const r = p.parentElement.getBoundingClientRect(); return [r.left, r.top, r.width, r.height]; }"""
 # The hints drawn now: [text, box] of every tooltip that is shown (fully opaque, laid out)
 HINTS_JS = """() => [...document.querySelectorAll('.mantine-Tooltip-tooltip')]
   .filter(e => getComputedStyle(e).opacity === '1' && e.getBoundingClientRect().width > 0)

@@ -1,8 +1,7 @@
 """The page's type sizes (no viser here): readable from a classroom's back row at 1600 x 900 by default
 (no text under 14 px; viser's theme draws 12.95 px text, 11 px buttons and 8.9 px slider labels), larger in
-presentation mode (no text under 16 px); hover hints beside the main panel, never over its status line. Each is a
-<style> block in an HTML element of the panel, in force
-while that element is shown."""
+presentation mode (no text under 16 px); hover hints beside the main panel, never over its status line. Each is
+a <style> block in an HTML element of the panel, in force while that element is shown."""
 
 # the elements that carry text in viser's panel (Mantine 7) and the uPlot charts' DOM parts
 _TEXT = (".mantine-Button-label, .mantine-Input-input, .mantine-InputWrapper-label, .mantine-Tabs-tabLabel, "
