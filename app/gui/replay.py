@@ -32,10 +32,13 @@ from core import metrics
 from core.simulate import Result
 
 from ..outputs import files as outputs
+from ..outputs import framing
 from . import camera, look
 from .look import LABELS_UP_TO, LEADER_COLOR
 from .scene import SceneView
 
+CAPTION_PX = 360.0          # the caption's width (top right) and the playback bar's height, CSS px at 1280 x 800
+BAR_PX = 40.0
 REPLAY_RATE = 10.0          # samples per simulated second at most (every sample of a run with T >= 0.1 s)
 EMBED_RE = re.compile(r'window\.__VISER_EMBED_DATA__="([A-Za-z0-9+/=]*)"')
 
@@ -83,37 +86,66 @@ def key_figures(result: Result) -> list[tuple[str, str]]:
     ]
 
 
+# viser's playback bar is icons and bare inputs: give each control an accessible name (aria-label and title),
+# again whenever the client redraws it (the play / pause icon swaps). No request, nothing outside the page.
+NAMES_SCRIPT = """<script>(() => {
+  const set = (e, name) => { if (e && e.getAttribute('aria-label') !== name) {
+    e.setAttribute('aria-label', name); e.setAttribute('title', name); } };
+  const name = () => {
+    const slider = document.querySelector('.mantine-Slider-root');
+    let bar = slider && slider.parentElement;
+    while (bar && !bar.querySelector('.mantine-Select-input')) bar = bar.parentElement;
+    if (!bar) return;
+    const play = [...bar.querySelectorAll('button')].find(b => b.getAttribute('aria-label') !== 'Show scene tree');
+    const paused = play && /play/i.test(play.innerHTML) && !/pause/i.test(play.innerHTML);
+    set(play, paused ? 'Play' : 'Pause');
+    set(bar.querySelector('.mantine-NumberInput-input'), 'Time (s)');
+    set(bar.querySelector('.mantine-Select-input'), 'Playback speed');
+    set(bar.querySelector('[role=slider]'), 'Time slider');
+  };
+  new MutationObserver(name).observe(document.documentElement, {subtree: true, childList: true});
+  name(); })();</script>"""
+
+
 def _caption(result: Result) -> str:
-    """A static box (HTML + CSS, no script) with the preset's name and the key figures."""
+    """A static box with the preset's name and the key figures, opaque, at the top right: viser's "Software
+    WebGL" notice opens at the top left (at the top left, the notice showed through the box)."""
     rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(v)}</td></tr>" for k, v in key_figures(result))
     name = html.escape(result.scenario.preset.name)
-    return ('<div id="fd-caption" style="position:fixed;top:10px;left:10px;z-index:1000;max-width:26em;'
-            'background:rgba(255,255,255,0.88);border:1px solid #ccc;border-radius:6px;padding:6px 10px;'
+    return ('<div id="fd-caption" style="position:fixed;top:10px;right:10px;z-index:1000;max-width:26em;'
+            'background:#fff;border:1px solid #ccc;border-radius:6px;padding:6px 10px;'
             'font:13px system-ui,sans-serif;color:#222;pointer-events:none">'
             f'<div id="fd-name" style="font-weight:600;font-size:15px">{name}</div>'
             '<div style="color:#555">Formation Designer replay: play / pause, speed and the time slider below</div>'
             f'<table id="fd-figures" style="border-spacing:8px 1px;margin-left:-8px">{rows}</table></div>')
 
 
-def _framing(P: np.ndarray, L: np.ndarray, size_wh: tuple[float, float]) -> tuple[np.ndarray, float, camera.Grid]:
-    """Top-down framing of the whole run: (look_at (2,) m, camera height m, ground grid); P (K+1, M, 3) and
-    L (K+1, 3) the poses. A diverged run's runaway part (beyond 1 km of the start) is not framed."""
+def _framing(P: np.ndarray, L: np.ndarray, offsets: np.ndarray, body: float, below: float,
+             size_wh: tuple[float, float]) -> tuple[np.ndarray, float, camera.Grid]:
+    """The formation followed from straight above (``framing.follow``, as the designer's Follow-leader view) in
+    the part of the page the caption (top right) and the playback bar (bottom) leave free: (the camera's
+    look_at relative to the leader (2,) m, its height m, a ground grid under the whole run); P (K+1, M, 3) and
+    L (K+1, 3) the poses, offsets (M, 2) m the slots, body the body size m, below m the scale bar under the
+    leader. A diverged run's runaway part (beyond 1 km of the start) is not under the grid."""
+    W, H = size_wh
+    free = (max(W - CAPTION_PX, 0.5 * W), H - BAR_PX)
+    view = framing.follow(P, L, offsets, body, free, also=np.array([[0.0, -below - 2 * body]]))
+    m_px = 2 * view.half_h / free[1]
+    height = (H * m_px / 2) / math.tan(camera.FOV / 2)
+    look = view.offset + np.array([(W - free[0]) / 2 * m_px, -BAR_PX / 2 * m_px])   # the view's centre mid-free
     xy = np.vstack([P[:, :, :2].reshape(-1, 2), L[:, :2]])
     xy = xy[np.isfinite(xy).all(axis=1)]
     xy = xy[np.abs(xy - L[0, :2]).max(axis=1) < 1e3] if len(xy) else xy
     if not len(xy):
         xy = L[:1, :2]
     lo, hi = xy.min(axis=0), xy.max(axis=0)
-    ext = np.maximum(hi - lo, 1.0)
-    W, H = size_wh
-    need_h = max(ext[1], ext[0] * H / W) * 1.2
-    height = (need_h / 2) / math.tan(camera.FOV / 2)
     c = (lo + hi) / 2
-    cell = camera.nice(float(ext.max()) / 10)
+    span = 2 * max(view.half_w, view.half_h)
+    cell = camera.nice(span / 10)
     sec = 2 * cell
     grid = camera.Grid(center=(round(c[0] / sec) * sec, round(c[1] / sec) * sec),
-                       width=max(float(ext.max()) * 6, 20 * sec), cell=cell, section=sec)
-    return c, height, grid
+                       width=float((hi - lo).max()) + 3 * span + 2 * sec, cell=cell, section=sec)
+    return look, height, grid
 
 
 def record(result: Result, rate: float = REPLAY_RATE, size_wh: tuple[float, float] = (1280.0, 800.0)) -> Replay:
@@ -133,13 +165,11 @@ def record(result: Result, rate: float = REPLAY_RATE, size_wh: tuple[float, floa
         reach = float(np.abs(sc.offsets).max(initial=0.0))
         view.show_scale(camera.nice(max(reach, 0.05)), reach + 3 * view.size)
         P, L = result.poses, result.leader
-        look_at, height, grid = _framing(P, L, size_wh)
+        look_off, height, grid = _framing(P, L, sc.offsets, view.size, reach + 3 * view.size, size_wh)
         view.show_grid(grid.center, grid.width, grid.cell, grid.section)
         cam = server.initial_camera
         cam.up = (0.0, 0.0, 1.0)
         cam.fov = camera.FOV
-        cam.position = (float(look_at[0]), float(look_at[1] - 0.01 * height), float(height))
-        cam.look_at = (float(look_at[0]), float(look_at[1]), 0.0)
         cols = np.array([look.color(i) for i in range(sc.M)] + [LEADER_COLOR], np.uint8)
         trail_cols = np.repeat(cols[:, None, :], 2, axis=1)
         ser = server.get_scene_serializer()
@@ -148,6 +178,7 @@ def record(result: Result, rate: float = REPLAY_RATE, size_wh: tuple[float, floa
             if n:
                 ser.insert_sleep(float(result.t[k] - result.t[idx[n - 1]]))
             with server.atomic():
+                _look(server, L[k, :2] + look_off, height)
                 view.show_state(P[k], L[k], move_slots=True, exact=True)
                 view.show_edges(sc.A, sc.B, P[k], L[k], True)
                 xy = np.vstack([P[k, :, :2], L[k, None, :2]])
@@ -165,8 +196,19 @@ def record(result: Result, rate: float = REPLAY_RATE, size_wh: tuple[float, floa
     title = f"{html.escape(p.name)} - Formation Designer replay"
     page = page.replace("<title>Viser</title>", f"<title>{title}</title>", 1)
     body_end = page.rindex("</body>")
-    page = page[:body_end] + _caption(result) + page[body_end:]
+    page = page[:body_end] + _caption(result) + NAMES_SCRIPT + page[body_end:]
     return Replay(html=page, samples=idx)
+
+
+def _look(server: viser.ViserServer, at: np.ndarray, height: float) -> None:
+    """The recorded camera straight above at (2,) m at height m (a hair south: 'up' is +y on screen); a
+    non-finite at (a diverged leader) leaves it where it was. viser's public camera setters send 'initial'
+    messages, which its player applies once only: these are sent as a camera move (viser 1.1.1's messages)."""
+    from viser import _messages as vm
+    if np.isfinite(at).all():
+        send = server.initial_camera._broadcast
+        send(vm.SetCameraPositionMessage((float(at[0]), float(at[1] - 0.01 * height), float(height)), initial=False))
+        send(vm.SetCameraLookAtMessage((float(at[0]), float(at[1]), 0.0), initial=False))
 
 
 def write(path, result: Result, rate: float = REPLAY_RATE) -> Replay:

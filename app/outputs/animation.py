@@ -1,5 +1,7 @@
 """A run as an animation (GIF or MP4): the top-down scene as the designer draws it, with a time stamp.
 
+The picture follows the formation (``framing.follow``: the leader, the slots and the followers around it, as
+the designer's default Follow-leader view shows them), the grid moving under it and the scale bar fixed.
 Frames are drawn with matplotlib (Agg) in the designer's look (``app.gui.look``: colours, the arrowhead
 bodies, slot rings around the leader, edge arrows j -> i coloured by the sender, trails) and written with
 imageio: GIF through Pillow, MP4 (H.264, yuv420p) through imageio-ffmpeg, whose wheel ships its own ffmpeg
@@ -28,9 +30,12 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 from app.gui.look import ARROW_V, LABELS_UP_TO, LEADER_COLOR, PALETTE, body_size, edge_arrows  # noqa: E402
 from core.simulate import Result  # noqa: E402
 
+from . import framing  # noqa: E402
+
 DEFAULT_FPS = 10.0
 DEFAULT_SIZE = (800, 600)
 MAX_FRAMES = 20_000
+LABEL_PT = 11          # names and the scale bar's length: 11 pt at 100 dpi is 15 px, readable at the default size
 _OUTLINE = ARROW_V[:4, :2].astype(float)     # the body's arrowhead in the plane, unit length, pointing +x
 _RING = np.c_[np.cos(np.linspace(0, 2 * np.pi, 33)), np.sin(np.linspace(0, 2 * np.pi, 33))] * 0.5
 
@@ -102,17 +107,9 @@ class _Scene:
         self.ax = ax = fig.add_axes((0, 0, 1, 1))
         ax.set_aspect("equal")
         ax.set_axis_off()
-        P, L = result.poses, result.leader
-        xy = np.vstack([P[:, :, :2].reshape(-1, 2), L[:, :2]])
-        xy = xy[np.isfinite(xy).all(axis=1)]
-        xy = xy[np.abs(xy - L[0, :2]).max(axis=1) < 1e3] if len(xy) else L[:1, :2]
-        lo, hi = xy.min(axis=0), xy.max(axis=0)
-        c, ext = (lo + hi) / 2, np.maximum(hi - lo, 1.0) * 1.15 + 4 * s
-        half_h = max(ext[1], ext[0] * H / W) / 2
-        half_w = half_h * W / H
-        ax.set_xlim(c[0] - half_w, c[0] + half_w)
-        ax.set_ylim(c[1] - half_h, c[1] + half_h)
-        self._grid(ax, c, half_w, half_h)
+        self.view = framing.follow(result.poses, result.leader, sc.offsets, s, (W, H))   # the formation followed
+        self._grid(ax)
+        self._centre = self.view.center(result.leader[0, :2])
         cols = [_rgb(PALETTE[i % len(PALETTE)]) for i in range(M)] + [_rgb(LEADER_COLOR)]
         self.cols = np.array(cols)
         self.trails = LineCollection([], colors=cols, linewidths=1.6, alpha=0.85, zorder=2)
@@ -129,7 +126,7 @@ class _Scene:
                                      zorder=5)
         ax.add_collection(self.bodies)
         names = [f"R{i + 1}" for i in range(M)] + ["L"] if M <= LABELS_UP_TO else ["L"]
-        self.labels = [ax.text(0, 0, n, ha="center", va="bottom", fontsize=8, zorder=6) for n in names]
+        self.labels = [ax.text(0, 0, n, ha="center", va="bottom", fontsize=LABEL_PT, zorder=6) for n in names]
         self.stamp = ax.text(0.015, 0.985, "", transform=ax.transAxes, ha="left", va="top", fontsize=11,
                              family="monospace", zorder=7,
                              bbox=dict(boxstyle="round,pad=0.3", fc="white", ec="0.7", alpha=0.9))
@@ -137,22 +134,38 @@ class _Scene:
                 parse_math=False,                       # a '$' in the preset's name is text, not math
                 bbox=dict(boxstyle="round,pad=0.3", fc="white", ec="0.7", alpha=0.9))
 
-    def _grid(self, ax, c, half_w, half_h) -> None:
+    def _grid(self, ax) -> None:
+        """The grid's two line sets (drawn anew as the view moves) and a scale bar fixed in the picture."""
         from app.gui.camera import nice
-        cell = nice(2 * max(half_w, half_h) / 16)
-        for step, col, lw in ((cell, "0.88", 0.6), (2 * cell, "0.72", 0.9)):
-            xs = np.arange(math.floor((c[0] - half_w) / step), math.ceil((c[0] + half_w) / step) + 1) * step
-            ys = np.arange(math.floor((c[1] - half_h) / step), math.ceil((c[1] + half_h) / step) + 1) * step
-            segs = [[(x, ys[0]), (x, ys[-1])] for x in xs] + [[(xs[0], y), (xs[-1], y)] for y in ys]
-            ax.add_collection(LineCollection(segs, colors=col, linewidths=lw, zorder=1))
-        ax.plot([c[0] + half_w * 0.95 - cell, c[0] + half_w * 0.95], [c[1] - half_h * 0.93] * 2, color="0.1", lw=3,
-                zorder=7, solid_capstyle="butt")
-        ax.text(c[0] + half_w * 0.95 - cell / 2, c[1] - half_h * 0.91, f"{cell:g} m", ha="center", va="bottom",
-                fontsize=9, zorder=7)
+        hw, hh = self.view.half_w, self.view.half_h
+        self.cell = cell = nice(2 * max(hw, hh) / 16)
+        self.grid = [LineCollection([], colors=col, linewidths=lw, zorder=1)
+                     for col, lw in (("0.88", 0.6), ("0.72", 0.9))]
+        for g in self.grid:
+            ax.add_collection(g)
+        frac = cell / (2 * hw)
+        ax.plot([0.975 - frac, 0.975], [0.035] * 2, transform=ax.transAxes, color="0.1", lw=3, zorder=7,
+                solid_capstyle="butt")
+        ax.text(0.975 - frac / 2, 0.045, f"{cell:g} m", transform=ax.transAxes, ha="center", va="bottom",
+                fontsize=LABEL_PT, zorder=7)
+
+    def _look(self, c: np.ndarray) -> None:
+        """The view centred at c (2,) m: the axes' limits and the grid lines across them."""
+        hw, hh = self.view.half_w, self.view.half_h
+        self.ax.set_xlim(c[0] - hw, c[0] + hw)
+        self.ax.set_ylim(c[1] - hh, c[1] + hh)
+        for g, step in zip(self.grid, (self.cell, 2 * self.cell), strict=True):
+            xs = np.arange(math.floor((c[0] - hw) / step), math.ceil((c[0] + hw) / step) + 1) * step
+            ys = np.arange(math.floor((c[1] - hh) / step), math.ceil((c[1] + hh) / step) + 1) * step
+            g.set_segments([[(x, ys[0]), (x, ys[-1])] for x in xs] + [[(xs[0], y), (xs[-1], y)] for y in ys])
 
     def draw(self, k: int, t: float) -> np.ndarray:
         r = self.r
         P, L = r.poses[k], r.leader[k]
+        c = self.view.center(L[:2])
+        if np.isfinite(c).all():
+            self._centre = c
+        self._look(self._centre)
         xy = np.vstack([P[:, :2], L[None, :2]])
         th = np.r_[P[:, 2], L[2]]
         ok = np.isfinite(xy).all(axis=1) & np.isfinite(th)
