@@ -19,8 +19,13 @@ def replay_file(tmp_path_factory, paper_run):
     path = tmp_path_factory.mktemp("replay") / "replay.html"
     rep = replay.write(path, paper_run)
     _, msgs = replay.decode(rep.html)
-    cam = {m["type"]: m for _, m in msgs if m["type"].startswith("SetCamera")}
-    return path, cam
+    return path, msgs
+
+
+def cam_at(msgs, t: float) -> dict:
+    """The recorded camera at replay time t s: the last message of each SetCamera kind at or before t (the
+    replay's camera follows the formation)."""
+    return {m["type"]: m for tm, m in msgs if m["type"].startswith("SetCamera") and tm <= t + 1e-9}
 
 
 def _project(cam: dict, p: np.ndarray, W: float, H: float) -> tuple[float, float]:
@@ -62,7 +67,7 @@ def _shot(page) -> np.ndarray:
 
 
 def test_replay_plays_offline_and_the_slider_seeks(browser, replay_file, paper_run):
-    path, cam = replay_file
+    path, msgs = replay_file
     ctx = browser.new_context(viewport=VIEWPORT, offline=True)
     asked: list[str] = []
 
@@ -105,26 +110,27 @@ def test_replay_plays_offline_and_the_slider_seeks(browser, replay_file, paper_r
             page.wait_for_timeout(300)
             return seen[-1]
 
-        def r1_at(t: float) -> tuple[float, float]:
+        def r1_at(t: float, shown: float) -> tuple[float, float]:
+            """R1's pose at t s in the picture of replay time shown s (the camera then), CSS px on screen."""
             k = int(np.argmin(np.abs(paper_run.t - t)))
             x, y = paper_run.poses[k, 0, :2]
-            u, v = _project(cam, np.array([x, y, 0.01]), W, H)
+            u, v = _project(cam_at(msgs, shown), np.array([x, y, 0.01]), W, H)
+            assert 10 <= u <= W - 10 and 10 <= v <= H - 10, (t, shown, u, v)     # in the picture
             return canvas["x"] + u, canvas["y"] + v
 
         t_late = seek(0.8)
         assert 22.0 < t_late < 26.0
-        late = r1_at(t_late)
-        early_pos = r1_at(4.0)
+        late = r1_at(t_late, t_late)
         img = _shot(page)
         assert _body_near(img, *late) > 5                                # R1 is where the CSV has it then
-        assert _r1_near(img, *early_pos) > 5                             # (its trail passed there)
+        assert _r1_near(img, *r1_at(t_late - 1.5, t_late)) > 5           # (its trail passed there)
 
         t_early = seek(0.12)                                             # backwards
         assert 2.5 < t_early < 5.0
         img2 = _shot(page)
-        here = r1_at(t_early)
+        here = r1_at(t_early, t_early)
         assert _body_near(img2, *here) > 5
-        assert _r1_near(img2, *late) == 0                                # neither R1 nor its trail there yet
+        assert _r1_near(img2, *r1_at(t_early + 1.5, t_early)) == 0       # neither R1 nor its trail there yet
         assert asked == []
     finally:
         ctx.close()

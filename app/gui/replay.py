@@ -102,6 +102,7 @@ NAMES_SCRIPT = """<script>(() => {
     set(bar.querySelector('.mantine-NumberInput-input'), 'Time (s)');
     set(bar.querySelector('.mantine-Select-input'), 'Playback speed');
     set(bar.querySelector('[role=slider]'), 'Time slider');
+    set(slider, 'Time slider');
   };
   new MutationObserver(name).observe(document.documentElement, {subtree: true, childList: true});
   name(); })();</script>"""
