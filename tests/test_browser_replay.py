@@ -82,7 +82,7 @@ def test_the_picture_frames_the_formation(replay_page, paper_run):
     slider = page.locator(".mantine-Slider-root").first
     track = _box(slider)
     page.mouse.click(track[0] + 0.8 * track[2], track[1] + track[3] / 2)      # a seek pauses the replay
-    clock = page.get_by_role("textbox", name="Time (s)")
+    clock = page.locator("input.mantine-NumberInput-input").first             # (named or not)
     seen = [float(clock.input_value())]
 
     def settled() -> bool:
