@@ -110,27 +110,38 @@ def test_replay_plays_offline_and_the_slider_seeks(browser, replay_file, paper_r
             page.wait_for_timeout(300)
             return seen[-1]
 
-        def r1_at(t: float, shown: float) -> tuple[float, float]:
+        def r1_at(t: float, shown: float, check: bool = True) -> tuple[float, float]:
             """R1's pose at t s in the picture of replay time shown s (the camera then), CSS px on screen."""
             k = int(np.argmin(np.abs(paper_run.t - t)))
             x, y = paper_run.poses[k, 0, :2]
             u, v = _project(cam_at(msgs, shown), np.array([x, y, 0.01]), W, H)
-            assert 10 <= u <= W - 10 and 10 <= v <= H - 10, (t, shown, u, v)     # in the picture
+            assert not check or (12 <= u <= W - 12 and 12 <= v <= H - 12), (t, shown, u, v)   # in the picture
             return canvas["x"] + u, canvas["y"] + v
+
+        def elsewhere(shown: float, sign: float) -> tuple[float, float]:
+            """Where R1 is 0.3 .. 1.5 s before (sign -1) or after (+1) shown, in the picture of shown: the
+            farthest such place still in it, at least 30 px from R1's body then (the camera follows)."""
+            now = np.array(r1_at(shown, shown))
+            for dt in np.arange(1.5, 0.29, -0.1):
+                p = np.array(r1_at(shown + sign * dt, shown, check=False))
+                inside = 12 <= p[0] - canvas["x"] <= W - 12 and 12 <= p[1] - canvas["y"] <= H - 12
+                if inside and np.hypot(*(p - now)) >= 30:
+                    return float(p[0]), float(p[1])
+            raise AssertionError(f"R1 stays within 30 px around {shown} s")
 
         t_late = seek(0.8)
         assert 22.0 < t_late < 26.0
         late = r1_at(t_late, t_late)
         img = _shot(page)
         assert _body_near(img, *late) > 5                                # R1 is where the CSV has it then
-        assert _r1_near(img, *r1_at(t_late - 1.5, t_late)) > 5           # (its trail passed there)
+        assert _r1_near(img, *elsewhere(t_late, -1)) > 5                 # (its trail passed there)
 
         t_early = seek(0.12)                                             # backwards
         assert 2.5 < t_early < 5.0
         img2 = _shot(page)
         here = r1_at(t_early, t_early)
         assert _body_near(img2, *here) > 5
-        assert _r1_near(img2, *r1_at(t_early + 1.5, t_early)) == 0       # neither R1 nor its trail there yet
+        assert _r1_near(img2, *elsewhere(t_early, +1)) == 0              # neither R1 nor its trail there yet
         assert asked == []
     finally:
         ctx.close()
