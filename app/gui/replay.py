@@ -4,7 +4,9 @@ The scene is drawn by the designer's own ``SceneView`` (same bodies, colours, sl
 labels) on a private, short-lived viser server bound to 127.0.0.1; viser's ``StateSerializer`` records
 every scene message with its time, and ``as_html`` embeds the recording (zstd + msgpack, base64) into
 viser's bundled client, whose playback bar has play / pause, the time (s), a time slider and the speed.
-The page makes no request: everything it needs is inside the file.
+The page makes no request: everything it needs is inside the file. The recorded camera follows the formation
+(``app.outputs.framing.follow``, as the designer's default Follow-leader view), in the part of the page the
+caption and the playback bar leave free; a small script names the playback controls (aria-label, title).
 
 Replay time is simulated time: sample k is shown from t_k (s) on. Trails are one small line-segment node
 per sample (the segments from the previous sample to this one), so the file grows linearly with the run,
