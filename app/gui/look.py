@@ -22,6 +22,8 @@ Z_PRED, Z_TRAIL, Z_SLOT, Z_EDGE, Z_BODY = 0.001, 0.002, 0.004, 0.012, 0.01
 Z_OBSTACLE, Z_DISC, Z_CONTACT = 0.0005, 0.003, 0.016
 OBSTACLE_COLOR: RGB = (110, 110, 120)
 CONTACT_COLOR: RGB = (230, 0, 20)
+START_CONTACT_COLOR: RGB = (220, 0, 220)   # an overlap at the start: a fault of the design's starts, not of the run
+SLACK_COLOR: RGB = (15, 15, 15)            # the outline of a robot whose cluster's safety QP needed slack
 Z_SLOT_GIZMO = 0.30
 BODY_THICK = 0.15       # a body's height in body sizes (the arrowhead mesh)
 GIZMO_PX = 60.0
@@ -34,6 +36,14 @@ def start_gizmo_z(size: float) -> float:
     in perspective a handle 0.34 m up was drawn up to 90 px off its robot near the screen's edges (issue 23,
     item 13)."""
     return Z_BODY + BODY_THICK * 1.15 * size + 0.005
+
+
+def disc_lift(size: float) -> float:
+    """How high (m) the bodies' discs are lifted over Z_DISC, for bodies of size m: just above the tallest
+    arrowhead's top, so that an arrowhead larger than the body does not hide it (issue 23, item 12: under
+    the arrowheads only faint rims showed, often none); the arrowhead's tip and wings still show the heading.
+    Below the start-pose handles (start_gizmo_z)."""
+    return Z_BODY + BODY_THICK * 1.15 * size + 0.002 - Z_DISC
 
 
 def color(i: int) -> RGB:
@@ -101,6 +111,16 @@ DISC_V, DISC_F = _disc_mesh()
 def robot_colors(M: int) -> np.ndarray:
     """The followers' colours, then the leader's: (M + 1, 3) uint8."""
     return np.vstack([_PALETTE[np.arange(M) % len(PALETTE)], _LEADER[None]])
+
+
+def disc_colors(M: int) -> np.ndarray:
+    """The bodies' discs (their true extent), followers then the leader: (M + 1, 3) uint8, each follower's colour
+    darkened and the leader's dark grey (lighter than its arrowhead as lit), drawn opaque over the arrowheads
+    (disc_lift), so that a body stands out from the ground (issue 23, item 12: at opacity 0.3 under the
+    arrowheads they were faint light rims)."""
+    c = np.round(robot_colors(M) * 0.55).astype(np.uint8)
+    c[-1] = 70
+    return c
 
 
 def linear(colors: np.ndarray | RGB) -> np.ndarray:

@@ -39,7 +39,7 @@ from .look import (
     Z_SLOT_GIZMO,
     yaw_wxyz,
 )
-from .marks import ContactMarks, ObstacleNodes, Obstacles, gizmo
+from .marks import ContactMarks, ObstacleNodes, Obstacles, SlackRings, gizmo
 from .run_paths import RunPaths
 from .trails import Trails
 
@@ -102,6 +102,7 @@ class SceneView:
         self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
         self.marks = Obstacles(sc, lambda g, k: self._bind(g, "obstacle", k))
         self.contact_marks = ContactMarks(sc)
+        self.slack = SlackRings(sc)             # followers whose safety cluster needed slack at the step shown
         self.leader_start: viser.TransformControlsHandle | None = None
         self.leader_start_ghost: viser.MeshHandle | None = None
         self.size = 0.0
@@ -184,8 +185,9 @@ class SceneView:
             "/slots/discs", DISC_V, DISC_F, batched_wxyzs=one,
             batched_positions=np.c_[rel, np.full(M + 1, Z_DISC)].astype(np.float32),
             batched_scales=np.full(M + 1, p.safety.radius if p.safety else 0.05, np.float32),
-            batched_colors=look.robot_colors(M), opacity=0.3, side="double", cast_shadow=False,
-            receive_shadow=False, visible=p.safety is not None)
+            batched_colors=look.linear(look.disc_colors(M)), side="double", cast_shadow=False,
+            receive_shadow=False, visible=p.safety is not None, position=(0.0, 0.0, look.disc_lift(s)))
+        self.slack.rebuild(rel[:M], s)
         self._sent_xy, self._sent_yaw = rel, yaw
         self.names.set_layout(np.array([f.offset for f in p.followers], float), s)
         self.names.place(xy, exact=True)
@@ -226,6 +228,8 @@ class SceneView:
             self.leader_start_ghost.position = (0, 0, Z_BODY - gz)
             self.size = s
             self.bodies.batched_scales = self._body_scales(M, s)
+            if self.discs is not None:
+                self.discs.position = (0.0, 0.0, look.disc_lift(s))
             warned = self.warn.batched_scales is not None and np.asarray(self.warn.batched_scales) > 0
             self.warn.batched_scales = np.where(warned, 1.7 * s, 0.0).astype(np.float32)
         self.names.set_layout(np.array([f.offset for f in p.followers], float), self.size)
@@ -277,6 +281,11 @@ class SceneView:
                 self.warn.visible = bool(bad.any())
         self.names.mark(bad)
 
+    def show_slack(self, mask: np.ndarray) -> None:
+        """Outline the followers mask (M,) bool whose safety cluster needed slack at the step shown."""
+        if len(self._sent_xy) == len(mask) + 1:
+            self.slack.show(mask, self._sent_xy[:-1], self.size)
+
     # ------------------------------------------------------------------ the run
 
     def show_state(self, poses: np.ndarray, leader: np.ndarray, move_slots: bool, exact: bool = False) -> None:
@@ -298,6 +307,7 @@ class SceneView:
             if self.discs.visible:
                 z[:, 2] = Z_DISC
                 self.discs.batched_positions = z
+            self.slack.follow(xy[:-1])
             self._sent_xy = xy
         turned = np.abs(np.remainder(yaw - self._sent_yaw + np.pi, 2 * np.pi) - np.pi) if len(yaw) == len(
             self._sent_yaw) else None

@@ -110,6 +110,15 @@ def compared(res: Result | None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
     return res.t, metrics.consensus_error(res), metrics.shape_error(res.poses, res.scenario.offsets)
 
 
+def slack_at(sim, upto: int | None) -> np.ndarray:
+    """The followers (M,) bool whose safety cluster needed slack in the step at sample upto of the record (the
+    step from that sample on; None: the last step taken)."""
+    rec = sim.history("slacked")
+    if not len(rec):
+        return np.zeros(sim.scenario.M, bool)
+    return np.asarray(rec[-1 if upto is None else min(upto, len(rec) - 1)], bool)
+
+
 class Views:
     """The scene (``scene``) and the panels (``panels``) of one client."""
 
@@ -159,7 +168,8 @@ class Views:
             pn.design.show_design(p, view.selected, view.obstacle)
             pn.design.show_modes(view.drag_mode, not (at_start and not playing), view.show)
             pn.design.show_legend(None if self.grid is None else self.grid.cell, undo,
-                                  None if view.edge_from == "none" else robot_name(view.edge_from))
+                                  None if view.edge_from == "none" else robot_name(view.edge_from),
+                                  p.safety is not None)
             pn.graph.show(sc.A, sc.B, view.adj_row)
             pn.timeline.show(p, sc, view.event)
             self.timeline.show(p, sc)
@@ -202,6 +212,7 @@ class Views:
             if (len(marks), id(live.contacts)) != self._marks:
                 self._marks = (len(marks), id(live.contacts))
                 self.scene.show_contacts(np.array([c.xy for c in marks]).reshape(-1, 2), np.array([c.t for c in marks]))
+            self.scene.show_slack(slack_at(sim, upto))
 
     def show_plots(self, live: LiveRun, ghost: Result | None, predicted: Result | None = None,
                    cursor: float | None = None) -> None:

@@ -39,6 +39,11 @@ def _xy(v: tuple[float, ...]) -> tuple[float, float]:
     return float(v[0]), float(v[1])
 
 
+BODIES_LEGEND = ("  \n**Bodies:** dark discs = each body's true extent · red dot and time = where a contact began · "
+                 "magenta dot and *start* = in contact at the start (move a start) · black outline = in a cluster "
+                 "whose safety QP needed slack at the step shown")
+
+
 class DesignPanel:
     """Handles: drag (buttons), drag_help, robot (dropdown), slot, start (vector2), heading (number),
     followers (buttons), show (buttons), view (buttons)."""
@@ -131,9 +136,10 @@ class DesignPanel:
         set_if_changed(self.start, "value", (round(pose[0], 4), round(pose[1], 4)))
         set_if_changed(self.heading, "value", round(math.degrees(pose[2]), 3))
 
-    def show_legend(self, cell: float | None, undo: tuple[int, int], edge_from: str | None) -> None:
-        """What is drawn, the grid's cell size (m), how many edits can be undone / redone, and the first robot
-        clicked for an edge (None: none)."""
+    def show_legend(self, cell: float | None, undo: tuple[int, int], edge_from: str | None,
+                    bodies: bool = False) -> None:
+        """What is drawn, the grid's cell size (m), how many edits can be undone / redone, the first robot
+        clicked for an edge (None: none) and (bodies) what the bodies' marks mean."""
         grid = f"one grid cell = {cell:g} m" if cell else "grid in metres"
         click = (f"Edge from **{edge_from}**: click the receiver." if edge_from else
                  "Click one robot, then another, to add or remove the edge between them.")
@@ -141,7 +147,8 @@ class DesignPanel:
                        "**In the scene:** coloured arrowheads = the followers (dark: the leader) · rings around the "
                        "leader = the pattern's slots · arrows Rj → Ri = who listens to whom (dark from the leader: "
                        "pinning) · thin light lines = the predicted run · red ring and (!) = not reached by the "
-                       f"leader · {grid}.  \n{click}  \nUndo: {undo[0]} · redo: {undo[1]}")
+                       f"leader · {grid}.{BODIES_LEGEND if bodies else ''}  \n{click}  \nUndo: {undo[0]} · redo: "
+                       f"{undo[1]}")
 
     def show_modes(self, drag_mode: str, resets: bool, show: dict[str, bool]) -> None:
         """The drag mode's help (resets: editing a start pose now resets the run) and the Show toggles."""

@@ -1,0 +1,188 @@
+"""What the scene marks about bodies is drawn (issue 21, item 7; issue 23, item 12), in real headless Chromium:
+the pixels of a screenshot kept in memory, at the places the scene's own state and the camera project to.
+
+- an overlap at the start is drawn in its own colour (START_CONTACT_COLOR) and labelled 'start', apart from
+  the red dots of contacts that begin during the run;
+- the followers of a cluster whose joint safety QP needed slack are outlined at the step shown by the time
+  slider, and only then;
+- a body's disc (its true extent, r = 0.05 m) stands out from the ground.
+"""
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+from browser_util import VIEWPORT, open_page, project, wait_for, world_per_px
+from test_browser_scene import label_ink, play_to, settle, shot
+
+pytestmark = pytest.mark.browser
+
+sync_api = pytest.importorskip("playwright.sync_api")
+
+
+@pytest.fixture(scope="module")
+def page_session(browser, designer):
+    page, s = open_page(browser, designer, timeout=120.0)
+    yield page, s
+    page.context.close()
+
+
+def _upload(s, data: dict) -> None:
+    from app.gui import intents as it
+    s.post(it.Upload("marks.json", json.dumps(data).encode()))
+    wait_for(lambda: s.wait_idle() and s.preset.name == data["name"], 30, what="the design loaded")
+
+
+def _plain(s) -> None:
+    """Trails, edges and the prediction off (their lines would read as marks)."""
+    from app.gui import intents as it
+    for what in ("trails", "edges", "prediction"):
+        if s.view.show[what]:
+            s.post(it.ToggleShow(what))
+    wait_for(lambda: s.wait_idle() and not any(s.view.show[k] for k in ("trails", "edges", "prediction")), 20,
+             what="plain scene")
+
+
+def squeezed_swap() -> dict:
+    """swap-four with speeds a real robot has (|v| <= 0.5 m/s, dv <= 0.3 m/s a step) and R4 starting on the
+    leader (centres 0.08 m apart, 2 r = 0.1 m): in contact at the start; R1's cluster needs slack at t = 0.3
+    and 0.4 s, and then not before 4.6 s (core.safety_report.slack_block on the same run, checked below)."""
+    from app.paths import presets_dir
+    d = json.loads((presets_dir() / "swap-four.json").read_text())
+    d = copy.deepcopy(d)
+    d["name"] = "Squeezed swap"
+    d["limits"].update(v_max=0.5, v_min=-0.5, dv_max=0.3)
+    d["duration"] = 12.0
+    d["followers"][3]["pose"] = [3.5, 2.12, 0.0]
+    return d
+
+
+def ring_ink(img, client, xy, size, H=VIEWPORT["height"], W=VIEWPORT["width"]) -> float:
+    """The fraction of the pixels in the slack outline's annulus around the ground point xy (m) that are its
+    near-black colour; size the body size (m)."""
+    from app.gui.look import RING_V
+    from app.gui.marks import SLACK_SCALE
+    u, v = project(client, (xy[0], xy[1], 0.0), W, H)
+    px = world_per_px(client, (xy[0], xy[1], 0.0), H)
+    r_in = float(np.hypot(*RING_V[0, :2])) * SLACK_SCALE * size / px
+    r_out = float(np.hypot(*RING_V[-1, :2])) * SLACK_SCALE * size / px
+    ys, xs = np.mgrid[0:img.shape[0], 0:img.shape[1]]
+    d = np.hypot(xs - u, ys - v)
+    band = (d >= r_in + 1.0) & (d <= r_out - 1.0)
+    w = img[band]
+    if not len(w):
+        return 0.0
+    return float(((w.max(axis=-1) < 70) & (np.ptp(w, axis=-1) < 25)).mean())
+
+
+def test_start_overlap_has_its_own_colour_and_slack_is_outlined_at_its_step(page_session):
+    """Issue 21, item 7. R4 starts on the leader: its mark (where the pair's centres met) is drawn in the start
+    colour and labelled 'start', not in the red of a contact that began during the run. R1's cluster needed
+    slack at t = 0.3 s: with the slider at 0.3 s a black outline is drawn around R1 where it was then, and
+    none around R2 and R3; at 2.0 s (no slack) none around R1. The legend says both. Before: the start's
+    overlap was a red dot like any contact ('0.0 s'), and slack was told nowhere in the scene."""
+    from app.gui import intents as it
+    from app.gui.look import CONTACT_COLOR, START_CONTACT_COLOR
+    from core import Scenario, Simulation
+    from core.preset_io import parse_preset
+    from core.safety_report import slack_block
+    page, s = page_session
+    d = squeezed_swap()
+    ref = slack_block(Simulation(Scenario.from_preset(parse_preset(d))).run())
+    first = [(round(c["t"], 6), c["robots"]) for c in ref["slack_clusters"][:3]]
+    assert first == [(0.3, ["R1"]), (0.4, ["R1"]), (4.6, ["R1"])], first       # what the test relies on
+    _upload(s, d)
+    s.post(it.Reset())
+    _plain(s)
+    s.post(it.SetView("formation"))
+    play_to(s, 3.0)
+    size = s.views.scene.size
+    t = np.asarray(s.sim.history("t"))
+    poses = np.asarray(s.sim.history("poses"))
+    assert bool(np.asarray(s.sim.history("slacked"))[int(np.argmin(np.abs(t - 0.3))), 0])
+
+    s.post(it.Scrub(0.3))
+    settle(page, s)
+    img = shot(page)
+    k = int(np.argmin(np.abs(t - 0.3)))
+    ink = [ring_ink(img, s.client, poses[k, i, :2], size) for i in range(3)]
+    print(f"\n[slack] at 0.3 s the outline's colour around R1, R2, R3: {np.round(ink, 2)}")
+    assert ink[0] > 0.5, "no outline around R1 at the step its cluster needed slack"
+    assert max(ink[1:]) < 0.15, "an outline around a robot that needed no slack"
+
+    s.post(it.Scrub(2.0))
+    settle(page, s)
+    img = shot(page)
+    k2 = int(np.argmin(np.abs(t - 2.0)))
+    later = ring_ink(img, s.client, poses[k2, 0, :2], size)
+    print(f"[slack] at 2.0 s around R1: {later:.2f}")
+    assert later < 0.15, "R1 still outlined at a step that needed no slack"
+
+    # the start's overlap: its own colour, its own word
+    start = next(c for c in s.live.contacts if c.t == 0.0)
+    assert {start.i, start.j} == {3, 4}                     # R4 and the leader
+    H, W = img.shape[:2]
+    u, v = project(s.client, (start.xy[0], start.xy[1], 0.0), W, H)
+    win = img[int(v) - 6:int(v) + 7, int(u) - 6:int(u) + 7].reshape(-1, 3)
+    own = int((np.abs(win - np.asarray(START_CONTACT_COLOR)).max(axis=1) <= 60).sum())
+    red = int((np.abs(win - np.asarray(CONTACT_COLOR)).max(axis=1) <= 60).sum())
+    print(f"[start] the start's mark at ({u:.0f}, {v:.0f}) px: {own} px of its colour, {red} px of contact red")
+    assert own >= 10 and red < own / 4, "the overlap at the start not drawn in its own colour"
+    marks = s.views.scene.contact_marks
+    lab = next((m for m in marks.times if m.visible and m.text == "start"), None)
+    assert lab is not None, "the start's mark not labelled 'start'"
+    lu, lv = project(s.client, lab.position, W, H)
+    word = label_ink(img, lu + 20, lv + 8, up=16, half=22)
+    print(f"[start] its label '{lab.text}' at ({lu:.0f}, {lv:.0f}) px: {word} px of ink")
+    assert word >= 8, "the word 'start' not drawn beside its mark"
+    legend = s.views.panels.design.legend.content
+    assert "in contact at the start" in legend and "needed slack" in legend
+    s.post(it.Scrub(1e9))
+    settle(page, s, 300)
+
+
+def _wcag(rgb) -> float:
+    """The relative luminance of sRGB colours (..., 3) 0..255 (WCAG 2)."""
+    c = np.asarray(rgb, float) / 255.0
+    c = np.where(c <= 0.03928, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return c @ np.array([0.2126, 0.7152, 0.0722])
+
+
+def test_bodies_stand_out_from_the_ground(page_session):
+    """Issue 23, item 12: paper-bodies at t = 0 in the Follow view, each body's disc (r = 0.05 m; sampled at 0.75 r
+    from its centre, where no other body's disc is) is drawn in a colour of contrast ratio >= 3 against the ground
+    (WCAG's figure for graphics). Before: discs at opacity 0.3 under arrowheads longer than them, so that at
+    most a faint light rim showed (most of each disc hidden)."""
+    from app.gui import design_edits as gd
+    from app.gui import intents as it
+    from app.gui.look import Z_DISC, disc_lift
+    page, s = page_session
+    s.post(it.LoadBundled(next(label for label, path in gd.bundled_presets() if path.name == "paper-bodies.json")))
+    wait_for(lambda: s.wait_idle() and s.preset.safety is not None, 30, what="paper-bodies loaded")
+    s.post(it.Reset())
+    _plain(s)
+    s.post(it.SetView("follow"))
+    settle(page, s, 3000)
+    img = shot(page)
+    H, W = img.shape[:2]
+    sc = s.views.scene
+    r = s.preset.safety.radius
+    P = np.vstack([s.poses, np.asarray(s.sim.leader)[None]])
+    colours, counts = np.unique(img[:, : W // 2].reshape(-1, 3), axis=0, return_counts=True)
+    ground = colours[np.argmax(counts)]                     # the most common colour of the scene: the ground
+    a = np.radians(np.arange(0, 360, 4))
+    for n in range(len(P)):
+        pts = P[n, :2] + 0.75 * r * np.c_[np.cos(a), np.sin(a)]
+        others = np.delete(P[:, :2], n, axis=0)
+        covered = (np.hypot(*(pts[:, None, :] - others[None]).transpose(2, 0, 1)) < 1.05 * r).any(axis=1)
+        z = Z_DISC + disc_lift(sc.size)
+        uv = np.array([project(s.client, (x, y, z), W, H) for x, y in pts[~covered]])
+        assert len(uv) >= 5, f"robot {n + 1}: too little of its disc uncovered to judge"
+        rgb = img[np.round(uv[:, 1]).astype(int), np.round(uv[:, 0]).astype(int)]
+        lum, lum_g = _wcag(rgb), float(_wcag(ground))
+        ratio = float(np.median((np.maximum(lum, lum_g) + 0.05) / (np.minimum(lum, lum_g) + 0.05)))
+        print(f"\n[bodies] robot {n + 1}: {len(uv)} disc pixels uncovered, median colour {np.median(rgb, axis=0)}, "
+              f"contrast {ratio:.2f} against the ground {ground}")
+        assert ratio >= 3.0, f"robot {n + 1}'s body is faint: contrast {ratio:.2f} against the ground"
