@@ -186,3 +186,75 @@ def test_bodies_stand_out_from_the_ground(page_session):
         print(f"\n[bodies] robot {n + 1}: {len(uv)} disc pixels uncovered, median colour {np.median(rgb, axis=0)}, "
               f"contrast {ratio:.2f} against the ground {ground}")
         assert ratio >= 3.0, f"robot {n + 1}'s body is faint: contrast {ratio:.2f} against the ground"
+
+
+@pytest.fixture(scope="module")
+def projector(browser, designer):
+    """A page at a projector's 1600 x 900."""
+    page, s = open_page(browser, designer, timeout=180.0, viewport={"width": 1600, "height": 900})
+    yield page, s
+    page.context.close()
+
+
+def _dark(w) -> np.ndarray:
+    return (w.max(axis=-1) < 90) & (np.ptp(w, axis=-1) < 25)
+
+
+def _seg_dist(p, a, b) -> float:
+    """The distance (px) of point p from the segment a-b."""
+    p, a, b = (np.asarray(x, float) for x in (p, a, b))
+    t = np.clip(np.dot(p - a, b - a) / max(np.dot(b - a, b - a), 1e-12), 0.0, 1.0)
+    return float(np.hypot(*(p - a - t * (b - a))))
+
+
+def _check_scale(page, s, when: str) -> None:
+    from app.gui.camera import visible_width
+    from app.gui.look import Z_EDGE
+    img = shot(page)
+    H, W = img.shape[:2]
+    sc = s.views.scene
+    root = np.asarray(sc.slot_root.position, float)
+    ends = [project(s.client, np.asarray(e, float) + root, W, H) for e in np.asarray(sc.scale_bar.points)[0]]
+    (u1, v1), (u2, v2) = ends
+    vis = visible_width(W)
+    xs = np.linspace(u1, u2, 40)[2:-2]
+    on_bar = _dark(img[np.clip(np.round(np.linspace(v1, v2, 40)[2:-2]).astype(int), 0, H - 1),
+                       np.clip(np.round(xs).astype(int), 0, W - 1)]).mean()
+    lu, lv = project(s.client, sc.scale_label.position, W, H)
+    win = img[max(int(lv), 0):min(int(lv) + 60, H), max(int(lu) - 80, 0):min(int(lu) + 80, W)]
+    ys, _ = np.nonzero(_dark(win))
+    print(f"\n[scale] {when}: bar ({u1:.0f}, {v1:.0f})-({u2:.0f}, {v2:.0f}) px, {on_bar:.0%} of it dark; its label "
+          f"'{sc.scale_label.text}' anchored at ({lu:.0f}, {lv:.0f}) px, {len(ys)} px of ink below it")
+    assert 0 <= min(u1, u2) and max(u1, u2) <= vis and 0 <= min(v1, v2) and max(v1, v2) <= H, "bar off the screen"
+    assert on_bar > 0.8, "the scale bar not drawn where it is"
+    assert len(ys) >= 8 and lv + ys.max() + 1 < H - 2, "the scale's label not drawn wholly on the screen"
+    assert 0 <= lu - 40 and lu + 40 <= vis, "the scale's label under the panel or off the screen"
+    P = np.vstack([s.poses, np.asarray(s.sim.leader)[None]])
+    reach = 0.65 * 1.15 * sc.size                  # an arrowhead's farthest point from its centre, m
+    for n, (x, y, _) in enumerate(P):
+        c = project(s.client, (x, y, Z_EDGE), W, H)
+        r_px = reach / world_per_px(s.client, (x, y, 0.0), H)
+        d = _seg_dist(c, ends[0], ends[1])
+        assert d > r_px + 2, f"the scale bar drawn over robot {n + 1} ({d:.0f} px from its centre, {r_px:.0f} px body)"
+        ld = np.hypot(c[0] - lu, max(c[1] - lv - 30, lv - c[1], 0.0))
+        assert ld > r_px, f"the scale's label over robot {n + 1}"
+
+
+def test_presentation_scale_bar_on_screen_and_off_the_robots(projector):
+    """Issue 23, item 11: in presentation mode (the formation followed) at 1600 x 900, at t = 0 and after 6 s,
+    the scale bar is drawn on the visible part of the screen, its '0.5 m' wholly above the bottom edge, and
+    neither over a robot. Before: 3 body sizes under the slots, the label was cut off at the bottom edge (the
+    bar itself half off) and the bar lay over robots that started below the formation."""
+    from app.gui import intents as it
+    page, s = projector
+    s.post(it.Reset())
+    _plain(s)
+    s.post(it.SetPresentation(True))
+    wait_for(lambda: s.wait_idle() and s.view.presentation, 20, what="presentation mode")
+    settle(page, s, 3000)
+    _check_scale(page, s, "t = 0")
+    play_to(s, 6.0, speed="4x")
+    settle(page, s, 2500)
+    _check_scale(page, s, f"t = {s.sim_t:.1f} s")
+    s.post(it.SetPresentation(False))
+    settle(page, s, 300)

@@ -41,6 +41,11 @@ def nice(x: float) -> float:
     return min((m * base for m in (1, 2, 5, 10) if m * base >= x - 1e-12 * base), default=10 * base)
 
 
+def visible_width(W: float) -> float:
+    """The width (px) of the part of a W px wide canvas the control panel leaves visible, on its left."""
+    return max(W - PANEL_PX * (W / 1280.0 if W > 1600 else 1.0), W * 0.55)
+
+
 def leader_path(p: Preset, n: int = 240) -> np.ndarray:
     """The leader's planned path (at most n points, 2) m: its twist's arcs, or its schedule's."""
     P = Scenario.from_preset(p).leader_path()
@@ -83,7 +88,7 @@ def fit(p: Preset, kind: str, leader_xy: np.ndarray, poses_xy: np.ndarray, predi
     lo, hi = P.min(axis=0), P.max(axis=0)
     ext = np.maximum(hi - lo, 1.0 if kind == "run" else max(0.6, 6 * body))
     W, H = image_wh
-    vis_w = max(W - PANEL_PX * (W / 1280.0 if W > 1600 else 1.0), W * 0.55)
+    vis_w = visible_width(W)
     need_h = max(ext[1], ext[0] * H / vis_w) * 1.25
     height = (need_h / 2) / math.tan(FOV / 2)
     cx, cy = (lo + hi) / 2
@@ -96,3 +101,37 @@ def fit(p: Preset, kind: str, leader_xy: np.ndarray, poses_xy: np.ndarray, predi
         grid = Grid(center=(round(cx / sec) * sec, round(cy / sec) * sec),
                     width=max(float(ext.max()) * 6, 20 * sec), cell=cell, section=sec)
     return CameraFit(look_at=look, height=height, fov=FOV, grid=grid)
+
+
+SCALE_PAD_PX = 24.0      # the scale bar's clearance from the visible part's edges, px
+SCALE_LABEL_PX = 48.0    # room under the bar for its length ('0.5 m'), px, in presentation mode's size too
+
+
+def scale_spot(fit: CameraFit, image_wh: tuple[float, float], leader_xy: np.ndarray, points: np.ndarray,
+               length: float) -> tuple[float, float]:
+    """Where the scale bar's centre goes (x, y) m relative to the leader, for a camera that follows the leader
+    (fit, on a canvas of image_wh px): in the visible part's bottom-left or bottom-right corner, or the middle of
+    its bottom, or top-left, whichever is clearest of points (n, 2) m (the robots and slots), with room for the
+    bar's length label under it (issue 23, item 11: 3 body sizes under the slots, the label was cut off at the
+    bottom edge and the bar lay over robots that started below the formation). The bar is length m long."""
+    W, H = image_wh
+    m_px = 2.0 * fit.height * math.tan(fit.fov / 2) / H          # m per px on the ground
+    left = fit.look_at[0] - W / 2 * m_px
+    right = left + visible_width(W) * m_px
+    bottom, top = fit.look_at[1] - H / 2 * m_px, fit.look_at[1] + H / 2 * m_px
+    half, pad = length / 2, SCALE_PAD_PX * m_px
+    low = bottom + SCALE_LABEL_PX * m_px + pad               # the label's room under the bar
+    cands = np.array([[left + pad + half, low], [right - pad - half, low], [(left + right) / 2, low],
+                      [left + pad + half, top - pad]])
+    P = np.asarray(points, float).reshape(-1, 2)
+    P = P[np.isfinite(P).all(axis=1)]
+    if not len(P):
+        c = cands[0]
+    else:
+        # the distance of each point to each candidate bar (a segment of its length), the label's room below
+        dx = np.maximum(np.abs(P[None, :, 0] - cands[:, None, 0]) - half, 0.0)
+        dy = P[None, :, 1] - cands[:, None, 1]
+        dy = np.where(dy < 0, np.maximum(-dy - SCALE_LABEL_PX * m_px, 0.0), dy)
+        c = cands[int(np.argmax(np.hypot(dx, dy).min(axis=1)))]
+    L = np.asarray(leader_xy, float)
+    return float(c[0] - L[0]), float(c[1] - L[1])

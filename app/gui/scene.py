@@ -348,11 +348,13 @@ class SceneView:
         if not self.edges.visible:
             self.edges.visible = True
 
-    def show_scale(self, length: float, below: float) -> None:
-        """A scale bar length m long, below m under the leader (it travels with the formation)."""
+    def show_scale(self, length: float, below: float, at: tuple[float, float] | None = None) -> None:
+        """A scale bar length m long, below m under the leader, or centred at (x, y) m relative to the leader
+        (camera.scale_spot); it travels with the formation."""
         z = look.Z_EDGE
-        self.scale_bar.points = np.array([[[-length / 2, -below, z], [length / 2, -below, z]]], np.float32)
-        self.names.show_scale(f"{length:g} m", (0.0, -below - 0.02))
+        x, y = (0.0, -below) if at is None else at
+        self.scale_bar.points = np.array([[[x - length / 2, y, z], [x + length / 2, y, z]]], np.float32)
+        self.names.show_scale(f"{length:g} m", (x, y - 0.02))
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
         """The ground grid centred at center (m), width m, cells and sections m."""

@@ -134,6 +134,7 @@ class Views:
         self.fit: camera.CameraFit | None = None
         self.grid: camera.Grid | None = None           # the ground grid as last laid out
         self._marks: tuple[int, int] = (0, 0)          # contact marks drawn: (how many, id of the run's list)
+        self._scale_at: tuple[float, float] | None = None   # the scale bar's place by the leader (follow view)
 
     def rebuild(self, p: Preset, sc: Scenario, view: ViewState) -> None:
         """New per-robot scene nodes, graph toggles and plots (a new robot count or a loaded preset);
@@ -176,9 +177,7 @@ class Views:
             pn.params.show(p, pending)
             pn.presets.show(p, pending)
             self.scene.show_design(p, view.drag_mode, playing, view.held)
-            offs = sc.offsets
-            reach = float(np.abs(offs).max(initial=0.0))
-            self.scene.show_scale(camera.nice(max(reach, 0.05)), reach + 3 * self.scene.size)
+            self._show_scale(sc)
 
     def show_analysis(self, an: Analysis | None, lines: list[str]) -> None:
         """The analysis in words; unreachable followers ringed in the scene."""
@@ -290,4 +289,20 @@ class Views:
             g = self.grid = fit.grid
             self.scene.show_grid(g.center, g.width, g.cell, g.section)
         self.fit = fit
+        sc = sim.scenario
+        self._scale_at = None
+        if kind == "follow":           # the bar stays where the screen has room for it (camera.scale_spot)
+            L = np.asarray(sim.leader[:2], float)
+            pts = np.vstack([np.asarray(sim.poses[:, :2], float), L + sc.offsets, L[None]])
+            self._scale_at = camera.scale_spot(fit, wh, L, pts, self._scale_length(sc))
+        self._show_scale(sc)
         return fit
+
+    @staticmethod
+    def _scale_length(sc: Scenario) -> float:
+        return camera.nice(max(float(np.abs(sc.offsets).max(initial=0.0)), 0.05))
+
+    def _show_scale(self, sc: Scenario) -> None:
+        """The scale bar: 3 body sizes under the slots, or where fit_camera found room for it (follow view)."""
+        reach = float(np.abs(sc.offsets).max(initial=0.0))
+        self.scene.show_scale(self._scale_length(sc), reach + 3 * self.scene.size, self._scale_at)
