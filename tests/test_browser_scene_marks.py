@@ -258,3 +258,66 @@ def test_presentation_scale_bar_on_screen_and_off_the_robots(projector):
     _check_scale(page, s, f"t = {s.sim_t:.1f} s")
     s.post(it.SetPresentation(False))
     settle(page, s, 300)
+
+
+def _px_box(client, lab, m_px, W, H):
+    """A label's box (u0, v0, u1, v1) px on the screen, from labels.label_box (its world box, projected)."""
+    from app.gui.labels import label_box
+    x0, y0, x1, y1 = label_box(lab.position, lab.text, lab.anchor, lab.font_screen_scale, m_px)
+    (u0, v1), (u1, v0) = (project(client, (x, y, 0.05), W, H) for x, y in ((x0, y0), (x1, y1)))
+    return np.array([u0, v0, u1, v1])
+
+
+def test_whole_run_labels_do_not_pile_up(projector):
+    """Issue 23, item 11: wedge-to-line shown at t = 30 s (the leader on its change mark) in the Whole-run view
+    (1600 x 900): of the scene's labels (L, R1..R4, the scale's length, the change times on the leader's path)
+    no two drawn ones overlap on the screen, and a robot's name clear of the leader has its ink inside the box
+    the overlap is judged on. Before: the change time '30 s' was drawn on the leader's 'L'."""
+    from app.gui import design_edits as gd
+    from app.gui import intents as it
+    page, s = projector
+    s.post(it.LoadBundled(next(label for label, path in gd.bundled_presets() if path.name == "wedge-to-line.json")))
+    wait_for(lambda: s.wait_idle() and s.preset.name.startswith("Wedge"), 30, what="wedge-to-line loaded")
+    s.post(it.Reset())
+    _plain(s)
+    play_to(s, 31.0)
+    s.post(it.SetView("run"))
+    s.post(it.Scrub(30.0))
+    settle(page, s, 3000)
+    img = shot(page)
+    H, W = img.shape[:2]
+    sc = s.views.scene
+    k = int(np.argmin(np.abs(np.asarray(s.sim.history("t")) - 30.0)))
+    P = np.vstack([s.sim.history("poses")[k][:, :2], s.sim.history("leader")[k][None, :2]])
+    m_px = world_per_px(s.client, (*P[-1], 0.0), H)
+    leader = np.array([project(s.client, (*P[-1], 0.0), W, H)])   # the one dark body (ink to a pixel test)
+    labels = [sc.names.leader, *sc.names.robots, sc.names.scale, *s.views.timeline.labels]
+    drawn = [lab for lab in labels if lab.visible and lab.text]
+    boxes = [_px_box(s.client, lab, m_px, W, H) for lab in drawn]
+    print(f"\n[labels] drawn: {[(lab.text, np.round(b).tolist()) for lab, b in zip(drawn, boxes, strict=True)]}")
+    print(f"[labels] hidden: {[lab.text for lab in labels if not lab.visible]}")
+    assert sum(lab.text.startswith("R") for lab in drawn) >= 3 and sc.names.leader in drawn
+    for a in range(len(drawn)):
+        for b in range(a + 1, len(drawn)):
+            A, B = boxes[a], boxes[b]
+            w = min(A[2], B[2]) - max(A[0], B[0])
+            h = min(A[3], B[3]) - max(A[1], B[1])
+            assert w <= 0 or h <= 0, f"'{drawn[a].text}' and '{drawn[b].text}' drawn over each other"
+    checked = 0
+    for lab, bx in zip(drawn, boxes, strict=True):
+        u0, v0, u1, v1 = np.round(bx).astype(int)
+        pad = 8
+        near = (leader[:, 0] > u0 - 3 * pad) & (leader[:, 0] < u1 + 3 * pad) & (leader[:, 1] > v0 - 3 * pad) \
+            & (leader[:, 1] < v1 + 3 * pad)
+        if not lab.text.startswith("R") or near.any():
+            continue
+        win = img[max(v0 - pad, 0):v1 + pad, max(u0 - pad, 0):u1 + pad]
+        ys, xs = np.nonzero((win.max(axis=-1) < 80) & (np.ptp(win, axis=-1) < 20))
+        inside = ((xs >= pad - 1) & (xs <= pad + u1 - u0 + 1) & (ys >= pad - 1) & (ys <= pad + v1 - v0 + 1)).mean() \
+            if len(xs) else 0.0
+        print(f"[labels] '{lab.text}': {len(xs)} px of ink around its box, {inside:.0%} inside it")
+        assert len(xs) >= 8 and inside > 0.9, f"'{lab.text}' not drawn inside its box"
+        checked += 1
+    assert checked >= 1, "no name clear of the leader to check the boxes on"
+    s.post(it.Scrub(1e9))
+    settle(page, s, 300)

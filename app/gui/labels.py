@@ -131,3 +131,48 @@ class Names:
             text = f"R{i + 1} (!)" if bad[i] else f"R{i + 1}"
             if lab.text != text:
                 lab.text = text
+
+
+# ------------------------------------------------------------------ labels that do not pile up (issue 23, item 11)
+
+LABEL_PX = 12.0          # px of a label's line at font_screen_scale 1 (viser 1.1.1's labels)
+DECLUTTER_UP_TO = 60     # labels beyond this many are not sorted out (a frame's cost grows with their square)
+# where each anchor puts the box relative to its point: (x from, y from) in box widths / heights (y up)
+_BOX_AT = {"top-center": (-0.5, -1.0), "bottom-center": (-0.5, 0.0), "center-left": (0.0, -0.5),
+           "center-right": (-1.0, -0.5), "top-left": (0.0, -1.0), "center-center": (-0.5, -0.5)}
+
+
+def label_box(xy, text: str, anchor: str, scale: float, m_px: float) -> np.ndarray:
+    """The box (x0, y0, x1, y1) m on the ground a label takes: anchored at xy (m), text in a line LABEL_PX * scale
+    px high (with its padding), about 0.62 of that per character; m_px metres per pixel."""
+    h = 1.35 * LABEL_PX * scale * m_px
+    w = (0.62 * len(text) + 0.6) * LABEL_PX * scale * m_px
+    fx, fy = _BOX_AT.get(anchor, (-0.5, -0.5))
+    x0, y0 = float(xy[0]) + fx * w, float(xy[1]) + fy * h
+    return np.array([x0, y0, x0 + w, y0 + h])
+
+
+def free_of_each_other(boxes: np.ndarray) -> np.ndarray:
+    """Which of the boxes (n, 4) (x0, y0, x1, y1) to show (n,) bool: in their order, each one that overlaps
+    none of those kept before it (the first ones win)."""
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    over = ((b[:, None, 0] < b[None, :, 2]) & (b[None, :, 0] < b[:, None, 2])
+            & (b[:, None, 1] < b[None, :, 3]) & (b[None, :, 1] < b[:, None, 3]))
+    keep = np.zeros(len(b), bool)
+    for i in range(len(b)):
+        keep[i] = not (over[i, :i] & keep[:i]).any()
+    return keep
+
+
+def declutter(labels: list[viser.LabelHandle], m_px: float | None) -> None:
+    """Show of labels (in order of importance) those whose boxes are free of the ones before; hide the others
+    (m_px: metres per pixel on the ground now; None: show them all). Only changed visibilities are sent."""
+    if m_px is None or len(labels) > DECLUTTER_UP_TO:
+        keep = np.ones(len(labels), bool)
+    else:
+        boxes = np.array([label_box(lab.position, lab.text, lab.anchor, lab.font_screen_scale, m_px)
+                          for lab in labels]).reshape(-1, 4)
+        keep = free_of_each_other(boxes)
+    for lab, k in zip(labels, keep.tolist(), strict=True):
+        if lab.visible != k:
+            lab.visible = k

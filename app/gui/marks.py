@@ -91,12 +91,14 @@ class ContactMarks:
         self.dots = sc.add_point_cloud("/contacts", np.zeros((1, 3), np.float32), CONTACT_COLOR, point_size=0.04,
                                        point_shape="circle", precision="float32", visible=False)
         self.times: list[viser.LabelHandle] = []
+        self.shown = 0                          # how many of times are in use
 
     def show(self, points: np.ndarray | None, times: np.ndarray | None, size: float) -> None:
         """Marks at points (n, 2) m where contacts began at times (n,) s (None or empty: none); size the body size
         (m) the dots scale with."""
         n = 0 if points is None else len(points)
         if not n or points is None:
+            self.shown = 0
             if self.dots.visible:
                 self.dots.visible = False
             for lab in self.times:
@@ -107,7 +109,7 @@ class ContactMarks:
         self.dots.colors = np.where((t <= START_T)[:, None], START_CONTACT_COLOR, CONTACT_COLOR).astype(np.uint8)
         self.dots.point_size = float(max(0.6 * size, 0.03))
         self.dots.visible = True
-        k = min(n, CONTACT_LABELS)
+        k = self.shown = min(n, CONTACT_LABELS)
         while len(self.times) < k:
             self.times.append(self.sc.add_label(f"/contacts_at/c{len(self.times)}", "", anchor="center-left",
                                                 font_screen_scale=LABEL_SCALE * 0.8, position=(0, 0, Z_LABEL)))

@@ -23,7 +23,7 @@ import viser
 from core import Preset
 
 from . import look
-from .labels import LABEL_TOL, Names
+from .labels import LABEL_TOL, Names, declutter
 from .look import (
     ARROW_F,
     ARROW_V,
@@ -106,6 +106,7 @@ class SceneView:
         self.leader_start: viser.TransformControlsHandle | None = None
         self.leader_start_ghost: viser.MeshHandle | None = None
         self.size = 0.0
+        self.m_px: float | None = None          # metres per pixel on the ground in the camera's view (None: unknown)
 
     # ------------------------------------------------------------------ building
 
@@ -315,6 +316,14 @@ class SceneView:
             self.bodies.batched_wxyzs = look.yaw_wxyzs(yaw)
             self._sent_yaw = yaw
         self.names.place(xy + self._root, exact)
+
+    def declutter(self, extra: list[viser.LabelHandle]) -> None:
+        """No label over another (issue 23, item 11: in the Whole-run view the names, L and the change times piled
+        up): the names first (L, R1..RM), the scale's length, the contacts' times, the obstacles' names, then
+        extra (the timeline's change times); one that would overlap a label before it is hidden meanwhile."""
+        cm = self.contact_marks
+        declutter([self.names.leader, *self.names.robots, self.names.scale, *cm.times[:cm.shown],
+                   *(o.label for o in self.obstacles), *extra], self.m_px)
 
     def drawn_xy(self) -> np.ndarray:
         """Where the bodies are drawn now, followers then the leader: (M + 1, 2) m in the world."""

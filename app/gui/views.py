@@ -212,6 +212,7 @@ class Views:
                 self._marks = (len(marks), id(live.contacts))
                 self.scene.show_contacts(np.array([c.xy for c in marks]).reshape(-1, 2), np.array([c.t for c in marks]))
             self.scene.show_slack(slack_at(sim, upto))
+            self.scene.declutter(self.timeline.labels)
 
     def show_plots(self, live: LiveRun, ghost: Result | None, predicted: Result | None = None,
                    cursor: float | None = None) -> None:
@@ -289,6 +290,7 @@ class Views:
             g = self.grid = fit.grid
             self.scene.show_grid(g.center, g.width, g.cell, g.section)
         self.fit = fit
+        self.scene.m_px = 2.0 * fit.height * float(np.tan(fit.fov / 2)) / wh[1]
         sc = sim.scenario
         self._scale_at = None
         if kind == "follow":           # the bar stays where the screen has room for it (camera.scale_spot)
