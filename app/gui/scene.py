@@ -23,7 +23,7 @@ import viser
 from core import Preset
 
 from . import look
-from .labels import LABEL_TOL, Names
+from .labels import LABEL_TOL, Names, declutter
 from .look import (
     ARROW_F,
     ARROW_V,
@@ -39,7 +39,7 @@ from .look import (
     Z_SLOT_GIZMO,
     yaw_wxyz,
 )
-from .marks import ContactMarks, ObstacleNodes, Obstacles, gizmo
+from .marks import ContactMarks, ObstacleNodes, Obstacles, SlackRings, gizmo
 from .run_paths import RunPaths
 from .trails import Trails
 
@@ -102,9 +102,11 @@ class SceneView:
         self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
         self.marks = Obstacles(sc, lambda g, k: self._bind(g, "obstacle", k))
         self.contact_marks = ContactMarks(sc)
+        self.slack = SlackRings(sc)             # followers whose safety cluster needed slack at the step shown
         self.leader_start: viser.TransformControlsHandle | None = None
         self.leader_start_ghost: viser.MeshHandle | None = None
         self.size = 0.0
+        self.m_px: float | None = None          # metres per pixel on the ground in the camera's view (None: unknown)
 
     # ------------------------------------------------------------------ building
 
@@ -184,8 +186,9 @@ class SceneView:
             "/slots/discs", DISC_V, DISC_F, batched_wxyzs=one,
             batched_positions=np.c_[rel, np.full(M + 1, Z_DISC)].astype(np.float32),
             batched_scales=np.full(M + 1, p.safety.radius if p.safety else 0.05, np.float32),
-            batched_colors=look.robot_colors(M), opacity=0.3, side="double", cast_shadow=False,
-            receive_shadow=False, visible=p.safety is not None)
+            batched_colors=look.linear(look.disc_colors(M)), side="double", cast_shadow=False,
+            receive_shadow=False, visible=p.safety is not None, position=(0.0, 0.0, look.disc_lift(s)))
+        self.slack.rebuild(rel[:M], s)
         self._sent_xy, self._sent_yaw = rel, yaw
         self.names.set_layout(np.array([f.offset for f in p.followers], float), s)
         self.names.place(xy, exact=True)
@@ -226,6 +229,8 @@ class SceneView:
             self.leader_start_ghost.position = (0, 0, Z_BODY - gz)
             self.size = s
             self.bodies.batched_scales = self._body_scales(M, s)
+            if self.discs is not None:
+                self.discs.position = (0.0, 0.0, look.disc_lift(s))
             warned = self.warn.batched_scales is not None and np.asarray(self.warn.batched_scales) > 0
             self.warn.batched_scales = np.where(warned, 1.7 * s, 0.0).astype(np.float32)
         self.names.set_layout(np.array([f.offset for f in p.followers], float), self.size)
@@ -277,6 +282,11 @@ class SceneView:
                 self.warn.visible = bool(bad.any())
         self.names.mark(bad)
 
+    def show_slack(self, mask: np.ndarray) -> None:
+        """Outline the followers mask (M,) bool whose safety cluster needed slack at the step shown."""
+        if len(self._sent_xy) == len(mask) + 1:
+            self.slack.show(mask, self._sent_xy[:-1], self.size)
+
     # ------------------------------------------------------------------ the run
 
     def show_state(self, poses: np.ndarray, leader: np.ndarray, move_slots: bool, exact: bool = False) -> None:
@@ -298,6 +308,7 @@ class SceneView:
             if self.discs.visible:
                 z[:, 2] = Z_DISC
                 self.discs.batched_positions = z
+            self.slack.follow(xy[:-1])
             self._sent_xy = xy
         turned = np.abs(np.remainder(yaw - self._sent_yaw + np.pi, 2 * np.pi) - np.pi) if len(yaw) == len(
             self._sent_yaw) else None
@@ -305,6 +316,14 @@ class SceneView:
             self.bodies.batched_wxyzs = look.yaw_wxyzs(yaw)
             self._sent_yaw = yaw
         self.names.place(xy + self._root, exact)
+
+    def declutter(self, extra: list[viser.LabelHandle]) -> None:
+        """No label over another (issue 23, item 11: in the Whole-run view the names, L and the change times piled
+        up): the names first (L, R1..RM), the scale's length, the contacts' times, the obstacles' names, then
+        extra (the timeline's change times); one that would overlap a label before it is hidden meanwhile."""
+        cm = self.contact_marks
+        declutter([self.names.leader, *self.names.robots, self.names.scale, *cm.times[:cm.shown],
+                   *(o.label for o in self.obstacles), *extra], self.m_px)
 
     def drawn_xy(self) -> np.ndarray:
         """Where the bodies are drawn now, followers then the leader: (M + 1, 2) m in the world."""
@@ -338,11 +357,13 @@ class SceneView:
         if not self.edges.visible:
             self.edges.visible = True
 
-    def show_scale(self, length: float, below: float) -> None:
-        """A scale bar length m long, below m under the leader (it travels with the formation)."""
+    def show_scale(self, length: float, below: float, at: tuple[float, float] | None = None) -> None:
+        """A scale bar length m long, below m under the leader, or centred at (x, y) m relative to the leader
+        (camera.scale_spot); it travels with the formation."""
         z = look.Z_EDGE
-        self.scale_bar.points = np.array([[[-length / 2, -below, z], [length / 2, -below, z]]], np.float32)
-        self.names.show_scale(f"{length:g} m", (0.0, -below - 0.02))
+        x, y = (0.0, -below) if at is None else at
+        self.scale_bar.points = np.array([[[x - length / 2, y, z], [x + length / 2, y, z]]], np.float32)
+        self.names.show_scale(f"{length:g} m", (x, y - 0.02))
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
         """The ground grid centred at center (m), width m, cells and sections m."""

@@ -110,6 +110,15 @@ def compared(res: Result | None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
     return res.t, metrics.consensus_error(res), metrics.shape_error(res.poses, res.scenario.offsets)
 
 
+def slack_at(sim, upto: int | None) -> np.ndarray:
+    """The followers (M,) bool whose safety cluster needed slack in the step at sample upto of the record (the
+    step from that sample on; None: the last step taken)."""
+    rec = sim.history("slacked")
+    if not len(rec):
+        return np.zeros(sim.scenario.M, bool)
+    return np.asarray(rec[-1 if upto is None else min(upto, len(rec) - 1)], bool)
+
+
 class Views:
     """The scene (``scene``) and the panels (``panels``) of one client."""
 
@@ -125,6 +134,7 @@ class Views:
         self.fit: camera.CameraFit | None = None
         self.grid: camera.Grid | None = None           # the ground grid as last laid out
         self._marks: tuple[int, int] = (0, 0)          # contact marks drawn: (how many, id of the run's list)
+        self._scale_at: tuple[float, float] | None = None   # the scale bar's place by the leader (follow view)
 
     def rebuild(self, p: Preset, sc: Scenario, view: ViewState) -> None:
         """New per-robot scene nodes, graph toggles and plots (a new robot count or a loaded preset);
@@ -159,16 +169,15 @@ class Views:
             pn.design.show_design(p, view.selected, view.obstacle)
             pn.design.show_modes(view.drag_mode, not (at_start and not playing), view.show)
             pn.design.show_legend(None if self.grid is None else self.grid.cell, undo,
-                                  None if view.edge_from == "none" else robot_name(view.edge_from))
+                                  None if view.edge_from == "none" else robot_name(view.edge_from),
+                                  p.safety is not None)
             pn.graph.show(sc.A, sc.B, view.adj_row)
             pn.timeline.show(p, sc, view.event)
             self.timeline.show(p, sc)
             pn.params.show(p, pending)
             pn.presets.show(p, pending)
             self.scene.show_design(p, view.drag_mode, playing, view.held)
-            offs = sc.offsets
-            reach = float(np.abs(offs).max(initial=0.0))
-            self.scene.show_scale(camera.nice(max(reach, 0.05)), reach + 3 * self.scene.size)
+            self._show_scale(sc)
 
     def show_analysis(self, an: Analysis | None, lines: list[str]) -> None:
         """The analysis in words; unreachable followers ringed in the scene."""
@@ -202,6 +211,8 @@ class Views:
             if (len(marks), id(live.contacts)) != self._marks:
                 self._marks = (len(marks), id(live.contacts))
                 self.scene.show_contacts(np.array([c.xy for c in marks]).reshape(-1, 2), np.array([c.t for c in marks]))
+            self.scene.show_slack(slack_at(sim, upto))
+            self.scene.declutter(self.timeline.labels)
 
     def show_plots(self, live: LiveRun, ghost: Result | None, predicted: Result | None = None,
                    cursor: float | None = None) -> None:
@@ -279,4 +290,21 @@ class Views:
             g = self.grid = fit.grid
             self.scene.show_grid(g.center, g.width, g.cell, g.section)
         self.fit = fit
+        self.scene.m_px = 2.0 * fit.height * float(np.tan(fit.fov / 2)) / wh[1]
+        sc = sim.scenario
+        self._scale_at = None
+        if kind == "follow":           # the bar stays where the screen has room for it (camera.scale_spot)
+            L = np.asarray(sim.leader[:2], float)
+            pts = np.vstack([np.asarray(sim.poses[:, :2], float), L + sc.offsets, L[None]])
+            self._scale_at = camera.scale_spot(fit, wh, L, pts, self._scale_length(sc))
+        self._show_scale(sc)
         return fit
+
+    @staticmethod
+    def _scale_length(sc: Scenario) -> float:
+        return camera.nice(max(float(np.abs(sc.offsets).max(initial=0.0)), 0.05))
+
+    def _show_scale(self, sc: Scenario) -> None:
+        """The scale bar: 3 body sizes under the slots, or where fit_camera found room for it (follow view)."""
+        reach = float(np.abs(sc.offsets).max(initial=0.0))
+        self.scene.show_scale(self._scale_length(sc), reach + 3 * self.scene.size, self._scale_at)
