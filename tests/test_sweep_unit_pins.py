@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import pytest
+
 from app import sweeps
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,3 +35,31 @@ def test_sweep_in_this_process_is_the_table_of_the_plans_runs(tmp_path):
     assert df["error"].isna().all() and (df["final.shape_error"] > 0).all()
     # the journal holds both runs: a second sweep reads them back instead of running again
     assert set(sweeps.read_journal(tmp_path / "runs.jsonl")) == set(df["run_id"])
+
+
+def test_a_list_index_out_of_range_names_the_valid_indices():
+    # the paper-hold base has 5 followers: followers.7 is out of range, and the message says 0..4
+    spec = {"base": str(HOLD), "vary": {"followers.7.pose": [[0, 0, 0]]}}
+    with pytest.raises(sweeps.SweepError) as e:
+        sweeps.parse_spec(spec)
+    assert e.value.errors == ["vary.followers.7.pose: '7' is not an entry of followers, which has 5 "
+                              "(0-based: 0..4)"]
+
+
+def test_a_run_that_fails_by_itself_is_journaled_and_not_run_again(tmp_path, monkeypatch):
+    # a run's own error (not the cluster's) is its result: journaled, so a resume does not run it again
+    calls: list[str] = []
+
+    def failing(preset_json, keep=False):
+        calls.append(preset_json)
+        return {"row": {"error": "LinAlgError: singular", "run_wall_s": 0.0, "worker": "local"},
+                "summary": None, "result": None}
+    monkeypatch.setattr(sweeps.execution, "run_variant", failing)
+    plan = sweeps.parse_spec({"base": str(HOLD), "vary": {"mpc.R": [10, 1000], "duration": [0.2]}})
+    journal = tmp_path / "runs.jsonl"
+    rows = sweeps.run_plan(plan, workers=0, journal=journal)
+    assert [r["error"] for r in rows] == ["LinAlgError: singular"] * 2 and len(calls) == 2
+    assert {k: r["error"] for k, r in sweeps.read_journal(journal).items()} == \
+        {v.run_id: "LinAlgError: singular" for v in plan.variants}
+    again = sweeps.run_plan(plan, workers=0, journal=journal)
+    assert len(calls) == 2 and [r["error"] for r in again] == ["LinAlgError: singular"] * 2
