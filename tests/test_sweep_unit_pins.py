@@ -63,3 +63,20 @@ def test_a_run_that_fails_by_itself_is_journaled_and_not_run_again(tmp_path, mon
         {v.run_id: "LinAlgError: singular" for v in plan.variants}
     again = sweeps.run_plan(plan, workers=0, journal=journal)
     assert len(calls) == 2 and [r["error"] for r in again] == ["LinAlgError: singular"] * 2
+
+
+def test_the_plots_log_flags_take_true_or_false_and_nothing_else():
+    vary = {"mpc.R": [10, 1000], "duration": [0.2]}
+    plan = sweeps.parse_spec({"base": str(HOLD), "vary": vary,
+                              "plot": {"x": "mpc.R", "y": "converged", "logx": True, "logy": False}})
+    assert (plan.plot["logx"], plan.plot["logy"]) == (True, False)
+    with pytest.raises(sweeps.SweepError) as e:
+        sweeps.parse_spec({"base": str(HOLD), "vary": vary, "plot": {"x": "mpc.R", "y": "converged", "logy": "yes"}})
+    assert e.value.errors == ['plot.logy: "yes" must be true or false']
+
+
+def test_the_plans_spec_records_every_setting_with_its_default():
+    # what sweep.json records (and a resume compares): the spec as run, defaults filled in
+    spec = {"base": str(HOLD), "vary": {"mpc.R": [10]}, "samples": 2, "perturb": {"start_xy": 0.1}}
+    assert sweeps.parse_spec(spec).spec == {"base": str(HOLD), "vary": {"mpc.R": [10]}, "samples": 2,
+                                            "perturb": {"start_xy": 0.1, "start_theta": 0.0}, "seed": 0}
