@@ -41,3 +41,36 @@ def test_each_phase_reports_the_leaders_twist_in_force():
     got = [p["leader"] for p in phase_analysis(sc)]
     assert got == [{"v": PAPER["leader"]["v"], "omega": PAPER["leader"]["omega"]},
                    {"v": 0.6, "omega": -0.3}, {"v": 0.25, "omega": 0.0}]
+
+
+def _by_hand(result, k0: int, k1: int, start: float):
+    """(final error, settling time after start or None) of record samples k0..k1-1, from e1, e2 directly."""
+    err = [max(np.abs(result.e1[k]).max(), np.abs(result.e2[k]).max()) for k in range(k0, k1)]
+    bad = [n for n, e in enumerate(err) if not e < 1e-2]
+    if not bad:
+        settle = float(result.t[k0]) - start
+    elif bad[-1] + 1 < len(err):
+        settle = float(result.t[k0 + bad[-1] + 1]) - start
+    else:
+        settle = None
+    return err[-1], settle
+
+
+def test_each_phases_final_error_and_settling_time_are_those_of_its_samples():
+    import core
+    from core.timeline import phase_summary
+    sched = [{"t": 12.0, "v": 0.5, "omega": 0.25}]
+    sc = scenario_from_dict(_paper(duration=24.0, leader={**PAPER["leader"], "schedule": sched}))
+    r = core.simulate(sc)
+    phases, _ = phase_summary(r)
+    assert [p["start_step"] for p in phases] == [0, 120]
+    settled = 0
+    for p, (k0, k1) in zip(phases, [(0, 120), (120, len(r.t))], strict=True):
+        final, settle = _by_hand(r, k0, k1, p["start"])
+        assert p["final_error"] == final
+        if settle is None:
+            assert p["settling_time"] is None
+        else:
+            settled += 1
+            assert abs(p["settling_time"] - settle) < 1e-9
+    assert settled >= 1
