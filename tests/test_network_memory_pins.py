@@ -26,3 +26,19 @@ def test_a_sender_heard_once_then_silent_becomes_unknown_after_stale_after_perio
         want_known = np.where(fl, k <= 3, True) if k >= delay else np.ones(E, bool)
         np.testing.assert_array_equal(got.known, want_known, err_msg=f"period {k}")
         net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
+
+
+def test_time_without_a_spanning_tree_is_the_periods_without_one_times_T(paper):
+    # periods 0-6: every message lost (no tree); periods 7-9: all delivered (the graph's tree)
+    from core.network import Network
+    sc = paper.with_preset_changes(network={"loss": 0.5, "seed": 1})
+    net = Network(sc.preset.network, sc)
+    E, M = len(net.src), sc.M
+    net.channel.draw = iter([np.ones(E, bool)] * 7 + [np.zeros(E, bool)] * 3).__next__
+    P, zero = np.zeros((M + 1, 3)), np.zeros(M + 1)
+    for _ in range(10):
+        net.receive(P, zero, zero)
+        net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
+    st = net.stats()
+    assert st["periods"] == 10 and st["sent"] == 10 * E and st["delivered"] == 3 * E
+    assert st["time_without_spanning_tree"] == 7 * sc.T and sc.T == 0.1

@@ -80,3 +80,9 @@ def test_the_plans_spec_records_every_setting_with_its_default():
     spec = {"base": str(HOLD), "vary": {"mpc.R": [10]}, "samples": 2, "perturb": {"start_xy": 0.1}}
     assert sweeps.parse_spec(spec).spec == {"base": str(HOLD), "vary": {"mpc.R": [10]}, "samples": 2,
                                             "perturb": {"start_xy": 0.1, "start_theta": 0.0}, "seed": 0}
+
+
+def test_a_spec_without_base_says_so():
+    with pytest.raises(sweeps.SweepError) as e:
+        sweeps.parse_spec({"vary": {"mpc.R": [10]}})
+    assert e.value.errors == ["base: missing (the preset file the variants start from)"]
