@@ -42,3 +42,41 @@ def test_time_without_a_spanning_tree_is_the_periods_without_one_times_T(paper):
     st = net.stats()
     assert st["periods"] == 10 and st["sent"] == 10 * E and st["delivered"] == 3 * E
     assert st["time_without_spanning_tree"] == 7 * sc.T and sc.T == 0.1
+
+
+def _periods(net, sc, n, plan=None):
+    P, zero = np.zeros((sc.M + 1, 3)), np.zeros(sc.M + 1)
+    for _ in range(n):
+        got = net.receive(P, zero, zero)
+        net.send(np.zeros(sc.M), np.zeros(sc.M), np.zeros((sc.M, sc.N)) if plan is None else plan, 0.4, 0.2)
+    return got
+
+
+def test_a_network_keeps_its_per_period_log_only_when_its_owner_asks(paper):
+    # a live session's network runs for ever: no log unless asked (a whole run's Simulation asks)
+    from core.network import Network
+    sc = paper.with_preset_changes(network={"loss": 0.5, "seed": 1})
+    net = Network(sc.preset.network, sc)
+    _periods(net, sc, 5)
+    assert net.log == []
+    net.keep_log = True
+    _periods(net, sc, 2)
+    assert [row[0] for row in net.log] == [5, 6]
+
+
+def test_a_delayed_message_brings_its_senders_heading_plan_shifted_by_its_age(paper):
+    # delay 1, every message delivered: at period 1 the receivers use period 0's messages (age 1); each
+    # follower sender's plan is the one it sent, shifted one step and held at its end; the leader's its omega
+    from core.network import Network
+    sc = paper.with_preset_changes(network={"loss": 0.5, "delay": 1, "seed": 1})
+    net = Network(sc.preset.network, sc)
+    E, M, N = len(net.src), sc.M, sc.N
+    net.channel.draw = lambda: np.zeros(E, bool)
+    plan = np.arange(M * N, dtype=float).reshape(M, N) / 10.0
+    _periods(net, sc, 1, plan)
+    got = _periods(net, sc, 1, plan)
+    np.testing.assert_array_equal(got.age, 1)
+    fl = net.follower
+    shifted = np.concatenate([plan[:, 1:], plan[:, -1:]], axis=1)
+    np.testing.assert_array_equal(got.plan[fl], shifted[net.src[fl]])
+    np.testing.assert_array_equal(got.plan[~fl], 0.2)
