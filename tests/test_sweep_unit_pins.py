@@ -86,3 +86,25 @@ def test_a_spec_without_base_says_so():
     with pytest.raises(sweeps.SweepError) as e:
         sweeps.parse_spec({"vary": {"mpc.R": [10]}})
     assert e.value.errors == ["base: missing (the preset file the variants start from)"]
+
+
+def test_without_a_client_run_plan_starts_its_own_cluster_and_stops_it(monkeypatch):
+    # connect() stood in by a cluster of threads (a cluster of processes costs seconds to start): the rows
+    # are the serial ones, and the cluster run_plan started is closed at the end
+    from distributed import Client, LocalCluster
+    started = []
+
+    def threads(scheduler, workers):
+        assert (scheduler, workers) == (None, 2)
+        cluster = LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None)
+        started.append((Client(cluster), cluster))
+        return started[-1]
+    monkeypatch.setattr(sweeps.execution, "connect", threads)
+    plan = sweeps.parse_spec({"base": str(HOLD), "vary": {"mpc.R": [10, 1000], "duration": [0.2]}})
+    rows = sweeps.run_plan(plan, workers=2)
+    serial = sweeps.run_plan(plan, workers=0)
+    assert len(started) == 1
+    for got, want in zip(rows, serial, strict=True):
+        assert {k for k in got if not _same(got[k], want.get(k))} <= TIMES
+    client, cluster = started[0]
+    assert client.status == "closed" and cluster.status.name == "closed"
