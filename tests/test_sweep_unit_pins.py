@@ -108,3 +108,9 @@ def test_without_a_client_run_plan_starts_its_own_cluster_and_stops_it(monkeypat
         assert {k for k in got if not _same(got[k], want.get(k))} <= TIMES
     client, cluster = started[0]
     assert client.status == "closed" and cluster.status.name == "closed"
+
+
+def test_the_plan_keeps_its_base_preset_for_the_figures_title():
+    from core.preset_io import read_preset
+    base = sweeps.parse_spec({"base": str(HOLD), "vary": {"mpc.R": [10]}}).base
+    assert base == read_preset(HOLD) and base.name == read_preset(HOLD).name != ""
