@@ -74,3 +74,10 @@ def test_each_phases_final_error_and_settling_time_are_those_of_its_samples():
             settled += 1
             assert abs(p["settling_time"] - settle) < 1e-9
     assert settled >= 1
+
+
+def test_the_notes_of_a_change_after_the_end_and_one_off_the_grid_say_what_happens():
+    d = _paper(duration=30.0, events=[{"t": 45.0, "fail": 1}, {"t": 2.04, "pin": 1, "weight": 0.5}])
+    notes = scenario_from_dict(d).timeline.notes
+    assert notes == ("events.0: t = 45 s is at or after the end of the run (30 s); it does nothing",
+                     "events.1: t = 2.04 s is not on the sampling grid (T = 0.1 s); it is rounded to 2 s")
