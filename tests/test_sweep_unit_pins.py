@@ -114,3 +114,14 @@ def test_the_plan_keeps_its_base_preset_for_the_figures_title():
     from core.preset_io import read_preset
     base = sweeps.parse_spec({"base": str(HOLD), "vary": {"mpc.R": [10]}}).base
     assert base == read_preset(HOLD) and base.name == read_preset(HOLD).name != ""
+
+
+def test_perturbed_poses_move_from_the_start_poses_by_the_seeded_draws():
+    # start headings not zero, so that a heading moved by the draw differs from one set to it
+    import numpy as np
+    poses = np.array([[1.0, 2.0, 0.5], [-1.0, 0.0, -2.0], [0.0, 3.0, 3.0]])
+    got = sweeps.perturb_poses(poses, 7, 0.1, 0.2)
+    rng = np.random.default_rng(7)
+    dxy, dth = rng.uniform(-0.1, 0.1, (3, 2)), rng.uniform(-0.2, 0.2, 3)
+    np.testing.assert_array_equal(got, np.column_stack([poses[:, :2] + dxy, poses[:, 2] + dth]))
+    assert np.all(np.abs(got - poses)[:, :2] <= 0.1) and np.all(np.abs(got - poses)[:, 2] <= 0.2)
