@@ -10,7 +10,7 @@ import numpy as np
 
 from core.graph import pinned_laplacian
 from core.scenario import scenario_from_dict
-from core.timeline import phase_analysis
+from core.timeline import phase_analysis, phase_lines
 
 PAPER = json.loads((Path(__file__).resolve().parents[1] / "presets" / "paper-section-vi.json").read_text())
 
@@ -38,9 +38,23 @@ def test_an_edge_event_sets_a_ij_of_the_receiver_i_and_the_sender_j():
 def test_each_phase_reports_the_leaders_twist_in_force():
     sched = [{"t": 1.0, "v": 0.6, "omega": -0.3}, {"t": 2.0, "v": 0.25, "omega": 0.0}]
     sc = scenario_from_dict(_paper(duration=3.0, leader={**PAPER["leader"], "schedule": sched}))
-    got = [p["leader"] for p in phase_analysis(sc)]
-    assert got == [{"v": PAPER["leader"]["v"], "omega": PAPER["leader"]["omega"]},
-                   {"v": 0.6, "omega": -0.3}, {"v": 0.25, "omega": 0.0}]
+    phases = phase_analysis(sc)
+    assert [p["leader"] for p in phases] == [{"v": PAPER["leader"]["v"], "omega": PAPER["leader"]["omega"]},
+                                             {"v": 0.6, "omega": -0.3}, {"v": 0.25, "omega": 0.0}]
+    assert [p["changes"] for p in phases] == [[], ["leader v = 0.6 m/s, omega = -0.3 rad/s"],
+                                              ["leader v = 0.25 m/s, omega = 0 rad/s"]]
+    # the CLI's lines: each with its phase's heading loop spectral radius, to 3 decimals
+    for p, line in zip(phases, phase_lines(phases), strict=True):
+        assert p["heading_loop_spectral_radius"] is not None
+        assert f"heading radius {p['heading_loop_spectral_radius']:.3f}, lateral decay" in line
+
+
+def test_a_phase_with_every_follower_failed_has_nobody_unreachable():
+    # nobody left to reach: no follower is unreachable, so the phase does not count as one without a tree
+    sc = scenario_from_dict(_paper(duration=3.0, events=[{"t": 1.0, "fail": i} for i in range(1, 6)]))
+    last = phase_analysis(sc)[-1]
+    assert last["failed_followers"] == [1, 2, 3, 4, 5] and last["unreachable_followers"] == []
+    assert last["spanning_tree"] is True and last["heading_loop_spectral_radius"] is None
 
 
 def _by_hand(result, k0: int, k1: int, start: float):
@@ -62,7 +76,7 @@ def test_each_phases_final_error_and_settling_time_are_those_of_its_samples():
     sched = [{"t": 12.0, "v": 0.5, "omega": 0.25}]
     sc = scenario_from_dict(_paper(duration=24.0, leader={**PAPER["leader"], "schedule": sched}))
     r = core.simulate(sc)
-    phases, _ = phase_summary(r)
+    phases, lost = phase_summary(r)
     assert [p["start_step"] for p in phases] == [0, 120]
     settled = 0
     for p, (k0, k1) in zip(phases, [(0, 120), (120, len(r.t))], strict=True):
@@ -74,6 +88,11 @@ def test_each_phases_final_error_and_settling_time_are_those_of_its_samples():
             settled += 1
             assert abs(p["settling_time"] - settle) < 1e-9
     assert settled >= 1
+    # a Result without a cut-off record (the field is optional) has the same phases as one where nobody
+    # was ever cut off
+    from dataclasses import replace
+    assert not r.cut_off.any()
+    assert phase_summary(replace(r, cut_off=None)) == (phases, lost)
 
 
 def test_the_notes_of_a_change_after_the_end_and_one_off_the_grid_say_what_happens():
