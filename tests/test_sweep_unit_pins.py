@@ -125,3 +125,17 @@ def test_perturbed_poses_move_from_the_start_poses_by_the_seeded_draws():
     dxy, dth = rng.uniform(-0.1, 0.1, (3, 2)), rng.uniform(-0.2, 0.2, 3)
     np.testing.assert_array_equal(got, np.column_stack([poses[:, :2] + dxy, poses[:, 2] + dth]))
     assert np.all(np.abs(got - poses)[:, :2] <= 0.1) and np.all(np.abs(got - poses)[:, 2] <= 0.2)
+
+
+def test_connect_starts_a_local_cluster_of_one_thread_processes_on_this_machine_only():
+    # one worker process on a 2-core machine: still one thread (a run is single-threaded numpy/numba), and
+    # its servers listen on 127.0.0.1 only
+    client, cluster = sweeps.connect(None, 1)
+    try:
+        threads = client.nthreads()
+        assert list(threads.values()) == [1]
+        assert all(addr.startswith("tcp://127.0.0.1:") for addr in threads)
+        assert client.scheduler.address.startswith("tcp://127.0.0.1:")
+    finally:
+        client.close()
+        cluster.close()
