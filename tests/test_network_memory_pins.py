@@ -80,3 +80,36 @@ def test_a_delayed_message_brings_its_senders_heading_plan_shifted_by_its_age(pa
     shifted = np.concatenate([plan[:, 1:], plan[:, -1:]], axis=1)
     np.testing.assert_array_equal(got.plan[fl], shifted[net.src[fl]])
     np.testing.assert_array_equal(got.plan[~fl], 0.2)
+
+
+def test_the_neighbour_sum_with_every_sender_known_is_the_sum_over_the_links(paper):
+    # every sender known (the default bound, 6 lossy periods): Neighbours sums, per receiver i, a_ij times
+    # Y_j over its fresh follower links and the link's fixed estimate over its stale ones (a loop over links)
+    from core.simulate import Simulation
+    sc = paper.with_preset_changes(network={"loss": 0.5, "seed": 1})
+    sim = Simulation(sc)
+    for _ in range(6):
+        sim.step()
+    net = sim.controller.net
+    net.receive(np.vstack([sim.poses, sim.leader]), np.zeros(sc.M + 1), np.zeros(sc.M + 1))
+    fl = np.flatnonzero(net.follower)
+    assert net.known.all() and net.use is None and not net.fresh[fl].all() and net.fresh[fl].any()
+    rng = np.random.default_rng(0)
+    stale, Y = rng.normal(size=(len(fl), 7)), rng.normal(size=(sc.M, 7))
+    want = np.zeros_like(Y)
+    for n, e in enumerate(fl):
+        want[net.dst[e]] += net.w[e] * (Y[net.src[e]] if net.fresh[e] else stale[n])
+    np.testing.assert_allclose(net.neighbours(stale)(Y), want, rtol=0, atol=1e-14)
+
+
+def test_a_live_seed_change_draws_what_a_new_channel_of_that_seed_draws(paper):
+    from core.network import Channel, Network
+    sc = paper.with_preset_changes(network={"loss": 0.3, "burst": 4, "seed": 1})
+    net = Network(sc.preset.network, sc)
+    E = len(net.src)
+    net.channel.draw()
+    new = sc.with_preset_changes(network={"loss": 0.3, "burst": 4, "seed": 9})
+    net.configure(new.preset.network, new)
+    fresh = Channel(E, 0.3, 4, 9)
+    for _ in range(20):
+        np.testing.assert_array_equal(net.channel.draw(), fresh.draw())

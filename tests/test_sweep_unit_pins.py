@@ -136,6 +136,9 @@ def test_connect_starts_a_local_cluster_of_one_thread_processes_on_this_machine_
         assert list(threads.values()) == [1]
         assert all(addr.startswith("tcp://127.0.0.1:") for addr in threads)
         assert client.scheduler.address.startswith("tcp://127.0.0.1:")
+        # the scheduler's HTTP server (health, dashboard) too: not on every interface
+        http = cluster.scheduler.http_server._sockets.values()
+        assert [sock.getsockname()[0] for sock in http] == ["127.0.0.1"]
     finally:
         client.close()
         cluster.close()
