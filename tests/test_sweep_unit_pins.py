@@ -142,3 +142,12 @@ def test_connect_starts_a_local_cluster_of_one_thread_processes_on_this_machine_
     finally:
         client.close()
         cluster.close()
+
+
+def test_a_relative_base_is_looked_for_in_each_search_folder_in_turn(tmp_path):
+    from core.preset_io import read_preset
+    got = sweeps.load_base("paper-hold.json", search=(tmp_path, HOLD.parent))
+    assert got == read_preset(HOLD)
+    with pytest.raises(sweeps.SweepError) as e:
+        sweeps.load_base("no-such-preset.json", search=(tmp_path, HOLD.parent))
+    assert all(ln.startswith("base (no-such-preset.json): ") for ln in e.value.errors)
