@@ -2,6 +2,7 @@
 testing"), each asserting what a user gets from the sweep, in this process (no cluster)."""
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -151,3 +152,20 @@ def test_a_relative_base_is_looked_for_in_each_search_folder_in_turn(tmp_path):
     with pytest.raises(sweeps.SweepError) as e:
         sweeps.load_base("no-such-preset.json", search=(tmp_path, HOLD.parent))
     assert all(ln.startswith("base (no-such-preset.json): ") for ln in e.value.errors)
+
+
+def test_the_tables_columns_keep_the_plans_order_when_the_first_run_fails(monkeypatch):
+    # the first run fails (its row: the error, no summary), the second runs: the table's columns are still
+    # the plan's (summary columns before run_wall_s and worker), not the first row's order
+    real = sweeps.execution.run_variant
+
+    def first_fails(preset_json, keep=False):
+        if json.loads(preset_json)["mpc"]["R"] == 10:
+            return {"row": {"error": "RuntimeError: first", "run_wall_s": 0.0, "worker": "local"},
+                    "summary": None, "result": None}
+        return real(preset_json, keep)
+    monkeypatch.setattr(sweeps.execution, "run_variant", first_fails)
+    df = sweeps.sweep({"base": str(HOLD), "vary": {"mpc.R": [10, 1000], "duration": [0.2]}}, workers=0)
+    plan = sweeps.parse_spec({"base": str(HOLD), "vary": {"mpc.R": [10, 1000], "duration": [0.2]}})
+    assert list(df["error"].fillna("")) == ["RuntimeError: first", ""]
+    assert list(df.columns) == plan.columns and plan.columns[-2:] == ["run_wall_s", "worker"]
