@@ -126,6 +126,10 @@ def test_perturbed_poses_move_from_the_start_poses_by_the_seeded_draws():
     dxy, dth = rng.uniform(-0.1, 0.1, (3, 2)), rng.uniform(-0.2, 0.2, 3)
     np.testing.assert_array_equal(got, np.column_stack([poses[:, :2] + dxy, poses[:, 2] + dth]))
     assert np.all(np.abs(got - poses)[:, :2] <= 0.1) and np.all(np.abs(got - poses)[:, 2] <= 0.2)
+    # whole-number start poses (as a JSON preset may give them) are moved the same way
+    whole = np.array([[1, 2, 0], [-1, 0, 3]])
+    np.testing.assert_array_equal(sweeps.perturb_poses(whole, 7, 0.1, 0.2),
+                                  sweeps.perturb_poses(whole.astype(float), 7, 0.1, 0.2))
 
 
 def test_connect_starts_a_local_cluster_of_one_thread_processes_on_this_machine_only():
