@@ -173,3 +173,11 @@ def test_the_tables_columns_keep_the_plans_order_when_the_first_run_fails(monkey
     plan = sweeps.parse_spec({"base": str(HOLD), "vary": {"mpc.R": [10, 1000], "duration": [0.2]}})
     assert list(df["error"].fillna("")) == ["RuntimeError: first", ""]
     assert list(df.columns) == plan.columns and plan.columns[-2:] == ["run_wall_s", "worker"]
+
+
+def test_the_largest_number_of_samples_is_allowed():
+    # samples = MAX_RUNS is within the limit: the only problem of this spec is the missing perturbation
+    with pytest.raises(sweeps.SweepError) as e:
+        sweeps.parse_spec({"base": str(HOLD), "samples": sweeps.MAX_RUNS})
+    assert e.value.errors == [f"samples: {sweeps.MAX_RUNS} samples without perturb.start_xy or perturb.start_theta "
+                              f"would be {sweeps.MAX_RUNS} identical runs; set a perturbation"]
