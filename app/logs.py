@@ -32,12 +32,26 @@ def level(verbose: bool = False, quiet: bool = False) -> int:
     return logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO
 
 
+class _Stderr(logging.StreamHandler):
+    """A handler on sys.stderr as it is when a record is written, not when the handler was made: a server
+    thread that logs after its caller swapped stderr back (a test's captured stream, closed since) still
+    writes to a live stream."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
 def setup(verbose: bool = False, quiet: bool = False, stream=None) -> int:
-    """Send the "app" and "core" loggers to stream (default: stderr at the time of the call) at the flags'
+    """Send the "app" and "core" loggers to stream (default: stderr, as it is at each record) at the flags'
     level, replacing an earlier set-up of this function; returns the level. Third-party loggers are left
     alone (their WARNINGs still reach stderr through logging's last resort)."""
     lvl = level(verbose, quiet)
-    handler = logging.StreamHandler(sys.stderr if stream is None else stream)
+    handler = _Stderr() if stream is None else logging.StreamHandler(stream)
     handler.setFormatter(logging.Formatter(VERBOSE_FORMAT if verbose else FORMAT, datefmt="%H:%M:%S"))
     handler.set_name("formation-designer")
     for name in ("app", "core"):

@@ -49,6 +49,22 @@ def test_setup_replaces_its_handler_and_leaves_others(capsys):
     assert len([h for h in logging.getLogger("app").handlers if h.get_name() == "formation-designer"]) == 1
 
 
+def test_the_default_handler_writes_to_stderr_as_it_is_now(monkeypatch):
+    """A server thread logging after a caller's captured stderr was closed (a test's, as seen in CI's
+    'Logging error' tracebacks) writes to the stderr of now, with no error."""
+    import io
+    old, new = io.StringIO(), io.StringIO()
+    monkeypatch.setattr(sys, "stderr", old)
+    logs.setup()
+    old.close()
+    monkeypatch.setattr(sys, "stderr", new)
+    errors: list[BaseException] = []
+    monkeypatch.setattr(logging, "raiseExceptions", True)
+    monkeypatch.setattr(logging.Handler, "handleError", lambda self, record: errors.append(sys.exc_info()[1]))
+    logging.getLogger("app.test_logging").info("after the swap")
+    assert new.getvalue() == "app.test_logging: after the swap\n" and not errors
+
+
 @pytest.mark.parametrize("flag", ["--quiet", "--verbose", None])
 def test_run_logs_by_the_flags_and_prints_its_result(flag, tmp_path, capsys):
     args = ["run", str(PAPER), "--duration", "0.2", "--out", str(tmp_path / "o")] + ([flag] if flag else [])
