@@ -1,6 +1,7 @@
 """Helpers for the browser tests: headless Debian Chromium through Playwright, viser selectors."""
 from __future__ import annotations
 
+import io
 import time
 
 import numpy as np
@@ -146,6 +147,28 @@ def rss_mb() -> float:
 def percentile(xs, q):
     """The q-th percentile (0..100) by linear interpolation (numpy's default)."""
     return float(np.percentile(np.asarray(xs, float), q))
+
+
+def shot(page) -> np.ndarray:
+    """The page as an (H, W, 3) int array (kept in memory)."""
+    from PIL import Image
+    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
+
+
+def colour_near(img, u, v, rgb, r=10, tol=45) -> int:
+    """Pixels within tol of rgb in the (2r+1)^2 window around (u, v)."""
+    u0, v0 = int(round(u)), int(round(v))
+    w = img[max(v0 - r, 0):v0 + r + 1, max(u0 - r, 0):u0 + r + 1]
+    return int((np.abs(w - np.asarray(rgb)).max(axis=-1) <= tol).sum())
+
+
+def label_ink(img, u, v, up=24, half=18, down=4) -> int:
+    """Dark grey pixels (a label's glyphs: viser draws them black, antialiased, on a white box) in the box from up
+    px above (u, v) to down px below it, half px either side: where a bottom-centre label anchored at (u, v) is
+    drawn."""
+    u0, v0 = int(round(u)), int(round(v))
+    w = img[max(v0 - up, 0):max(v0 + down, 0), max(u0 - half, 0):max(u0 + half + 1, 0)]
+    return int(((w.max(axis=-1) < 80) & (np.ptp(w, axis=-1) < 20)).sum()) if w.size else 0
 
 
 # A capture-phase listener: the epoch time (ms) at which the page handled the last click event.

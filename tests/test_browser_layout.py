@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from browser_util import open_page, row, wait_for
-from test_browser_truth import PALETTE, SMALL_TEXT_JS, chart_pixels, colour_near, shot
+from browser_util import colour_near, open_page, row, shot, wait_for
+from test_browser_truth import PALETTE, SMALL_TEXT_JS, chart_pixels
 
 pytestmark = pytest.mark.browser
 

@@ -6,11 +6,9 @@ old code drew a name from its parent frame's pose of the frame before. Screensho
 """
 from __future__ import annotations
 
-import io
-
 import numpy as np
 import pytest
-from browser_util import VIEWPORT, open_page, project, wait_for, world_per_px
+from browser_util import VIEWPORT, colour_near, label_ink, open_page, project, shot, wait_for, world_per_px
 
 pytestmark = pytest.mark.browser
 
@@ -49,18 +47,8 @@ def fresh_gated(browser, designer):
     page.context.close()
 
 
-def shot(page) -> np.ndarray:
-    """The page as an (H, W, 3) int array (kept in memory)."""
-    from PIL import Image
-    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
 
 
-def label_ink(img, u, v, up=24, half=18, down=4) -> int:
-    """Dark grey pixels (a label's glyphs: black, antialiased, on a white box) in the box from up px above (u, v)
-    to down px below it, half px either side: where a bottom-centre label anchored at (u, v) is drawn."""
-    u0, v0 = int(round(u)), int(round(v))
-    w = img[max(v0 - up, 0):max(v0 + down, 0), max(u0 - half, 0):max(u0 + half + 1, 0)]
-    return int(((w.max(axis=-1) < 80) & (np.ptp(w, axis=-1) < 20)).sum()) if w.size else 0
 
 
 def play_to(s, t, speed="max", timeout=120):
@@ -237,8 +225,7 @@ def test_a_contact_leaves_a_mark_with_its_time(fresh_gated):
     img = shot(page)
     H, W = img.shape[:2]
     u, v = project(s.client, (first.xy[0], first.xy[1], 0.0), W, H)
-    win = img[int(v) - 6:int(v) + 7, int(u) - 6:int(u) + 7].reshape(-1, 3)
-    red = int((np.abs(win - np.asarray(CONTACT_COLOR)).max(axis=1) <= 60).sum())
+    red = colour_near(img, u, v, CONTACT_COLOR, r=6, tol=60)
     print(f"\n[contact] at ({u:.0f}, {v:.0f}) px: {red} red pixels")
     assert red >= 10, "no red mark where the contact began"
     marks = s.views.scene.contact_marks

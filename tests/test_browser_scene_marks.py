@@ -14,8 +14,8 @@ import json
 
 import numpy as np
 import pytest
-from browser_util import VIEWPORT, open_page, project, wait_for, world_per_px
-from test_browser_scene import label_ink, play_to, settle, shot
+from browser_util import VIEWPORT, colour_near, label_ink, open_page, project, shot, wait_for, world_per_px
+from test_browser_scene import play_to, settle
 
 pytestmark = pytest.mark.browser
 
@@ -125,9 +125,8 @@ def test_start_overlap_has_its_own_colour_and_slack_is_outlined_at_its_step(page
     assert {start.i, start.j} == {3, 4}                     # R4 and the leader
     H, W = img.shape[:2]
     u, v = project(s.client, (start.xy[0], start.xy[1], 0.0), W, H)
-    win = img[int(v) - 6:int(v) + 7, int(u) - 6:int(u) + 7].reshape(-1, 3)
-    own = int((np.abs(win - np.asarray(START_CONTACT_COLOR)).max(axis=1) <= 60).sum())
-    red = int((np.abs(win - np.asarray(CONTACT_COLOR)).max(axis=1) <= 60).sum())
+    own = colour_near(img, u, v, START_CONTACT_COLOR, r=6, tol=60)
+    red = colour_near(img, u, v, CONTACT_COLOR, r=6, tol=60)
     print(f"[start] the start's mark at ({u:.0f}, {v:.0f}) px: {own} px of its colour, {red} px of contact red")
     assert own >= 10 and red < own / 4, "the overlap at the start not drawn in its own colour"
     marks = s.views.scene.contact_marks

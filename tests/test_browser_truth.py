@@ -8,12 +8,11 @@ One page (the module's ``tab``) in test order.
 """
 from __future__ import annotations
 
-import io
 import re
 
 import numpy as np
 import pytest
-from browser_util import click_run, goto_tab, project, reset, row, wait_for, world_per_px
+from browser_util import click_run, colour_near, goto_tab, label_ink, project, reset, row, shot, wait_for, world_per_px
 
 pytestmark = pytest.mark.browser
 
@@ -50,17 +49,8 @@ def chart_pixels(page, title, rgb, tol=30):
     return r["w"], r["h"], np.asarray(r["hits"], float).reshape(-1, 2)
 
 
-def shot(page) -> np.ndarray:
-    """The page as an (H, W, 3) int array (kept in memory)."""
-    from PIL import Image
-    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
 
 
-def colour_near(img, u, v, rgb, r=10, tol=45) -> int:
-    """Pixels within tol of rgb in the (2r+1)^2 window around (u, v)."""
-    u0, v0 = int(round(u)), int(round(v))
-    w = img[max(v0 - r, 0):v0 + r + 1, max(u0 - r, 0):u0 + r + 1]
-    return int((np.abs(w - np.asarray(rgb)).max(axis=-1) <= tol).sum())
 
 
 def finite_columns(handle) -> bool:
@@ -317,12 +307,6 @@ def test_unreachable_followers_are_ringed_in_red(tab):
 
 # ------------------------------------------------------------------------------------------ item 9
 
-def label_ink(img, u, v, up=24, half=18) -> int:
-    """Dark grey pixels (a label's glyphs: viser draws them black, antialiased, on a white box) in the box above
-    (u, v), where a bottom-centre label anchored at (u, v) is drawn."""
-    u0, v0 = int(round(u)), int(round(v))
-    w = img[max(v0 - up, 0):v0 + 4, max(u0 - half, 0):u0 + half + 1]
-    return int(((w.max(axis=-1) < 80) & (np.ptp(w, axis=-1) < 20)).sum())
 
 
 def test_labels_sit_on_their_robots_after_a_frame(tab):
