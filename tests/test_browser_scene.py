@@ -60,6 +60,17 @@ def play_to(s, t, speed="max", timeout=120):
     wait_for(lambda: s.wait_idle() and not s.playing, 20, what="pause")
 
 
+def mark_label(s, img, text, du, half):
+    """A contact mark's visible label reading text: its anchor (u, v) px on img and its ink (label_ink in the
+    box du px right of the anchor, half px either side)."""
+    marks = s.views.scene.contact_marks
+    lab = next((m for m in marks.times if m.visible and m.text == text), None)
+    assert lab is not None, f"no mark labelled {text!r}"
+    H, W = img.shape[:2]
+    lu, lv = project(s.client, lab.position, W, H)
+    return lu, lv, label_ink(img, lu + du, lv + 8, up=16, half=half)
+
+
 def settle(page, s, ms=2500):
     wait_for(lambda: s.wait_idle(), 20, what="the worker idle")
     page.wait_for_timeout(ms)
@@ -228,11 +239,7 @@ def test_a_contact_leaves_a_mark_with_its_time(fresh_gated):
     red = colour_near(img, u, v, CONTACT_COLOR, r=6, tol=60)
     print(f"\n[contact] at ({u:.0f}, {v:.0f}) px: {red} red pixels")
     assert red >= 10, "no red mark where the contact began"
-    marks = s.views.scene.contact_marks
-    lab = next((m for m in marks.times if m.visible and m.text == "0.1 s"), None)
-    assert lab is not None, "no time written beside the mark"
-    lu, lv = project(s.client, lab.position, W, H)
-    ink = label_ink(img, lu + 18, lv + 8, up=16, half=18)
-    print(f"[contact] its time '{lab.text}' anchored at ({lu:.0f}, {lv:.0f}) px, {lu - u:.0f} px right: {ink} px ink")
+    lu, lv, ink = mark_label(s, img, "0.1 s", 18, 18)
+    print(f"[contact] its time '0.1 s' anchored at ({lu:.0f}, {lv:.0f}) px, {lu - u:.0f} px right: {ink} px ink")
     assert 0 < lu - u < 40 and abs(lv - v) < 3
     assert ink >= 8, "the contact's time not drawn beside its mark"

@@ -14,8 +14,8 @@ import json
 
 import numpy as np
 import pytest
-from browser_util import VIEWPORT, colour_near, label_ink, open_page, project, shot, wait_for, world_per_px
-from test_browser_scene import play_to, settle
+from browser_util import VIEWPORT, colour_near, open_page, project, shot, wait_for, world_per_px
+from test_browser_scene import mark_label, play_to, settle
 
 pytestmark = pytest.mark.browser
 
@@ -129,12 +129,8 @@ def test_start_overlap_has_its_own_colour_and_slack_is_outlined_at_its_step(page
     red = colour_near(img, u, v, CONTACT_COLOR, r=6, tol=60)
     print(f"[start] the start's mark at ({u:.0f}, {v:.0f}) px: {own} px of its colour, {red} px of contact red")
     assert own >= 10 and red < own / 4, "the overlap at the start not drawn in its own colour"
-    marks = s.views.scene.contact_marks
-    lab = next((m for m in marks.times if m.visible and m.text == "start"), None)
-    assert lab is not None, "the start's mark not labelled 'start'"
-    lu, lv = project(s.client, lab.position, W, H)
-    word = label_ink(img, lu + 20, lv + 8, up=16, half=22)
-    print(f"[start] its label '{lab.text}' at ({lu:.0f}, {lv:.0f}) px: {word} px of ink")
+    lu, lv, word = mark_label(s, img, "start", 20, 22)
+    print(f"[start] its label 'start' at ({lu:.0f}, {lv:.0f}) px: {word} px of ink")
     assert word >= 8, "the word 'start' not drawn beside its mark"
     legend = s.views.panels.design.legend.content
     assert "in contact at the start" in legend and "needed slack" in legend
