@@ -256,7 +256,7 @@ class Session:
         return SCENE_HZ if n <= 2 else max(CROWD_SCENE_HZ, SCENE_HZ * 2 / n)
 
     def _work(self) -> None:
-        last = dict.fromkeys(("scene", "trail", "plots", "status", "details"), 0.0)
+        last = dict.fromkeys(("scene", "trail", "plots", "status", "details", "k"), 0.0)
         while not self.closed:
             try:
                 intents = self._take()
@@ -288,10 +288,13 @@ class Session:
             return
         now = time.perf_counter()
         playing = self.player.playing
-        if "scene" in self._dirty or (playing and now - last["scene"] >= 1 / self.frame_hz()):
+        # while playing, a frame only when the run has stepped since the last one: at 1x (10 steps a second at
+        # T = 0.1 s) a frame at every 1 / frame_hz would draw the same poses again
+        stepped = self.live.sim.k != last["k"]
+        if "scene" in self._dirty or (playing and stepped and now - last["scene"] >= 1 / self.frame_hz()):
             trails = now - last["trail"] >= 1 / TRAIL_HZ or not playing
             self.views.show_frame(self.live, self.view, trails)
-            last["scene"] = now
+            last["scene"], last["k"] = now, self.live.sim.k
             if trails:
                 last["trail"] = now
             self._dirty.discard("scene")
