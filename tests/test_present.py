@@ -112,6 +112,21 @@ def test_first_seconds_first_then_the_whole_rest_and_the_curves_only_when_the_lo
         heavier = replace(sc, R=sc.R * 10)
         out = got.whole(p.request(heavier, None))
         assert sorted(calls) == ["Nu", "Nu", "R", "R"] and out[-1][2][0] == pytest.approx(heavier.R + sc.offsets.sum())
+        heavy_radii = out[-1][2]
+
+        # R back (a setting toggled, an undo), then again: each loop's curves are kept, none computed again
+        out = got.whole(p.request(sc, None))
+        assert len(calls) == 4 and out[-1][2] is radii
+        out = got.whole(p.request(heavier, None))
+        assert len(calls) == 4 and out[-1][2] is heavy_radii
+
+        # only the last CURVES_KEPT loops are kept: the oldest is computed again
+        for k in range(pr.CURVES_KEPT):
+            got.whole(p.request(replace(sc, R=sc.R * (20 + k)), None))
+        assert len(calls) == 4 + 2 * pr.CURVES_KEPT
+        out = got.whole(p.request(sc, None))
+        assert len(calls) == 6 + 2 * pr.CURVES_KEPT and out[-1][2] is not radii
+        assert np.array_equal(out[-1][2], radii)
     finally:
         p.close()
 

@@ -18,6 +18,7 @@ import multiprocessing as mp
 import os
 import signal
 import threading
+from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -39,6 +40,7 @@ WORKER_NICE, PREVIEW_NICE = 10, 5   # the workers give way to the server process
 SWEEP_MAX_FOLLOWERS = 30            # beyond, one curve costs seconds: not drawn
 POOL_SLOTS = 4096                   # sessions a pool tells apart (a slot per live session, reused)
 FIRST_S = 1.0                       # s of a prediction from the present computed and sent first (issue 25)
+CURVES_KEPT = 16                    # heading loops whose stability curves a session keeps
 
 Prediction = tuple[Result, "np.ndarray | None", "np.ndarray | None"]
 
@@ -199,9 +201,9 @@ class Predictor:
         self._closed = False
         self._pool = pool
         self._slot = pool.slot() if pool is not None else None
-        # the stability curves last computed and what they depend on (core.analysis._loop_key): a slot or a
-        # start-pose drag reuses them
-        self._curves: tuple[tuple, np.ndarray | None, np.ndarray | None] | None = None
+        # the stability curves of the last CURVES_KEPT heading loops (core.analysis._loop_key), newest last: a
+        # slot or a start-pose drag reuses them, and so does a setting switched back (a scheme toggled, an undo)
+        self._curves: OrderedDict[tuple, tuple[np.ndarray | None, np.ndarray | None]] = OrderedDict()
         self.thread = threading.Thread(target=self._run, name=name, daemon=True)
         self.thread.start()
 
@@ -246,7 +248,7 @@ class Predictor:
                 self._pending = None
                 slot = self._slot
             key = _loop_key(sc)
-            known = self._curves is not None and self._curves[0] == key
+            known = key in self._curves
             try:
                 out = self._compute(gen, sc, present, slot, not known)
             except Exception as e:   # a failed prediction never ends the session
@@ -255,10 +257,13 @@ class Predictor:
                 continue
             if out is None or self._stale(gen):
                 continue
-            if known and self._curves is not None:
-                out = (out[0], self._curves[1], self._curves[2])
+            if known:
+                self._curves.move_to_end(key)
+                out = (out[0], *self._curves[key])
             else:
-                self._curves = (key, out[1], out[2])
+                self._curves[key] = (out[1], out[2])
+                if len(self._curves) > CURVES_KEPT:
+                    self._curves.popitem(last=False)
             self._deliver(gen, *out, False)
 
     def _first(self, gen: int, sc: Scenario, present: Simulation | None, slot: int | None) -> Prediction | None:
