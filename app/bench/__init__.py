@@ -55,6 +55,12 @@ def main(argv=None) -> int:
     if a.classroom:
         if not all(1 <= k <= 64 for k in a.processes) or a.warm_up < 0 or a.drag_every < 0:
             ap.error("--processes must be 1 to 64, --warm-up and --drag-every >= 0")
+        if a.preset is not None:
+            from core import PresetError, read_preset
+            try:
+                read_preset(a.preset)
+            except PresetError as e:
+                ap.error(f"--preset: {e}")
         return classroom_main(a)
     if a.avoidance:
         return avoidance_main(a)
@@ -151,6 +157,8 @@ def _parser() -> argparse.ArgumentParser:
                          "and plots are full (default 150 s: full trails)")
     ap.add_argument("--lecture", action="store_true",
                     help="--classroom N: a lecture (serve --lecture) watched by N viewers instead of N sessions")
+    ap.add_argument("--preset", metavar="FILE", default=None,
+                    help="--classroom: the design every student plays (default: the paper's)")
     ap.add_argument("--drag-every", type=int, default=4, metavar="J",
                     help="--classroom: every J-th student also drags a slot (default 4; 0: nobody drags)")
     ap.add_argument("--redraw", type=SESSIONS, metavar="N[,N...]",

@@ -55,7 +55,9 @@ def classroom_tables(rows: list[dict[str, Any]]) -> str:
     the issue's targets beside them."""
     r0 = rows[0]
     ks = sorted({r["processes"] for r in rows})
-    title = (f"Classroom: paper preset ({r0['duration']:g} s runs) at 1x, histories filled to t = {r0['warm_t']:g} s, "
+    design = r0.get("design", "paper preset")
+    title = (f"Classroom: {design} ({r0.get('followers', 5)} followers, {r0['duration']:g} s runs) at 1x, "
+             f"histories filled to t = {r0['warm_t']:g} s, "
              f"{'/'.join(map(str, ks))} server process(es), about {r0['seconds']:g} s measured; "
              f"{os.cpu_count()} cores")
     if len(rows) == 1:
@@ -95,7 +97,7 @@ def classroom_main(a) -> int:
     from app.classroom import load as classroom
     log = logging.getLogger(__name__).info
     if a.lecture:
-        lrows = classroom.lecture_bench(a.classroom, seconds=a.seconds, warm_t=a.warm_up, log=log)
+        lrows = classroom.lecture_bench(a.classroom, seconds=a.seconds, warm_t=a.warm_up, log=log, preset=a.preset)
         print(lecture_table(lrows), flush=True)
         if a.json:
             from core.preset_io import atomic_write
@@ -103,7 +105,7 @@ def classroom_main(a) -> int:
             print(f"\nwrote {a.json}")
         return 0
     rows = classroom.bench(a.classroom, processes=a.processes, seconds=a.seconds, warm_t=a.warm_up,
-                           drag_every=a.drag_every, log=log)
+                           drag_every=a.drag_every, log=log, preset=a.preset)
     print(classroom_tables(rows), flush=True)
     if a.json:
         from core.preset_io import atomic_write

@@ -15,6 +15,7 @@ No viser import here (app.gui alone knows viser): the wire format is read with m
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 import math
 import os
@@ -331,12 +332,14 @@ async def watch(url: str, lecturer_ws: str, n: int, seconds: float, server_pids:
 
 
 def lecture_bench(sizes: list[int], seconds: float = 60.0, warm_t: float = TRAILS_FULL_S,
-                  log=None) -> list[dict[str, Any]]:
-    """For each n in sizes: a fresh `serve --lecture`, the lecturer playing and n viewers (``watch``)."""
+                  log=None, preset: str | None = None) -> list[dict[str, Any]]:
+    """For each n in sizes: a fresh `serve --lecture` of the paper's design (or the preset file preset), the
+    lecturer playing and n viewers (``watch``)."""
     rows = []
     duration = float(warm_t + seconds + 45.0)
+    source = preset
     with tempfile.TemporaryDirectory() as tmp:
-        preset = classroom_preset(duration, tmp)
+        preset = classroom_preset(duration, tmp, source)
         for n in sizes:
             srv = Server(preset, lecture=True)
             try:
@@ -348,12 +351,11 @@ def lecture_bench(sizes: list[int], seconds: float = 60.0, warm_t: float = TRAIL
     return rows
 
 
-def classroom_preset(duration: float, folder: str) -> str:
-    """The paper's preset with a run of duration s (long enough that no run ends while measured)."""
-    import json
-
+def classroom_preset(duration: float, folder: str, source: str | None = None) -> str:
+    """The paper's preset (or the preset file source) with a run of duration s (long enough that no run ends
+    while measured)."""
     from app.paths import default_preset
-    p = json.loads(Path(default_preset()).read_text())
+    p = json.loads(Path(source or default_preset()).read_text())
     p["duration"] = float(duration)
     path = Path(folder) / "classroom.json"
     path.write_text(json.dumps(p))
@@ -361,14 +363,19 @@ def classroom_preset(duration: float, folder: str) -> str:
 
 
 def bench(sizes: list[int], processes: list[int] | int = 1, seconds: float = 60.0, warm_t: float = TRAILS_FULL_S,
-          drag_every: int = 4, duration: float | None = None, log=None) -> list[dict[str, Any]]:
+          drag_every: int = 4, duration: float | None = None, log=None, preset: str | None = None
+          ) -> list[dict[str, Any]]:
     """For each K in processes and n in sizes: a fresh server with K processes, n students, the figures
-    of ``measure``. The runs last duration s (default: warm_t + seconds + 45 s, so that none ends while
-    measured; every predicted run re-simulates the whole duration)."""
+    of ``measure``. Every student plays the paper's design (or the preset file preset). The runs last
+    duration s (default: warm_t + seconds + 45 s, so that none ends while measured; every predicted run
+    re-simulates the whole duration)."""
     rows = []
     duration = float(duration or warm_t + seconds + 45.0)
+    source = preset
     with tempfile.TemporaryDirectory() as tmp:
-        preset = classroom_preset(duration, tmp)
+        preset = classroom_preset(duration, tmp, source)
+        design = Path(source).name if source else "paper preset"
+        followers = len(json.loads(Path(preset).read_text())["followers"])
         for k in [processes] if isinstance(processes, int) else processes:
             for n in sizes:
                 srv = Server(preset, k)
@@ -376,5 +383,5 @@ def bench(sizes: list[int], processes: list[int] | int = 1, seconds: float = 60.
                     row = asyncio.run(measure(srv.ws_url, n, seconds, [srv.proc.pid], warm_t, drag_every, log=log))
                 finally:
                     srv.stop()
-                rows.append({"processes": k, "duration": duration, **row})
+                rows.append({"processes": k, "duration": duration, "design": design, "followers": followers, **row})
     return rows
