@@ -10,7 +10,11 @@ still answers a click at the end.
     SOAK_SECONDS=60  python -m pytest -q -s tests/test_soak.py     # a quick check
 
 Env: SOAK_SECONDS (default 600), SOAK_SPEED (default '4x': ~40 steps/s so the caps are passed early),
-SOAK_OUT (JSON file for the figures; default <tmp>/soak.json).
+SOAK_OUT (JSON file for the figures; default <tmp>/soak.json), SOAK_RENDERING (default 1; 0: the page's WebGL
+context is lost once loaded, so the page still receives and applies every scene, plot and panel message but
+no longer draws: what the soak guards is server-side, and .ci/run runs it so beside the other tests),
+SOAK_LEAK_MB_PER_MIN (default 0; > 0 holds that much more memory every minute in the server's process, a
+deliberate leak that the no-steady-climb check must catch).
 """
 from __future__ import annotations
 
@@ -23,8 +27,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from browser_util import (CHROMIUM, CLICK_PROBE_JS, click_run, close_notifications, launch_browser, open_page,
-                          rss_mb, upload, wait_for)
+from browser_util import (CHROMIUM, CLICK_PROBE_JS, LOSE_WEBGL_JS, click_run, close_notifications, launch_browser,
+                          open_page, rss_mb, upload, wait_for)
+from soak_util import climb_mb_per_min
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -32,6 +37,8 @@ sync_api = pytest.importorskip("playwright.sync_api")
 
 SOAK_SECONDS = float(os.environ.get("SOAK_SECONDS", "600"))
 SOAK_SPEED = os.environ.get("SOAK_SPEED", "4x")
+SOAK_RENDERING = os.environ.get("SOAK_RENDERING", "1") != "0"
+SOAK_LEAK_MB_PER_MIN = float(os.environ.get("SOAK_LEAK_MB_PER_MIN", "0"))
 SAMPLE_EVERY = 10.0
 
 
@@ -78,6 +85,9 @@ def test_soak_continuous_simulation(tmp_path, capfd):
             s.wait_idle()
             close_notifications(page)
             page.evaluate(CLICK_PROBE_JS)
+            if not SOAK_RENDERING:
+                assert any(page.evaluate(LOSE_WEBGL_JS)), "no WebGL canvas to stop drawing"
+            leak: list[bytes] = []
 
             rss0 = rss_mb()
             t0 = time.monotonic()
@@ -97,6 +107,8 @@ def test_soak_continuous_simulation(tmp_path, capfd):
                     click_run(page, "Play")
                     wait_for(lambda: s.playing, 30, what="play after reset")
                 if now >= next_sample or el >= SOAK_SECONDS:
+                    if SOAK_LEAK_MB_PER_MIN > 0:        # written bytes, so that the pages are really resident
+                        leak.append(b"\x5a" * int(SOAK_LEAK_MB_PER_MIN * SAMPLE_EVERY / 60 * 2 ** 20))
                     L = _lengths(s)
                     heap = None
                     try:
@@ -139,11 +151,14 @@ def test_soak_continuous_simulation(tmp_path, capfd):
     late = [x for x in samples if x["t"] >= 0.3 * SOAK_SECONDS]
     late_rss = np.array([x["rss_mb"] for x in late])
     slope = float(np.polyfit(np.array([x["t"] for x in late]), late_rss, 1)[0]) if len(late) >= 3 else 0.0
+    climb = climb_mb_per_min([x["t"] for x in late], late_rss)
     fig = {"soak_seconds": SOAK_SECONDS, "speed": SOAK_SPEED, "steps_simulated": total_steps,
            "simulated_seconds": round(total_steps * 0.1, 1), "restarts": restarts,
            "rss_before_play_mb": round(rss0, 1), "rss_start_mb": rss[0], "rss_end_mb": rss[-1],
            "rss_peak_mb": max(rss), "rss_growth_last70pct_mb": round(float(late_rss.max() - late_rss[0]), 1),
            "rss_slope_last70pct_mb_per_min": round(slope * 60, 3),
+           "rss_climb_last70pct_mb_per_min": round(climb, 3), "rendering": SOAK_RENDERING,
+           "deliberate_leak_mb_per_min": SOAK_LEAK_MB_PER_MIN,
            "max_hist_len": max(x["hist"] for x in samples), "history_cap": HISTORY_CAP,
            "max_trail_len": max(x["trail"] for x in samples), "trail_cap": TRAIL_CAP,
            "max_sim_record_len": max(x["sim_record"] for x in samples),
@@ -166,10 +181,11 @@ def test_soak_continuous_simulation(tmp_path, capfd):
     assert fig["max_sim_record_len"] <= HISTORY_CAP
     if total_steps > HISTORY_CAP + 10 and restarts == 0:
         assert fig["max_hist_len"] == HISTORY_CAP and fig["max_trail_len"] == TRAIL_CAP
-    # bounded memory: small growth after the warm-up, and no steady climb (< 1.5 MB/min, i.e. < 90 MB/h)
+    # bounded memory: small growth after the warm-up, and no steady climb (< 1.5 MB/min, i.e. < 90 MB/h): the
+    # slope without the largest single rise (soak_util.climb_mb_per_min), as a one-off step is no climb
     assert fig["rss_growth_last70pct_mb"] < 60, fig
     if SOAK_SECONDS >= 300:
-        assert slope * 60 < 1.5, fig
+        assert climb < 1.5, fig
     # it really simulated all the time
     assert total_steps > 0.25 * SOAK_SECONDS * 10 * float(SOAK_SPEED[:-1]), fig
     assert pause_lat < 60, fig                      # incl. Playwright's waits for SwiftShader frames
