@@ -112,6 +112,11 @@ def test_names_move_in_the_same_frame_as_their_bodies(gated):
     k = int(np.argmin(np.abs(np.asarray(s.sim.history("t")) - t_then)))
     then = np.asarray(s.sim.history("poses")[k])[:, :2]
     now = s.poses[:, :2]
+
+    def bar_centre():
+        bar = np.asarray(sc.scale_bar.points, float)[0]
+        return bar.mean(axis=0)[:2] + np.asarray(sc.slot_root.position, float)[:2]
+    centre = bar_centre()
     img = first_frame_after(page, s, it.Scrub(t_then))
     up = 0.55 * sc.size
     jumps = []
@@ -126,10 +131,10 @@ def test_names_move_in_the_same_frame_as_their_bodies(gated):
         assert here >= 8, f"R{i + 1}'s name not drawn above it in the first frame ({here} px of ink)"
         assert stale < 8, f"R{i + 1}'s name still drawn where it was ({stale} px of ink)"
     assert min(jumps) > 40, jumps                  # the formation did jump on the screen
-    # the scale bar's length: a top-centre label just under the bar, which travels with the leader
-    bar = np.asarray(sc.scale_bar.points, float)[0]
-    leader = np.asarray(s.sim.history("leader")[k])[:2]
-    u, v = project(s.client, (leader[0], leader[1] + bar[0, 1], 0.05), W, H)
+    # the scale bar's length: a label just under the bar, which in this view (a camera that stays put) stays
+    # where the view put it while /slots jumps (issue 23, item 11), drawn under /slots
+    assert np.allclose(bar_centre(), centre, atol=1e-6), (bar_centre(), centre)
+    u, v = project(s.client, (centre[0], centre[1], 0.05), W, H)
     ink = label_ink(img, u, v + 5, up=0, down=20)         # below the bar itself (dark too)
     print(f"[names] the scale label under its bar at ({u:.0f}, {v:.0f}) px: {ink} px of ink")
     assert ink >= 8, f"'{sc.scale_label.text}' not drawn under its bar in the first frame"

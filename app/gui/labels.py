@@ -63,6 +63,7 @@ class Names:
         self._size = 0.0
         self._side = 0
         self._scale_at = np.zeros(2)           # the scale label's place relative to the leader, m
+        self._scale_world: np.ndarray | None = None   # or its fixed place in the world, m
 
     def set_emphasis(self, factor: float) -> None:
         for lab in [self.leader, self.scale, *self.robots]:
@@ -113,17 +114,25 @@ class Names:
         if moved[-1]:
             self._place_scale()
 
-    def show_scale(self, text: str, at: tuple[float, float]) -> None:
-        """The scale bar's length as text, at (x, y) m relative to the leader."""
+    def show_scale(self, text: str, at: tuple[float, float], world: tuple[float, float] | None = None) -> None:
+        """The scale bar's length as text, at (x, y) m relative to the leader, or (world) at (x, y) m in the
+        world, where it stays."""
         self._scale_at = np.asarray(at, float)
+        self._scale_world = None if world is None else np.asarray(world, float)
         if self.scale.text != text:
             self.scale.text = text
         self._place_scale()
 
     def _place_scale(self) -> None:
-        if len(self._xy):
+        if self._scale_world is not None:
+            p = self._scale_world
+        elif len(self._xy):
             p = self._xy[-1] + self._scale_at
-            self.scale.position = (float(p[0]), float(p[1]), Z_LABEL)
+        else:
+            return
+        pos = (float(p[0]), float(p[1]), Z_LABEL)
+        if tuple(self.scale.position) != pos:
+            self.scale.position = pos
 
     def mark(self, bad: np.ndarray) -> None:
         """'(!)' after the names of the followers bad (M,) bool."""

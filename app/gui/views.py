@@ -135,6 +135,7 @@ class Views:
         self.grid: camera.Grid | None = None           # the ground grid as last laid out
         self._marks: tuple[int, int] = (0, 0)          # contact marks drawn: (how many, id of the run's list)
         self._scale_at: tuple[float, float] | None = None   # the scale bar's place by the leader (follow view)
+        self._scale_world: tuple[float, float] | None = None   # or in the world (a camera that stays put)
 
     def rebuild(self, p: Preset, sc: Scenario, view: ViewState) -> None:
         """New per-robot scene nodes, graph toggles and plots (a new robot count or a loaded preset);
@@ -292,11 +293,15 @@ class Views:
         self.fit = fit
         self.scene.m_px = 2.0 * fit.height * float(np.tan(fit.fov / 2)) / wh[1]
         sc = sim.scenario
-        self._scale_at = None
+        self._scale_at = self._scale_world = None
+        L = np.asarray(sim.leader[:2], float)
+        pts = np.vstack([np.asarray(sim.poses[:, :2], float), L + sc.offsets, L[None]])
         if kind == "follow":           # the bar stays where the screen has room for it (camera.scale_spot)
-            L = np.asarray(sim.leader[:2], float)
-            pts = np.vstack([np.asarray(sim.poses[:, :2], float), L + sc.offsets, L[None]])
             self._scale_at = camera.scale_spot(fit, wh, L, pts, self._scale_length(sc))
+        else:                          # the camera stays put: so does the bar, clear of the run's path
+            path = pts if predicted is None else np.vstack([pts, predicted.poses[:, :, :2].reshape(-1, 2),
+                                                            predicted.leader[:, :2]])
+            self._scale_world = camera.scale_spot(fit, wh, np.zeros(2), path, self._scale_length(sc))
         self._show_scale(sc)
         return fit
 
@@ -307,4 +312,4 @@ class Views:
     def _show_scale(self, sc: Scenario) -> None:
         """The scale bar: 3 body sizes under the slots, or where fit_camera found room for it (follow view)."""
         reach = float(np.abs(sc.offsets).max(initial=0.0))
-        self.scene.show_scale(self._scale_length(sc), reach + 3 * self.scene.size, self._scale_at)
+        self.scene.show_scale(self._scale_length(sc), reach + 3 * self.scene.size, self._scale_at, self._scale_world)
