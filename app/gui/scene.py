@@ -41,6 +41,7 @@ from .look import (
 )
 from .marks import ContactMarks, ObstacleNodes, Obstacles, SlackRings, gizmo
 from .run_paths import RunPaths
+from .scale_bar import ScaleBar
 from .trails import Trails
 
 __all__ = ["LABEL_TOL", "MOVE_TOL", "DragCallback", "ClickCallback", "SceneView"]
@@ -90,16 +91,14 @@ class SceneView:
         self._edge_size = 0.0
         self.slot_root = sc.add_frame("/slots", show_axes=False, position=(0, 0, 0))
         self._root = np.zeros(2)                 # where /slots was last put (m): robots are drawn relative to it
-        self._scale_world: np.ndarray | None = None   # the scale bar's fixed place in the world (m), if it has one
-        self._scale_len = 0.0
         self.bodies: viser.BatchedMeshHandle | None = None     # followers then the leader
         self.warn: viser.BatchedMeshHandle | None = None       # red rings on the followers the leader cannot reach
         self._sent_xy = np.zeros((0, 2))        # positions relative to /slots last sent (M + 1, 2) m
         self._sent_yaw = np.zeros(0)
         self.names = Names(sc)
         self.leader_label, self.scale_label = self.names.leader, self.names.scale
-        self.scale_bar = sc.add_line_segments("/slots/scale", np.zeros((1, 2, 3), np.float32), (30, 30, 30),
-                                              thickness=4.0, thickness_units="screen")
+        self.scale = ScaleBar(sc, self.names)
+        self.scale_bar = self.scale.handle
         self.robots: list[RobotNodes] = []
         self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
         self.marks = Obstacles(sc, lambda g, k: self._bind(g, "obstacle", k))
@@ -300,8 +299,8 @@ class SceneView:
             moved = not np.array_equal(self._root, leader[:2])
             self._root = np.asarray(leader[:2], float).copy()
             self.slot_root.position = (float(leader[0]), float(leader[1]), 0.0)
-            if moved and self._scale_world is not None:      # a bar fixed in the world, drawn under /slots
-                self._draw_scale(*(self._scale_world - self._root))
+            if moved:
+                self.scale.follow(self._root)
         xy = np.vstack([poses[:, :2], np.asarray(leader[:2])[None]]) - self._root
         yaw = np.r_[poses[:, 2], leader[2]]
         tol = 0.0 if exact else MOVE_TOL * self.size
@@ -364,24 +363,9 @@ class SceneView:
 
     def show_scale(self, length: float, below: float, at: tuple[float, float] | None = None,
                    world: tuple[float, float] | None = None) -> None:
-        """A scale bar length m long, below m under the leader, or centred at (x, y) m relative to the leader
-        (camera.scale_spot): it travels with the formation; or (world) centred at (x, y) m in the world, where it
-        stays while the formation moves (a camera that does not follow: issue 23, item 11)."""
-        self._scale_len = length
-        fixed = self._scale_world = None if world is None else np.asarray(world, float)
-        if fixed is not None:
-            self.names.show_scale(f"{length:g} m", (0.0, 0.0), (float(fixed[0]), float(fixed[1]) - 0.02))
-            x, y = fixed - self._root
-        else:
-            x, y = (0.0, -below) if at is None else at
-        self._draw_scale(x, y)
-
-    def _draw_scale(self, x: float, y: float) -> None:
-        """The bar centred at (x, y) m relative to /slots, its label under it."""
-        z, half = look.Z_EDGE, self._scale_len / 2
-        self.scale_bar.points = np.array([[[x - half, y, z], [x + half, y, z]]], np.float32)
-        if self._scale_world is None:
-            self.names.show_scale(f"{self._scale_len:g} m", (x, y - 0.02))
+        """The scale bar (app.gui.scale_bar): length m long, below m under the leader, at (x, y) m relative to
+        the leader, or at (x, y) m in the world (world), where it stays while the formation moves."""
+        self.scale.show(length, self._root, below, at, world)
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
         """The ground grid centred at center (m), width m, cells and sections m."""
