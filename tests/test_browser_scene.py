@@ -114,8 +114,7 @@ def test_names_move_in_the_same_frame_as_their_bodies(gated):
     now = s.poses[:, :2]
 
     def bar_centre():
-        bar = np.asarray(sc.scale_bar.points, float)[0]
-        return bar.mean(axis=0)[:2] + np.asarray(sc.slot_root.position, float)[:2]
+        return sc.scale.ends(np.asarray(sc.slot_root.position, float)).mean(axis=0)[:2]
     centre = bar_centre()
     img = first_frame_after(page, s, it.Scrub(t_then))
     up = 0.55 * sc.size
@@ -132,7 +131,7 @@ def test_names_move_in_the_same_frame_as_their_bodies(gated):
         assert stale < 8, f"R{i + 1}'s name still drawn where it was ({stale} px of ink)"
     assert min(jumps) > 40, jumps                  # the formation did jump on the screen
     # the scale bar's length: a label just under the bar, which in this view (a camera that stays put) stays
-    # where the view put it while /slots jumps (issue 23, item 11), drawn under /slots
+    # where the view put it while /slots jumps (issue 23, item 11), a node of its own in the world
     assert np.allclose(bar_centre(), centre, atol=1e-6), (bar_centre(), centre)
     u, v = project(s.client, (centre[0], centre[1], 0.05), W, H)
     ink = label_ink(img, u, v + 5, up=0, down=20)         # below the bar itself (dark too)

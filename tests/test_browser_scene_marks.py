@@ -214,7 +214,7 @@ def _check_scale(page, s, when: str) -> None:
     H, W = img.shape[:2]
     sc = s.views.scene
     root = np.asarray(sc.slot_root.position, float)
-    ends = [project(s.client, np.asarray(e, float) + root, W, H) for e in np.asarray(sc.scale_bar.points)[0]]
+    ends = [project(s.client, e, W, H) for e in sc.scale.ends(root)]
     (u1, v1), (u2, v2) = ends
     vis = visible_width(W)
     xs = np.linspace(u1, u2, 40)[2:-2]

@@ -1,7 +1,11 @@
-"""The scene's scale bar: a dark segment of a nice length under /slots and its length as a label (issue 23,
-item 11). It either travels with the formation (placed relative to the leader: the Follow view) or stays put
-in the world (a camera that stays put: the Whole-run and Formation views), sent again relative to /slots
-whenever /slots moves."""
+"""The scene's scale bar: a dark segment of a nice length and its length as a label (issue 23, item 11).
+
+It either travels with the formation (the Follow view: ``handle``, under /slots, placed relative to the
+leader) or stays put in the world (the Whole-run and Formation views, whose camera stays put: ``fixed``, a
+node of its own at the scene's root, in the corner clearest of the run's path). The fixed bar is sent once,
+when the view is fitted, and never while the formation moves: drawn under /slots it had to be sent again
+relative to /slots on every move of the leader, a message more in every frame of a playing run.
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -10,37 +14,45 @@ import viser
 from . import look
 from .labels import Names
 
+_COLOR = (30, 30, 30)
+
 
 class ScaleBar:
-    """The bar's handle (``handle``, under /slots) and its label (``names.scale``)."""
+    """The travelling bar ``handle`` (under /slots), the world-fixed bar ``fixed`` (/scale), one of them shown,
+    and their label (``names.scale``)."""
 
     def __init__(self, scene: viser.SceneApi, names: Names):
-        self.handle = scene.add_line_segments("/slots/scale", np.zeros((1, 2, 3), np.float32), (30, 30, 30),
-                                              thickness=4.0, thickness_units="screen")
+        zero = np.zeros((1, 2, 3), np.float32)
+        self.handle = scene.add_line_segments("/slots/scale", zero, _COLOR, thickness=4.0, thickness_units="screen")
+        self.fixed = scene.add_line_segments("/scale", zero, _COLOR, thickness=4.0, thickness_units="screen",
+                                             visible=False)
         self._names = names
-        self._world: np.ndarray | None = None   # its fixed place in the world (m), if it has one
-        self._length = 0.0
 
-    def show(self, length: float, root: np.ndarray, below: float, at: tuple[float, float] | None = None,
+    def show(self, length: float, below: float, at: tuple[float, float] | None = None,
              world: tuple[float, float] | None = None) -> None:
-        """length m long; below m under the leader, or centred at (x, y) m relative to the leader (at), or at
-        (x, y) m in the world (world), where it stays; root (2,) m: where /slots is now."""
-        self._length = length
-        fixed = self._world = None if world is None else np.asarray(world, float)
-        if fixed is not None:
-            self._names.show_scale(f"{length:g} m", (0.0, 0.0), (float(fixed[0]), float(fixed[1]) - 0.02))
-            x, y = fixed - root
-        else:
+        """length m long, centred below m under the leader, or at (x, y) m relative to the leader (at): it
+        travels with the formation; or at (x, y) m in the world (world), where it stays."""
+        text = f"{length:g} m"
+        if world is None:
             x, y = (0.0, -below) if at is None else at
-        self._draw(x, y)
+            self.handle.points = _segment(x, y, length)
+            self._names.show_scale(text, (x, y - 0.02))
+        else:
+            x, y = world
+            self.fixed.points = _segment(x, y, length)
+            self._names.show_scale(text, (0.0, 0.0), (x, y - 0.02))
+        if self.fixed.visible != (world is not None):
+            self.fixed.visible = world is not None
+            self.handle.visible = world is None
 
-    def follow(self, root: np.ndarray) -> None:
-        """/slots moved to root (2,) m: a bar fixed in the world is drawn again relative to it."""
-        if self._world is not None:
-            self._draw(*(self._world - root))
+    def ends(self, root: np.ndarray) -> np.ndarray:
+        """The shown bar's two ends in the world, (2, 3) m; root (2,) m: where /slots is."""
+        if self.fixed.visible:
+            return np.asarray(self.fixed.points, float)[0]
+        return np.asarray(self.handle.points, float)[0] + np.r_[np.asarray(root, float)[:2], 0.0]
 
-    def _draw(self, x: float, y: float) -> None:
-        z, half = look.Z_EDGE, self._length / 2
-        self.handle.points = np.array([[[x - half, y, z], [x + half, y, z]]], np.float32)
-        if self._world is None:
-            self._names.show_scale(f"{self._length:g} m", (x, y - 0.02))
+
+def _segment(x: float, y: float, length: float) -> np.ndarray:
+    """A horizontal bar length m long centred at (x, y) m, just above the ground, (1, 2, 3) float32."""
+    z, half = look.Z_EDGE, length / 2
+    return np.array([[[x - half, y, z], [x + half, y, z]]], np.float32)

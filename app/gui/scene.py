@@ -296,11 +296,8 @@ class SceneView:
         if self.bodies is None or self.warn is None or self.discs is None:
             return
         if move_slots:
-            moved = not np.array_equal(self._root, leader[:2])
             self._root = np.asarray(leader[:2], float).copy()
             self.slot_root.position = (float(leader[0]), float(leader[1]), 0.0)
-            if moved:
-                self.scale.follow(self._root)
         xy = np.vstack([poses[:, :2], np.asarray(leader[:2])[None]]) - self._root
         yaw = np.r_[poses[:, 2], leader[2]]
         tol = 0.0 if exact else MOVE_TOL * self.size
@@ -365,7 +362,7 @@ class SceneView:
                    world: tuple[float, float] | None = None) -> None:
         """The scale bar (app.gui.scale_bar): length m long, below m under the leader, at (x, y) m relative to
         the leader, or at (x, y) m in the world (world), where it stays while the formation moves."""
-        self.scale.show(length, self._root, below, at, world)
+        self.scale.show(length, below, at, world)
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
         """The ground grid centred at center (m), width m, cells and sections m."""

@@ -299,9 +299,8 @@ class Views:
         if kind == "follow":           # the bar stays where the screen has room for it (camera.scale_spot)
             self._scale_at = camera.scale_spot(fit, wh, L, pts, self._scale_length(sc))
         else:                          # the camera stays put: so does the bar, clear of the run's path
-            path = pts if predicted is None else np.vstack([pts, predicted.poses[:, :, :2].reshape(-1, 2),
-                                                            predicted.leader[:, :2]])
-            self._scale_world = camera.scale_spot(fit, wh, np.zeros(2), path, self._scale_length(sc))
+            self._scale_world = camera.scale_spot(fit, wh, np.zeros(2), run_points(p, pts, predicted),
+                                                  self._scale_length(sc))
         self._show_scale(sc)
         return fit
 
@@ -313,3 +312,13 @@ class Views:
         """The scale bar: 3 body sizes under the slots, or where fit_camera found room for it (follow view)."""
         reach = float(np.abs(sc.offsets).max(initial=0.0))
         self.scene.show_scale(self._scale_length(sc), reach + 3 * self.scene.size, self._scale_at, self._scale_world)
+
+
+def run_points(p: Preset, now: np.ndarray, predicted: Result | None) -> np.ndarray:
+    """What the scale bar of a camera that stays put keeps clear of, (n, 2) m: the robots and slots now (now
+    (k, 2) m), the start poses, the leader's planned path, the obstacles and the predicted run's paths."""
+    pts = [now, np.array([f.pose[:2] for f in p.followers], float).reshape(-1, 2), camera.leader_path(p),
+           camera.obstacle_extent(p)]
+    if predicted is not None:
+        pts += [predicted.poses[:, :, :2].reshape(-1, 2), predicted.leader[:, :2]]
+    return np.vstack(pts)
