@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 from browser_util import wait_for
-from test_browser_scene import play_to, settle
+from test_browser_scene import settle
 from test_browser_scene_marks import _check_scale, _plain, projector  # noqa: F401  (the 1600 x 900 page)
 
 pytestmark = pytest.mark.browser
@@ -37,8 +37,12 @@ def test_whole_run_scale_bar_on_screen_and_off_the_robots(projector, presenting)
     wait_for(lambda: s.pred_result is not None, 60, what="the run's prediction (the view frames it)")
     _whole_run(page, s)
     _check_scale(page, s, "whole run, t = 0")
+    s.post(it.SetSpeed("8x"))
     for t in (20.0, 45.0):
-        play_to(s, t, speed="8x")
+        s.post(it.Play())
+        wait_for(lambda t=t: s.sim_t >= t, 180, what=f"t = {t} s")
+        s.post(it.Pause())
+        wait_for(lambda: s.wait_idle() and not s.playing, 20, what="pause")
         settle(page, s, 2000)
         _check_scale(page, s, f"whole run, t = {s.sim_t:.1f} s")
     s.post(it.SetPresentation(False))
