@@ -41,6 +41,7 @@ from .look import (
 )
 from .marks import ContactMarks, ObstacleNodes, Obstacles, SlackRings, gizmo
 from .run_paths import RunPaths
+from .scale_bar import ScaleBar
 from .trails import Trails
 
 __all__ = ["LABEL_TOL", "MOVE_TOL", "DragCallback", "ClickCallback", "SceneView"]
@@ -96,8 +97,8 @@ class SceneView:
         self._sent_yaw = np.zeros(0)
         self.names = Names(sc)
         self.leader_label, self.scale_label = self.names.leader, self.names.scale
-        self.scale_bar = sc.add_line_segments("/slots/scale", np.zeros((1, 2, 3), np.float32), (30, 30, 30),
-                                              thickness=4.0, thickness_units="screen")
+        self.scale = ScaleBar(sc, self.names)
+        self.scale_bar = self.scale.handle
         self.robots: list[RobotNodes] = []
         self.discs: viser.BatchedMeshHandle | None = None      # the bodies' true extent, followers then leader
         self.marks = Obstacles(sc, lambda g, k: self._bind(g, "obstacle", k))
@@ -357,13 +358,11 @@ class SceneView:
         if not self.edges.visible:
             self.edges.visible = True
 
-    def show_scale(self, length: float, below: float, at: tuple[float, float] | None = None) -> None:
-        """A scale bar length m long, below m under the leader, or centred at (x, y) m relative to the leader
-        (camera.scale_spot); it travels with the formation."""
-        z = look.Z_EDGE
-        x, y = (0.0, -below) if at is None else at
-        self.scale_bar.points = np.array([[[x - length / 2, y, z], [x + length / 2, y, z]]], np.float32)
-        self.names.show_scale(f"{length:g} m", (x, y - 0.02))
+    def show_scale(self, length: float, below: float, at: tuple[float, float] | None = None,
+                   world: tuple[float, float] | None = None) -> None:
+        """The scale bar (app.gui.scale_bar): length m long, below m under the leader, at (x, y) m relative to
+        the leader, or at (x, y) m in the world (world), where it stays while the formation moves."""
+        self.scale.show(length, below, at, world)
 
     def show_grid(self, center: tuple[float, float], width: float, cell: float, section: float) -> None:
         """The ground grid centred at center (m), width m, cells and sections m."""
