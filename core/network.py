@@ -22,7 +22,6 @@ from scipy.sparse import csr_matrix
 
 from .model import unicycle_step
 from .network_kernels import link_csr, spanning_tree
-from .preset import STALE_AFTER
 
 
 def links(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -30,10 +29,11 @@ def links(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     in i) first, then leader -> i for B[i] > 0; the leader is sender M."""
     M = len(B)
     rows, cols = np.nonzero(A)
-    pins = np.flatnonzero(np.asarray(B) > 0)
+    b = np.asarray(B)
+    pins = np.flatnonzero(b > 0)
     src = np.concatenate([cols, np.full(len(pins), M)]).astype(np.int64)
     dst = np.concatenate([rows, pins]).astype(np.int64)
-    w = np.concatenate([A[rows, cols], np.asarray(B, float)[pins]]).astype(float)
+    w = np.concatenate([A[rows, cols], b[pins]])        # float, as the scenario's A
     return src, dst, w
 
 
@@ -62,7 +62,7 @@ class Channel:
     def draw(self) -> np.ndarray:
         """The next period's lost flags (n,) bool."""
         u = self.rng.random(self.n)
-        if self.bernoulli or self.bad is None or len(self.bad) != self.n:
+        if self.bernoulli or self.bad is None:       # a change of links sets bad to None
             bad = u < self.loss                       # independent, or the chain's stationary start
         else:
             bad = np.where(self.bad, u < 1.0 - self.p_bg, u < self.p_gb)
@@ -82,11 +82,11 @@ def message_rows(log: list[tuple], M: int):
 
 def run_lengths(lost: np.ndarray) -> np.ndarray:
     """Lengths of the runs of True in each row of lost (n, K) bool (concatenated), for tests and reports."""
-    lost = np.atleast_2d(np.asarray(lost, bool))
-    pad = np.zeros((lost.shape[0], 1), dtype=bool)
-    d = np.diff(np.hstack([pad, lost, pad]).astype(np.int8), axis=1).ravel()
-    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    return ends - starts
+    lost = np.atleast_2d(lost) != 0
+    pad = np.full((lost.shape[0], 1), False)
+    x = np.hstack([pad, lost, pad])
+    before, after = x[:, :-1].ravel(), x[:, 1:].ravel()   # a step False -> True starts a run, True -> False ends it
+    return np.flatnonzero(before > after) - np.flatnonzero(before < after)
 
 
 @dataclass
@@ -111,26 +111,24 @@ class Network:
     v_L, omega_L)`` after, with the inputs each robot applies over the period and its final heading plan.
     """
 
+    rec_deliv: np.ndarray       # (delay + 1, E) bool: the ring's delivered flags (configure)
+
     def __init__(self, spec, sc):
         self.k = 0                  # periods since the network began
         self.M, self.N, self.T = sc.M, sc.N, sc.T
         self._sent = np.zeros((sc.M + 1, sc.M), dtype=np.int64)       # [sender, receiver], over the run
         self._delivered = np.zeros_like(self._sent)
-        self.link_sent = self.link_delivered = np.zeros(0, dtype=np.int64)   # per link, since the last flush
         self.out_of_range = 0
         self.max_age = 0
         self.periods_without_tree = 0
         self.spanning_tree = True       # of the links that carried this period's messages
-        self.channel = Channel(0, spec.loss, spec.burst, spec.seed)
+        self.channel = Channel(0, spec.loss, spec.burst, spec.seed)    # configure gives it its links
         self.spec = spec
-        self.src = np.zeros(0, dtype=np.int64)
-        self.dst = np.zeros(0, dtype=np.int64)
-        self.mem_k: np.ndarray | None = None          # the receivers' memory; None: starts at the next receive
+        # no links and no delay yet (-1): the first configure sets the links, the memory and the ring
+        self.src = self.dst = self.link_sent = self.link_delivered = np.zeros(0, dtype=np.int64)
         self.delay = -1
         self.keep_log = False       # keep the per-period log (message_rows); the owner of a whole run sets it
         self.log: list[tuple] = []
-        self.csr_k = -1             # the period of nb, the compiled rounds' CSR (Neighbours); -1: none
-        self.nb: tuple = ()
         self.configure(spec, sc)
 
     # -- set-up and live changes --------------------------------------------------------------------
@@ -144,13 +142,10 @@ class Network:
             self.src, self.dst = src, dst
             self.link_sent, self.link_delivered = np.zeros(len(src), dtype=np.int64), np.zeros(len(src), dtype=np.int64)
             self.follower = src < self.M
-            self.mem_k = None
+            self.mem_k: np.ndarray | None = None     # the receivers' memory; None: starts at the next receive
             self.channel.n, self.channel.bad = len(src), None
-            self.last_delivered = np.ones(len(src), dtype=bool)
-            self.known = np.ones(len(src), dtype=bool)    # links whose sender is known (age <= stale_after)
-            self.use = None       # this period's weights over the links in use; None: every link (_in_use)
+            self.last_delivered = np.full(len(src), True)      # before its first period every link reads up
         self.w = w
-        self.csr_k = -1
         E, M = len(src), self.M
         self.gather = csr_matrix((w, (dst, np.arange(E))), shape=(M, E))           # sum over links into i
         self.gather_f = self.gather[:, np.flatnonzero(self.follower)]
@@ -158,27 +153,25 @@ class Network:
             self.channel.rng = np.random.default_rng(spec.seed)
             self.channel.bad = None
         self.channel.set(spec.loss, spec.burst)
-        if spec.delay != self.delay:
+        if spec.delay != self.delay or self.rec_deliv.shape[1] != E:
+            # ring of the senders' records, by send period (slot k % (delay + 1)); a slot not written since
+            # this reset delivers nothing: no message sent before it arrives after it
             self.delay = int(spec.delay)
-            R = self.delay + 1                 # ring of the senders' records, by send period
-            self.rec_k = np.full(R, -1, dtype=np.int64)
+            R = self.delay + 1
             self.rec_pose = np.zeros((R, M + 1, 3))
             self.rec_v = np.zeros((R, M + 1))
             self.rec_w = np.zeros((R, M + 1))
             self.rec_plan = np.zeros((R, M + 1, self.N))
             self.rec_deliv = np.zeros((R, E), dtype=bool)
-        if self.rec_deliv.shape[1] != E:
-            self.rec_k[:] = -1
-            self.rec_deliv = np.zeros((self.delay + 1, E), dtype=bool)
         self.range = spec.range
-        self.stale_after = int(getattr(spec, "stale_after", STALE_AFTER))
+        self.stale_after = int(spec.stale_after)
         self.spec = spec
 
     def _start_memory(self, P, v_prev, omega_prev) -> None:
         """Before any message: each receiver knows its neighbours' current pose and held inputs (at t = 0
         the design's start poses, at rest: common knowledge), as a message of age 0."""
         s = self.src
-        self.mem_k = np.full(len(s), self.k, dtype=np.int64)
+        self.mem_k = np.full(len(s), self.k)
         self.mem_pose = P[s].copy()
         self.mem_v = v_prev[s].copy()
         self.mem_w = omega_prev[s].copy()
@@ -194,8 +187,8 @@ class Network:
         assert self.mem_k is not None
         k, d, src, dst = self.k, self.delay, self.src, self.dst
         slot = k % (d + 1)
-        self.rec_k[slot] = k
         self.rec_pose[slot] = P
+        self.nb: tuple | None = None        # the compiled rounds' CSR of this period (Neighbours), not built yet
         lost = self.channel.draw()
         if self.range is not None:
             gap = P[src, :2] - P[dst, :2]
@@ -214,16 +207,15 @@ class Network:
             fresh = deliv
         else:
             fresh = np.zeros(len(src), dtype=bool)
-            old = (k - d) % (d + 1)
-            if self.rec_k[old] == k - d:                      # messages sent d periods ago arrive now
-                a = np.flatnonzero(self.rec_deliv[old])
-                j = src[a]
-                self.mem_k[a] = k - d
-                self.heard[a] = True
-                self.mem_pose[a] = self.rec_pose[old, j]
-                self.mem_v[a] = self.rec_v[old, j]
-                self.mem_w[a] = self.rec_w[old, j]
-                self.mem_plan[a] = self.rec_plan[old, j]
+            old = (k - d) % (d + 1)                           # messages sent d periods ago arrive now
+            a = self.rec_deliv[old]
+            j = src[a]
+            self.mem_k[a] = k - d
+            self.heard[a] = True
+            self.mem_pose[a] = self.rec_pose[old, j]
+            self.mem_v[a] = self.rec_v[old, j]
+            self.mem_w[a] = self.rec_w[old, j]
+            self.mem_plan[a] = self.rec_plan[old, j]
         self.fresh = fresh
         age = np.where(fresh, 0, k - self.mem_k)
         if len(age):
@@ -235,14 +227,14 @@ class Network:
             pose = unicycle_step(self.mem_pose, self.mem_v, self.mem_w, self.T * age)
             pose[fresh] = P[src[fresh]]
             idx = np.minimum(age[:, None] + np.arange(self.N), self.N - 1)
-            plan = np.take_along_axis(self.mem_plan, idx, axis=1)
+            plan = self.mem_plan[np.arange(len(idx))[:, None], idx]
         # bounded belief: a follower sender silent for more than stale_after periods is unknown (its term
         # leaves the receiver's sums: in_use); the leader's twist is commanded, no transient: never bounded;
         # a sender never heard yet is known from the design (its start pose, at rest)
         self.known = (age <= self.stale_after) | ~self.follower | ~self.heard
         self.use = self._in_use()
         if self.keep_log:
-            oor = ~near if self.range is not None else np.zeros(len(src), dtype=bool)
+            oor = ~near if self.range is not None else np.zeros_like(deliv)
             self.log.append((k, src, dst, deliv.copy(), oor, age.copy(), self.known.copy()))
         return Received(fresh=fresh, age=age, pose=pose, v=self.mem_v.copy(), omega=self.mem_w.copy(), plan=plan,
                         known=self.known)
@@ -254,15 +246,16 @@ class Network:
         self.rec_v[slot, :-1], self.rec_v[slot, -1] = v, v_L
         self.rec_w[slot, :-1], self.rec_w[slot, -1] = omega, omega_L
         self.rec_plan[slot, :-1], self.rec_plan[slot, -1] = plan, omega_L
-        if self.delay == 0 and self.mem_k is not None:        # this period's delivered messages are the latest
-            a = np.flatnonzero(self.fresh)
-            j = self.src[a]
-            self.mem_k[a] = self.k
-            self.heard[a] = True
-            self.mem_pose[a] = self.rec_pose[slot, j]
-            self.mem_v[a] = self.rec_v[slot, j]
-            self.mem_w[a] = self.rec_w[slot, j]
-            self.mem_plan[a] = self.rec_plan[slot, j]
+        # this period's delivered messages are the latest (fresh: delay 0; with a delay nothing is fresh)
+        assert self.mem_k is not None
+        a = np.flatnonzero(self.fresh)
+        j = self.src[a]
+        self.mem_k[a] = self.k
+        self.heard[a] = True
+        self.mem_pose[a] = self.rec_pose[slot, j]
+        self.mem_v[a] = self.rec_v[slot, j]
+        self.mem_w[a] = self.rec_w[slot, j]
+        self.mem_plan[a] = self.rec_plan[slot, j]
         self.k += 1
 
     def applied(self, v: np.ndarray) -> None:
@@ -270,9 +263,9 @@ class Network:
         changed some after ``send``): that period's messages carry them."""
         slot = (self.k - 1) % (self.delay + 1)
         self.rec_v[slot, :-1] = v
-        if self.delay == 0 and self.mem_k is not None:
-            a = np.flatnonzero(self.fresh & (self.mem_k == self.k - 1))
-            self.mem_v[a] = self.rec_v[slot, self.src[a]]
+        # the fresh messages of that period (none with a delay; none either if the links changed since)
+        a = np.flatnonzero(self.fresh & (self.mem_k == self.k - 1))
+        self.mem_v[a] = self.rec_v[slot, self.src[a]]
 
     def _in_use(self):
         """This period's weights over the links in use, when some sender is unknown (older than
@@ -326,10 +319,9 @@ class Network:
     def link_rows(self) -> list[tuple[str, str, int, int, int]]:
         """Per link that carried messages: (sender, receiver, sent, delivered, lost); robots named L, R1..RM."""
         sent, deliv = self.sent, self.delivered
-        s, r = np.nonzero(sent)
         name = [f"R{i + 1}" for i in range(self.M)] + ["L"]
         return [(name[a], name[b], int(sent[a, b]), int(deliv[a, b]), int(sent[a, b] - deliv[a, b]))
-                for a, b in zip(s, r, strict=True)]
+                for a, b in np.argwhere(sent)]
 
 
 class Neighbours:
@@ -341,13 +333,12 @@ class Neighbours:
     def __init__(self, net: Network, stale: np.ndarray):
         fl = net.follower
         self.g = net.gather_f if net.use is None else net.use[1]
-        self.stale = np.ascontiguousarray(stale, dtype=float)
-        if net.csr_k != net.k:          # once a period, for both subsystems
+        self.stale = np.ascontiguousarray(stale)
+        if net.nb is None:          # once a period, for both subsystems
             fresh, src = net.fresh[fl], net.src[fl]
             w = np.where(net.known[fl], net.w[fl], 0.0)
             col = np.where(fresh, src, net.M + np.arange(len(src)))
             net.nb = fresh[:, None], src, link_csr(net.dst[fl], col, w, net.M)
-            net.csr_k = net.k
         self.fresh, self.src, self.csr = net.nb
 
     def __call__(self, Y: np.ndarray) -> np.ndarray:

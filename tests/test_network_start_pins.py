@@ -1,0 +1,48 @@
+"""Pins for core/network.py's survivors of the seeded mutation sample (issue 22; docs/NETWORK.md "Mutation
+testing of the network and the timeline"): what a network reads before its first period and after a live
+change of links, as the GUI's status line shows it (app.gui.network_look.network_status)."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+
+def _status(net) -> str:
+    from app.gui.network_look import network_status
+    return network_status(net)
+
+
+def test_before_its_first_period_a_network_reads_every_link_up_a_tree_and_no_counts(paper):
+    # a live session draws the status line before the first step: every link up, the graph's tree, nothing
+    # sent yet (lost_fraction 0.0, not a division by zero)
+    from core.network import Network, links
+    sc = paper.with_preset_changes(network={"loss": 0.5, "seed": 1})
+    net = Network(sc.preset.network, sc)
+    E = len(links(sc.A, sc.B)[0])
+    assert E == 7
+    assert _status(net) == (" Network now: 7 of 7 links carried this period's message; spanning tree of those "
+                            "links: yes.")
+    assert net.stats() == {"sent": 0, "delivered": 0, "lost": 0, "lost_fraction": 0.0, "out_of_range": 0,
+                           "max_age": 0, "time_without_spanning_tree": 0.0, "periods": 0}
+    assert (net.sent == 0).all() and (net.delivered == 0).all() and net.link_rows() == []
+
+
+def test_a_live_change_of_links_reads_every_new_link_up_until_its_first_period(paper):
+    # period 0: every message lost; then the graph loses its last follower link: the new links read up
+    from core.network import Network
+    sc = paper.with_preset_changes(network={"loss": 0.5, "seed": 1})
+    net = Network(sc.preset.network, sc)
+    E, M = len(net.src), sc.M
+    net.channel.draw = lambda: np.ones(E, bool)
+    net.receive(np.zeros((M + 1, 3)), np.zeros(M + 1), np.zeros(M + 1))
+    net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
+    assert _status(net).startswith(" Network now: 0 of 7 links carried") and _status(net).endswith("**NO**.")
+    A = sc.A.copy()
+    i, j = np.argwhere(A > 0)[-1]
+    A[i, j] = 0.0
+    net.configure(sc.preset.network, replace(sc, A=A))
+    assert len(net.src) == 6
+    assert _status(net).startswith(" Network now: 6 of 6 links carried this period's message")
+    # the counts of the old links are kept: 7 sent, 0 delivered
+    assert int(net.sent.sum()) == 7 and int(net.delivered.sum()) == 0
