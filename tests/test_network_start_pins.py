@@ -25,6 +25,7 @@ def test_before_its_first_period_a_network_reads_every_link_up_a_tree_and_no_cou
                             "links: yes.")
     assert net.stats() == {"sent": 0, "delivered": 0, "lost": 0, "lost_fraction": 0.0, "out_of_range": 0,
                            "max_age": 0, "time_without_spanning_tree": 0.0, "periods": 0}
+    assert net.sent.shape == net.delivered.shape == (sc.M + 1, sc.M)      # [sender (the leader last), receiver]
     assert (net.sent == 0).all() and (net.delivered == 0).all() and net.link_rows() == []
 
 
@@ -44,5 +45,10 @@ def test_a_live_change_of_links_reads_every_new_link_up_until_its_first_period(p
     net.configure(sc.preset.network, replace(sc, A=A))
     assert len(net.src) == 6
     assert _status(net).startswith(" Network now: 6 of 6 links carried this period's message")
-    # the counts of the old links are kept: 7 sent, 0 delivered
+    # the counts of the old links are kept: 7 sent, 0 delivered; links.csv's rows name them, leader last
     assert int(net.sent.sum()) == 7 and int(net.delivered.sum()) == 0
+    names = [f"R{n + 1}" for n in range(M)] + ["L"]
+    followers = sorted((names[j], names[i], 1, 0, 1) for i, j in zip(*np.nonzero(sc.A), strict=True))  # j -> i
+    pins = [("L", names[i], 1, 0, 1) for i in np.flatnonzero(sc.B > 0)]
+    assert net.link_rows() == followers + pins and len(followers) == 6
+    assert ("L", "R1", 1, 0, 1) in net.link_rows()
