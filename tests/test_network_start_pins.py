@@ -30,25 +30,30 @@ def test_before_its_first_period_a_network_reads_every_link_up_a_tree_and_no_cou
 
 
 def test_a_live_change_of_links_reads_every_new_link_up_until_its_first_period(paper):
-    # period 0: every message lost; then the graph loses its last follower link: the new links read up
+    # period 0: only the first link's message delivered; then the graph loses its last follower link: the
+    # new links read up
     from core.network import Network
     sc = paper.with_preset_changes(network={"loss": 0.5, "seed": 1})
     net = Network(sc.preset.network, sc)
     E, M = len(net.src), sc.M
-    net.channel.draw = lambda: np.ones(E, bool)
+    net_src0, net_dst0 = net.src[0], net.dst[0]
+    assert net_src0 < M                      # a follower link
+    net.channel.draw = lambda: np.arange(E) > 0
     net.receive(np.zeros((M + 1, 3)), np.zeros(M + 1), np.zeros(M + 1))
     net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
-    assert _status(net).startswith(" Network now: 0 of 7 links carried") and _status(net).endswith("**NO**.")
+    assert _status(net).startswith(" Network now: 1 of 7 links carried") and _status(net).endswith("**NO**.")
     A = sc.A.copy()
     i, j = np.argwhere(A > 0)[-1]
     A[i, j] = 0.0
     net.configure(sc.preset.network, replace(sc, A=A))
     assert len(net.src) == 6
     assert _status(net).startswith(" Network now: 6 of 6 links carried this period's message")
-    # the counts of the old links are kept: 7 sent, 0 delivered; links.csv's rows name them, leader last
-    assert int(net.sent.sum()) == 7 and int(net.delivered.sum()) == 0
+    # the counts of the old links are kept: 7 sent, 1 delivered; links.csv's rows name them, leader last
+    first = (int(net_src0), int(net_dst0))
+    assert int(net.sent.sum()) == 7 and int(net.delivered.sum()) == 1
     names = [f"R{n + 1}" for n in range(M)] + ["L"]
-    followers = sorted((names[j], names[i], 1, 0, 1) for i, j in zip(*np.nonzero(sc.A), strict=True))  # j -> i
+    followers = sorted((names[j], names[i], 1, int((j, i) == first), int((j, i) != first))     # j -> i
+                       for i, j in zip(*np.nonzero(sc.A), strict=True))
     pins = [("L", names[i], 1, 0, 1) for i in np.flatnonzero(sc.B > 0)]
     assert net.link_rows() == followers + pins and len(followers) == 6
-    assert ("L", "R1", 1, 0, 1) in net.link_rows()
+    assert ("L", "R1", 1, 0, 1) in net.link_rows() and sum(r[3] for r in net.link_rows()) == 1
