@@ -57,3 +57,29 @@ def test_a_live_change_of_links_reads_every_new_link_up_until_its_first_period(p
     pins = [("L", names[i], 1, 0, 1) for i in np.flatnonzero(sc.B > 0)]
     assert net.link_rows() == followers + pins and len(followers) == 6
     assert ("L", "R1", 1, 0, 1) in net.link_rows() and sum(r[3] for r in net.link_rows()) == 1
+
+
+def test_a_follower_nobody_links_to_keeps_its_zero_row_of_the_neighbour_sums(paper):
+    # the last follower hears nobody (no follower link into it, no pin): the sums over the links into each
+    # follower still have M rows, its row zero, whether every sender is in use (the graph's weights) or some
+    # are unknown (silent for more than stale_after = 2 periods: the weights of the links in use)
+    from core.network import Network
+    sc0 = paper.with_preset_changes(network={"loss": 0.5, "seed": 1, "stale_after": 2})
+    M = sc0.M
+    A, B = sc0.A.copy(), sc0.B.copy()
+    A[M - 1, :], B[M - 1] = 0.0, 0.0
+    sc = replace(sc0, A=A, B=B)
+    net = Network(sc.preset.network, sc)
+    E, Ef = len(net.src), int(net.follower.sum())
+    net.channel.draw = iter([np.zeros(E, bool)] + [np.ones(E, bool)] * 10).__next__
+    P, zero = np.zeros((M + 1, 3)), np.zeros(M + 1)
+    Y = np.arange(2.0 * M).reshape(M, 2) + 1.0
+    in_use = []
+    for _ in range(6):
+        net.receive(P, zero, zero)
+        got = net.neighbours(np.ones((Ef, 2)))(Y)
+        assert got.shape == (M, 2) and (got[M - 1] == 0).all()
+        assert (got[:M - 1] != 0).any() == (net.use is None)     # every follower sender unknown: all rows zero
+        in_use.append(net.use is None)
+        net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
+    assert in_use == [True, True, True, False, False, False]
