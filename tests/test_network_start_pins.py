@@ -83,3 +83,22 @@ def test_a_follower_nobody_links_to_keeps_its_zero_row_of_the_neighbour_sums(pap
         in_use.append(net.use is None)
         net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
     assert in_use == [True, True, True, False, False, False]
+
+
+def test_with_a_delay_of_two_the_message_carries_the_speeds_applied_not_the_planned_ones(paper):
+    # the safety filter changes the speeds after send: the message of that period, delivered two periods
+    # later, carries the applied speeds (0.1 m/s), not the planned ones (0.3 m/s)
+    from core.network import Network
+    sc = paper.with_preset_changes(network={"loss": 0.5, "delay": 2, "seed": 1})
+    net = Network(sc.preset.network, sc)
+    E, M = len(net.src), sc.M
+    net.channel.draw = lambda: np.zeros(E, bool)
+    P, zero = np.zeros((M + 1, 3)), np.zeros(M + 1)
+    fl = net.follower
+    for k in range(4):
+        got = net.receive(P, zero, zero)
+        if k >= 2:                      # the message of period k - 2
+            np.testing.assert_array_equal(got.v[fl], np.full(fl.sum(), 0.1 * (k - 1)))
+            np.testing.assert_array_equal(got.v[~fl], np.full((~fl).sum(), 0.4))
+        net.send(np.zeros(M), np.full(M, 0.3 * (k + 1)), np.zeros((M, sc.N)), 0.4, 0.2)
+        net.applied(np.full(M, 0.1 * (k + 1)))
