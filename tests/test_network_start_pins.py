@@ -102,3 +102,21 @@ def test_with_a_delay_of_two_the_message_carries_the_speeds_applied_not_the_plan
             np.testing.assert_array_equal(got.v[~fl], np.full((~fl).sum(), 0.4))
         net.send(np.zeros(M), np.full(M, 0.3 * (k + 1)), np.zeros((M, sc.N)), 0.4, 0.2)
         net.applied(np.full(M, 0.1 * (k + 1)))
+
+
+def test_a_live_change_that_keeps_the_links_and_the_delay_keeps_the_messages_in_flight(paper):
+    # delay 1, every message delivered: from period 1 on each receiver uses the message of the period
+    # before (age 1); a live change of the loss at period 3 keeps the ring, so period 2's message arrives
+    from core.network import Network
+    sc = paper.with_preset_changes(network={"loss": 0.5, "delay": 1, "seed": 1})
+    net = Network(sc.preset.network, sc)
+    E, M = len(net.src), sc.M
+    net.channel.draw = lambda: np.zeros(E, bool)
+    P, zero = np.zeros((M + 1, 3)), np.zeros(M + 1)
+    ages = []
+    for k in range(5):
+        if k == 3:
+            net.configure(sc.with_preset_changes(network={"loss": 0.2, "delay": 1, "seed": 1}).preset.network, sc)
+        ages.append(int(net.receive(P, zero, zero).age.max()))
+        net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
+    assert ages == [0, 1, 1, 1, 1] and net.channel.loss == 0.2
