@@ -26,6 +26,7 @@ def test_before_its_first_period_a_network_reads_every_link_up_a_tree_and_no_cou
     assert net.stats() == {"sent": 0, "delivered": 0, "lost": 0, "lost_fraction": 0.0, "out_of_range": 0,
                            "max_age": 0, "time_without_spanning_tree": 0.0, "periods": 0}
     assert net.sent.shape == net.delivered.shape == (sc.M + 1, sc.M)      # [sender (the leader last), receiver]
+    assert net.sent.dtype.kind == net.delivered.dtype.kind == "i"           # counts, as documented
     assert (net.sent == 0).all() and (net.delivered == 0).all() and net.link_rows() == []
 
 
@@ -120,3 +121,26 @@ def test_a_live_change_that_keeps_the_links_and_the_delay_keeps_the_messages_in_
         ages.append(int(net.receive(P, zero, zero).age.max()))
         net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
     assert ages == [0, 1, 1, 1, 1] and net.channel.loss == 0.2
+
+
+def test_a_live_change_of_one_links_sender_is_a_change_of_links(paper):
+    # the same receivers (dst), one sender moved: the network now carries the new link, counted apart
+    from core.network import Network
+    sc = paper.with_preset_changes(network={"loss": 0.5, "seed": 1})
+    net = Network(sc.preset.network, sc)
+    M = sc.M
+    i, j = np.argwhere(sc.A > 0)[0]
+    j2 = next(c for c in range(M) if c not in (i, j) and sc.A[i, c] == 0)
+    A = sc.A.copy()
+    A[i, j2], A[i, j] = A[i, j], 0.0
+    P, zero = np.zeros((M + 1, 3)), np.zeros(M + 1)
+    for change in (None, replace(sc, A=A)):
+        if change is not None:
+            old_dst = net.dst.copy()
+            net.configure(sc.preset.network, change)
+            np.testing.assert_array_equal(net.dst, old_dst)
+        net.channel.draw = lambda: np.zeros(len(net.src), bool)
+        net.receive(P, zero, zero)
+        net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
+    rows = {(r[0], r[1]): r[2:] for r in net.link_rows()}
+    assert rows[(f"R{j2 + 1}", f"R{i + 1}")] == (1, 1, 0) and rows[(f"R{j + 1}", f"R{i + 1}")] == (1, 1, 0)
