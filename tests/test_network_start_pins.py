@@ -144,3 +144,19 @@ def test_a_live_change_of_one_links_sender_is_a_change_of_links(paper):
         net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
     rows = {(r[0], r[1]): r[2:] for r in net.link_rows()}
     assert rows[(f"R{j2 + 1}", f"R{i + 1}")] == (1, 1, 0) and rows[(f"R{j + 1}", f"R{i + 1}")] == (1, 1, 0)
+
+
+def test_without_a_range_messages_csv_says_no_message_was_out_of_range(paper):
+    # no range: the log's out_of_range column is 0 for every message, lost or delivered
+    from core.network import Network, message_rows
+    sc = paper.with_preset_changes(network={"loss": 0.5, "seed": 1})
+    assert sc.preset.network.range is None
+    net = Network(sc.preset.network, sc)
+    net.keep_log = True
+    E, M = len(net.src), sc.M
+    P, zero = np.zeros((M + 1, 3)), np.zeros(M + 1)
+    for _ in range(4):
+        net.receive(P, zero, zero)
+        net.send(np.zeros(M), np.zeros(M), np.zeros((M, sc.N)), 0.4, 0.2)
+    rows = list(message_rows(net.log, M))
+    assert len(rows) == 4 * E and {r[4] for r in rows} == {0} and {r[3] for r in rows} == {0, 1}
