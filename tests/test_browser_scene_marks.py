@@ -195,6 +195,13 @@ def _dark(w) -> np.ndarray:
     return (w.max(axis=-1) < 90) & (np.ptp(w, axis=-1) < 25)
 
 
+def _ink(w) -> np.ndarray:
+    """A label's glyph pixels, antialiased ones included: grey and clearly darker than the ground (white) and its
+    grid lines (>= 166 here). A label that lands between pixels is drawn lighter: at 1600 x 900 the same "1 m"
+    had 32 pixels under 90 at one pause and 6 at another, 69 and 58 under 140."""
+    return (w.max(axis=-1) < 140) & (np.ptp(w, axis=-1) < 25)
+
+
 def _seg_dist(p, a, b) -> float:
     """The distance (px) of point p from the segment a-b."""
     p, a, b = (np.asarray(x, float) for x in (p, a, b))
@@ -217,7 +224,7 @@ def _check_scale(page, s, when: str) -> None:
                        np.clip(np.round(xs).astype(int), 0, W - 1)]).mean()
     lu, lv = project(s.client, sc.scale_label.position, W, H)
     win = img[max(int(lv), 0):min(int(lv) + 60, H), max(int(lu) - 80, 0):min(int(lu) + 80, W)]
-    ys, _ = np.nonzero(_dark(win))
+    ys, _ = np.nonzero(_ink(win))
     print(f"\n[scale] {when}: bar ({u1:.0f}, {v1:.0f})-({u2:.0f}, {v2:.0f}) px, {on_bar:.0%} of it dark; its label "
           f"'{sc.scale_label.text}' anchored at ({lu:.0f}, {lv:.0f}) px, {len(ys)} px of ink below it")
     assert 0 <= min(u1, u2) and max(u1, u2) <= vis and 0 <= min(v1, v2) and max(v1, v2) <= H, "bar off the screen"
