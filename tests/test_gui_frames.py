@@ -4,9 +4,9 @@ second drew the same poses again, about a quarter of the session's CPU."""
 from __future__ import annotations
 
 import time
-import types
 
 import pytest
+from test_gui_session import open_session
 
 import core
 from app.gui import design_edits as gd
@@ -15,15 +15,8 @@ from app.gui import intents as it
 
 @pytest.fixture()
 def session():
-    import viser
-    from test_gui_session import FakeClient
-
-    from app.gui import Session
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    s = Session(types.SimpleNamespace(server=server), FakeClient(server), core.read_preset(gd.DEFAULT_PRESET))
-    yield s
-    s.close()
-    server.stop()
+    with open_session(core.read_preset(gd.DEFAULT_PRESET)) as s:
+        yield s
 
 
 def test_a_frame_per_step_at_most_while_playing(session, monkeypatch):

@@ -8,7 +8,7 @@ import json
 import time
 
 import pytest
-from test_gui_session import FakeClient
+from test_gui_session import open_session
 
 import core
 from app.gui import design_edits as gd
@@ -19,16 +19,8 @@ from app.lessons.reading import read_lesson
 
 @pytest.fixture()
 def session():
-    import types
-
-    import viser
-
-    from app.gui import Session
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    s = Session(types.SimpleNamespace(server=server), FakeClient(server), core.read_preset(gd.DEFAULT_PRESET))
-    yield s
-    s.close()
-    server.stop()
+    with open_session(core.read_preset(gd.DEFAULT_PRESET)) as s:
+        yield s
 
 
 def _until(s, pred, timeout=120.0, what="condition"):

@@ -5,6 +5,7 @@ client whose scene and gui are a real (unconnected) viser server's shared APIs.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 import types
@@ -161,16 +162,26 @@ class FakeClient:
         return self._server.atomic()
 
 
-@pytest.fixture()
-def session(paper_preset):
+@contextlib.contextmanager
+def open_session(preset):
+    """A Session of preset on a FakeClient of its own (unconnected) viser server; closed, and the server stopped,
+    on leaving."""
     import viser
+
     from app.gui import Session
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    designer = types.SimpleNamespace(server=server)
-    s = Session(designer, FakeClient(server), paper_preset)
-    yield s
-    s.close()
-    server.stop()
+    s = Session(types.SimpleNamespace(server=server), FakeClient(server), preset)
+    try:
+        yield s
+    finally:
+        s.close()
+        server.stop()
+
+
+@pytest.fixture()
+def session(paper_preset):
+    with open_session(paper_preset) as s:
+        yield s
 
 
 def _wait(pred, timeout=30.0):

@@ -86,16 +86,22 @@ def test_a_follower_nobody_links_to_keeps_its_zero_row_of_the_neighbour_sums(pap
     assert in_use == [True, True, True, False, False, False]
 
 
-def test_with_a_delay_of_two_the_message_carries_the_speeds_applied_not_the_planned_ones(paper):
-    # the safety filter changes the speeds after send: the message of that period, delivered two periods
-    # later, carries the applied speeds (0.1 m/s), not the planned ones (0.3 m/s)
+def _delivering(paper, delay: int):
+    """The paper's case on a lossy network with this delay (periods) whose channel delivers every message: the
+    scenario, the network, and the poses (M + 1, 3) and speeds (M + 1,) of zeros it is handed."""
     from core.network import Network
-    sc = paper.with_preset_changes(network={"loss": 0.5, "delay": 2, "seed": 1})
+    sc = paper.with_preset_changes(network={"loss": 0.5, "delay": delay, "seed": 1})
     net = Network(sc.preset.network, sc)
     E, M = len(net.src), sc.M
     net.channel.draw = lambda: np.zeros(E, bool)
-    P, zero = np.zeros((M + 1, 3)), np.zeros(M + 1)
-    fl = net.follower
+    return sc, net, np.zeros((M + 1, 3)), np.zeros(M + 1)
+
+
+def test_with_a_delay_of_two_the_message_carries_the_speeds_applied_not_the_planned_ones(paper):
+    # the safety filter changes the speeds after send: the message of that period, delivered two periods
+    # later, carries the applied speeds (0.1 m/s), not the planned ones (0.3 m/s)
+    sc, net, P, zero = _delivering(paper, 2)
+    M, fl = sc.M, net.follower
     for k in range(4):
         got = net.receive(P, zero, zero)
         if k >= 2:                      # the message of period k - 2
@@ -108,12 +114,8 @@ def test_with_a_delay_of_two_the_message_carries_the_speeds_applied_not_the_plan
 def test_a_live_change_that_keeps_the_links_and_the_delay_keeps_the_messages_in_flight(paper):
     # delay 1, every message delivered: from period 1 on each receiver uses the message of the period
     # before (age 1); a live change of the loss at period 3 keeps the ring, so period 2's message arrives
-    from core.network import Network
-    sc = paper.with_preset_changes(network={"loss": 0.5, "delay": 1, "seed": 1})
-    net = Network(sc.preset.network, sc)
-    E, M = len(net.src), sc.M
-    net.channel.draw = lambda: np.zeros(E, bool)
-    P, zero = np.zeros((M + 1, 3)), np.zeros(M + 1)
+    sc, net, P, zero = _delivering(paper, 1)
+    M = sc.M
     ages = []
     for k in range(5):
         if k == 3:
