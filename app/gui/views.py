@@ -309,7 +309,8 @@ class Views:
         return camera.nice(max(float(np.abs(sc.offsets).max(initial=0.0)), 0.05))
 
     def _show_scale(self, sc: Scenario) -> None:
-        """The scale bar: 3 body sizes under the slots, or where fit_camera found room for it (follow view)."""
+        """The scale bar: 3 body sizes under the slots, or where fit_camera found room for it: by the leader (follow
+        view) or in the world, clear of the run's path (a camera that stays put)."""
         reach = float(np.abs(sc.offsets).max(initial=0.0))
         self.scene.show_scale(self._scale_length(sc), reach + 3 * self.scene.size, self._scale_at, self._scale_world)
 
