@@ -116,6 +116,7 @@ class PredictionPool:
         if "forkserver" in methods:
             ctx.set_forkserver_preload(["core", "app.gui.predictor", "app.gui.forkserver_exit"])
         self.workers = n
+        self.closed = False               # close() called: the server is stopping
         self._latest = ctx.RawArray("q", POOL_SLOTS)
         self._free = list(range(POOL_SLOTS - 1, -1, -1))
         self._lock = threading.Lock()
@@ -172,6 +173,7 @@ class PredictionPool:
 
     def close(self) -> None:
         """Stop the workers now (running predictions are dropped; nothing in a worker needs saving)."""
+        self.closed = True
         for i in range(POOL_SLOTS):
             self._latest[i] = -1
         for ex in (self._ex, self._quick):

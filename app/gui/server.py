@@ -146,6 +146,9 @@ def _warm_up(preset: Preset, pool: PredictionPool | None) -> None:
         if pool is not None:
             pool.warm(sc)
     except Exception:
+        if pool is not None and pool.closed:      # the designer stopped while warming up: nothing was lost
+            log.debug("warm-up of %s ended: the prediction pool was closed", preset.name)
+            return
         log.exception("warming up the engine on %s failed", preset.name)
 
 
